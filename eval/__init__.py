@@ -1,0 +1,1 @@
+"""Evaluation: benchmarks (and, later, suites, runner, tables and figures)."""

@@ -1,0 +1,220 @@
+"""Kernel benchmark: one batched ring step and a 6-step forward+backward, Warp against torch.
+
+    python -m eval.bench_kernels [--batches 1 16 256 1024] [--out results/bench/kernels.json]
+    grlsnam bench kernels ...
+
+For each batch size B (K = 64 samples, N = 16 circles per robot, float32) it times
+* ``step``: one symplectic Euler step (Warp: 3 launches; torch: eager, forces by autograd),
+* ``rollout``: a 6-step rollout plus a tracking loss, forward and backward (Warp: ``wp.Tape``;
+  torch: ``create_graph=True`` and ``loss.backward()``), and the same Warp rollout replayed
+  from a CPU graph captured with ``wp.ScopedCapture``.
+``recorded`` is the same step through :class:`grlsnam.physics.RingSimulator` (launches
+recorded once with ``record_cmd``). Times are medians of repeated runs (seconds). Ratios: torch / Warp (>1 means Warp is faster)
+and backward / forward.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import warp as wp
+
+from grlsnam import physics as ph
+from warp_kernels.trajectory_loss import state_tracking_loss_kernel
+
+from .torch_ring import TorchRing, torch_obstacles
+
+HORIZON = 6
+
+
+def _median_time(fn, repeats: int) -> float:
+    fn()  # warm-up
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts))
+
+
+def bench_world(model: ph.RingModel, batch: int, n_obs: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    circles = []
+    for _ in range(batch):
+        ang = rng.uniform(0, 2 * np.pi, n_obs)
+        dist = rng.uniform(0.55, 1.6, n_obs)
+        circles.append(np.column_stack([dist * np.cos(ang), dist * np.sin(ang), rng.uniform(0.1, 0.3, n_obs)]))
+    return ph.RingWorld.build(model, circles)
+
+
+def bench_batch(batch: int, n_obs: int = 16, repeats: int = 5, capture: bool = True) -> dict:
+    model = ph.RingModel(ph.RingParams(n_samples=64), wp.float32)
+    world = bench_world(model, batch, n_obs)
+    rng = np.random.default_rng(1)
+    init = dict(center=rng.normal(0, 0.05, (batch, 2)), theta=rng.uniform(-0.3, 0.3, batch),
+                scale=np.ones(batch), p_center=rng.normal(0, 0.2, (batch, 2)))
+    ctrl = ph.RingControls.constant(model, batch, world.n_max, goal=(2.0, 0.5), requires_grad=True)
+
+    # --- Warp: one step
+    state = ph.RingState.zeros(model, batch).assign(**init)
+    out = ph.RingState.zeros(model, batch)
+    scratch = ph.StepScratch.zeros(model, batch)
+    numerical = wp.zeros(batch, dtype=wp.int32)
+
+    def warp_step():
+        scratch.zero()
+        ph.launch_step(model, world, state, ctrl, scratch, out, numerical)
+        wp.synchronize()
+
+    t_warp_step = _median_time(warp_step, repeats)
+    sim = ph.RingSimulator(model, world, ctrl)
+    sim.state.assign(**init)
+    t_warp_step_recorded = _median_time(lambda: (sim.step(), wp.synchronize()), repeats)
+
+    # --- Warp: 6-step forward + backward
+    roll = ph.RingRollout(model, world, ctrl, HORIZON, requires_grad=True)
+    roll.initial.assign(**init)
+    ref = wp.zeros(batch, dtype=model.vec)
+    loss = wp.zeros(1, dtype=model.dtype, requires_grad=True)
+
+    def warp_forward():
+        loss.zero_()
+        roll.run()
+        with roll.tape:
+            for st in roll.states[1:]:
+                wp.launch(state_tracking_loss_kernel, dim=batch,
+                          inputs=[st.center, st.theta, st.scale, st.psi, st.p_center, ref, model.dtype(1.0)],
+                          outputs=[loss])
+
+    def warp_backward():
+        roll.tape.zero()
+        roll.tape.backward(loss=loss)
+        wp.synchronize()
+
+    def warp_fwd_bwd():
+        warp_forward()
+        warp_backward()
+
+    t_warp_fwd = _median_time(lambda: (warp_forward(), wp.synchronize()), repeats)
+    t_warp_fb = _median_time(warp_fwd_bwd, repeats)
+    grad_check = roll.initial.center.grad.numpy().copy()
+
+    t_capture = None
+    if capture:
+        try:
+            with wp.ScopedCapture() as cap:
+                warp_fwd_bwd()
+            graph = cap.graph
+            t_capture = _median_time(lambda: (wp.capture_launch(graph), wp.synchronize()), repeats)
+            if not np.allclose(roll.initial.center.grad.numpy(), grad_check, rtol=1e-4, atol=1e-6):
+                t_capture = None  # a replay that changes the answer does not count
+        except Exception as exc:  # noqa: BLE001 - report, don't fail the benchmark
+            print(f"  (ScopedCapture unavailable: {exc})")
+            t_capture = None
+
+    # --- torch
+    tr = TorchRing(model, dtype=torch.float32)
+    obs = torch_obstacles(world).to(torch.float32)
+    alpha = torch.tensor(ctrl.alpha.numpy())
+    goal = torch.tensor(ctrl.goal.numpy())
+    beta = torch.tensor(ctrl.beta.numpy())
+    lam = torch.tensor(ctrl.lam.numpy())
+    mu = torch.tensor(ctrl.mu.numpy())
+    port = torch.tensor(ctrl.port.numpy())
+    n = model.params.n_ctrl
+
+    def torch_state(requires_grad):
+        st = {k: torch.zeros(batch, 2) for k in ("center", "p_center")}
+        st.update(theta=torch.zeros(batch), scale=torch.ones(batch), psi=torch.zeros(batch, n, 2),
+                  p_theta=torch.zeros(batch), p_scale=torch.zeros(batch), p_psi=torch.zeros(batch, n, 2))
+        for k, v in init.items():
+            st[k] = torch.tensor(v, dtype=torch.float32)
+        if requires_grad:
+            for v in st.values():
+                v.requires_grad_()
+        return st
+
+    def torch_step():
+        tr.step(torch_state(False), obs, alpha, goal, beta, lam, mu, port, create_graph=False)
+
+    def torch_fwd_bwd():
+        st0 = torch_state(True)
+        st = st0
+        total = 0.0
+        for _ in range(HORIZON):
+            st = tr.step(st, obs, alpha, goal, beta, lam, mu, port, create_graph=True)
+            total = total + ((st["center"]) ** 2).sum() + (st["theta"] ** 2).sum() + ((st["scale"] - 1) ** 2).sum() \
+                + (st["p_center"] ** 2).sum() + (st["psi"] ** 2).sum()
+        total.backward()
+
+    def torch_fwd():
+        st = torch_state(True)
+        for _ in range(HORIZON):
+            st = tr.step(st, obs, alpha, goal, beta, lam, mu, port, create_graph=True)
+
+    t_torch_step = _median_time(torch_step, repeats)
+    t_torch_fwd = _median_time(torch_fwd, max(2, repeats // 2))
+    t_torch_fb = _median_time(torch_fwd_bwd, max(2, repeats // 2))
+    return {
+        "batch": batch, "samples": model.params.n_samples, "obstacles": n_obs,
+        "warp_step_s": t_warp_step, "warp_step_recorded_s": t_warp_step_recorded, "torch_step_s": t_torch_step,
+        "step_speedup_torch_over_warp": t_torch_step / t_warp_step,
+        "recorded_step_speedup_torch_over_warp": t_torch_step / t_warp_step_recorded,
+        "warp_rollout_fwd_s": t_warp_fwd, "warp_rollout_fwd_bwd_s": t_warp_fb,
+        "warp_backward_over_forward": (t_warp_fb - t_warp_fwd) / t_warp_fwd,
+        "warp_rollout_captured_fwd_bwd_s": t_capture,
+        "torch_rollout_fwd_s": t_torch_fwd, "torch_rollout_fwd_bwd_s": t_torch_fb,
+        "torch_backward_over_forward": (t_torch_fb - t_torch_fwd) / t_torch_fwd,
+        "rollout_speedup_torch_over_warp": t_torch_fb / t_warp_fb,
+    }
+
+
+def format_rows(rows) -> str:
+    head = (f"{'B':>5s} {'warp step':>10s} {'recorded':>10s} {'torch step':>10s} {'x':>6s} | {'warp 6fb':>9s} {'captured':>9s} "
+            f"{'torch 6fb':>9s} {'x':>6s} | {'bwd/fwd warp':>12s} {'torch':>6s}")
+    lines = [head]
+    for r in rows:
+        cap = r["warp_rollout_captured_fwd_bwd_s"]
+        lines.append(
+            f"{r['batch']:5d} {r['warp_step_s'] * 1e3:8.3f}ms {r['warp_step_recorded_s'] * 1e3:8.3f}ms "
+            f"{r['torch_step_s'] * 1e3:8.3f}ms {r['step_speedup_torch_over_warp']:6.1f} | {r['warp_rollout_fwd_bwd_s'] * 1e3:7.2f}ms "
+            f"{(cap * 1e3 if cap else float('nan')):7.2f}ms {r['torch_rollout_fwd_bwd_s'] * 1e3:7.2f}ms "
+            f"{r['rollout_speedup_torch_over_warp']:6.1f} | {r['warp_backward_over_forward']:12.2f} "
+            f"{r['torch_backward_over_forward']:6.2f}")
+    return "\n".join(lines)
+
+
+def run(batches=(1, 16, 256, 1024), out: str | None = "results/bench/kernels.json", repeats: int = 5) -> list:
+    rows = []
+    for b in batches:
+        rows.append(bench_batch(b, repeats=repeats))
+        print(format_rows(rows[-1:]).splitlines()[-1], flush=True)
+    if out:
+        path = Path(out)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        meta = {"warp": wp.__version__, "torch": torch.__version__, "torch_threads": torch.get_num_threads(),
+                "cpu_count": os.cpu_count(), "dtype": "float32", "horizon": HORIZON}
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
+        os.replace(tmp, path)
+    return rows
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--batches", type=int, nargs="+", default=[1, 16, 256, 1024])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--out", default="results/bench/kernels.json")
+    args = ap.parse_args(argv)
+    print(format_rows([]))
+    run(args.batches, args.out, args.repeats)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,164 @@
+"""The ``grlsnam`` command line.
+
+    grlsnam demo [--out results/demo]                     physics demo (ring through a narrow gap)
+    grlsnam scene show FILE --out F.png [--path]          draw a scene (JSON or dungeon PNG)
+    grlsnam scene generate --generator NAME --seed N --out F.json [--family F]
+    grlsnam scene dungeon MAP.png --out F.json [--resolution 0.05]
+    grlsnam gradcheck [--json]                            tape gradients vs finite differences
+    grlsnam bench kernels [--batches ...] [--out F.json]  Warp vs torch kernel timings
+
+Bad input: one line on stderr and exit code 2, nothing written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .errors import GrlsnamInputError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _load_any_scene(path: str, resolution: float):
+    from .dungeon import load_dungeon
+    from .scene import load_scene
+
+    if path.lower().endswith(".png"):
+        return load_dungeon(path, resolution)
+    return load_scene(path)
+
+
+def cmd_demo(args) -> int:
+    from .demo import write_demo
+
+    summary = write_demo(args.out, steps=args.steps, progress=not args.quiet)
+    print(json.dumps(summary, indent=1))
+    print(f"wrote {Path(args.out) / 'rollout.png'}, {Path(args.out) / 'trace.png'}, {Path(args.out) / 'demo.json'}")
+    return 0
+
+
+def cmd_scene_show(args) -> int:
+    from .grid_path import feasible_path
+    from .render import scene_figure
+
+    scene = _load_any_scene(args.file, args.resolution)
+    path = None
+    if args.path:
+        p = feasible_path(scene, scene.robot.r_min, args.resolution)
+        path = None if p is None else p.points
+    out = scene_figure(scene, args.out, path=path)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_scene_generate(args) -> int:
+    from .families import FAMILIES
+    from .generators import generate
+
+    config = None
+    if args.family:
+        if args.family not in FAMILIES:
+            raise GrlsnamInputError("--family", args.family, f"unknown family; choose from {sorted(FAMILIES)}")
+        config = FAMILIES[args.family]["configs"].get(args.generator)
+    scene = generate(args.generator, args.seed, config)
+    out = scene.save(args.out)
+    print(f"wrote {out} ({len(scene.obstacles)} obstacles, feasible path {scene.meta['feasible_length']:.2f} m)")
+    return 0
+
+
+def cmd_scene_dungeon(args) -> int:
+    from .dungeon import load_dungeon
+
+    scene = load_dungeon(args.map, args.resolution)
+    out = scene.save(args.out)
+    print(f"wrote {out} and {Path(out).with_suffix('.png')}")
+    return 0
+
+
+def cmd_gradcheck(args) -> int:
+    from . import gradcheck
+
+    results = gradcheck.run_all()
+    if args.json:
+        print(json.dumps([r.as_dict() for r in results], indent=1))
+    else:
+        print(gradcheck.format_table(results))
+    return 0 if all(r.passed for r in results) else 1
+
+
+def cmd_bench_kernels(args) -> int:
+    from eval import bench_kernels
+
+    if any(b < 1 for b in args.batches):
+        raise GrlsnamInputError("--batches", args.batches, "batch sizes must be >= 1")
+    print(bench_kernels.format_rows([]))
+    bench_kernels.run(args.batches, args.out, args.repeats)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="grlsnam", description="GRL-SNAM on NVIDIA Warp")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("demo", help="physics demo: a ring squeezes through a gap narrower than its rest diameter")
+    p.add_argument("--out", default="results/demo")
+    p.add_argument("--steps", type=int, default=900)
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_demo)
+
+    scene = sub.add_parser("scene", help="draw, generate or convert scenes")
+    ssub = scene.add_subparsers(dest="scene_command", required=True, parser_class=_Parser)
+    p = ssub.add_parser("show", help="draw a scene JSON or dungeon PNG")
+    p.add_argument("file")
+    p.add_argument("--out", required=True)
+    p.add_argument("--resolution", type=float, default=0.05, help="m/px for dungeon PNGs and the path grid")
+    p.add_argument("--path", action="store_true", help="draw the shortest feasible path at minimum scale")
+    p.set_defaults(func=cmd_scene_show)
+    p = ssub.add_parser("generate", help="write a procedurally generated scene")
+    p.add_argument("--generator", required=True, choices=["gates", "clutter", "sine-corridor"])
+    p.add_argument("--seed", type=int, required=True)
+    p.add_argument("--family", help="use a family's generator settings (train, test-id, test-ood)")
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=cmd_scene_generate)
+    p = ssub.add_parser("dungeon", help="convert a dungeon map PNG to a scene JSON")
+    p.add_argument("map")
+    p.add_argument("--out", required=True)
+    p.add_argument("--resolution", type=float, default=0.05)
+    p.set_defaults(func=cmd_scene_dungeon)
+
+    p = sub.add_parser("gradcheck", help="tape gradients against finite differences (float64)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_gradcheck)
+
+    bench = sub.add_parser("bench", help="benchmarks")
+    bsub = bench.add_subparsers(dest="bench_command", required=True, parser_class=_Parser)
+    p = bsub.add_parser("kernels", help="Warp vs torch: one step and a 6-step forward+backward")
+    p.add_argument("--batches", type=int, nargs="+", default=[1, 16, 64, 256, 1024])
+    p.add_argument("--repeats", type=int, default=7)
+    p.add_argument("--out", default="results/bench/kernels.json")
+    p.set_defaults(func=cmd_bench_kernels)
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    if getattr(args, "steps", 1) is not None and getattr(args, "steps", 1) < 1:
+        print(f"grlsnam: error: --steps: must be >= 1 (got {args.steps})", file=sys.stderr)
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except GrlsnamInputError as exc:
+        print(f"grlsnam: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,122 @@
+"""Shortest paths on occupancy grids (8-connected, no corner cutting), via SciPy's Dijkstra.
+
+Shared by the scene generators (solvability checks) and the A* baselines / SPL references.
+A diagonal move is allowed only when both orthogonally adjacent cells are free, so a path
+never squeezes between two blocked cells that touch at a corner. "No path" is a ``None``
+result, never a fake one-point path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from .scene import Occupancy, Scene
+
+SQRT2 = float(np.sqrt(2.0))
+
+
+@dataclass
+class GridPath:
+    length: float               # metres
+    cells: np.ndarray           # (M, 2) integer (ix, iy)
+    points: np.ndarray          # (M, 2) world coordinates of the cell centres
+
+
+def clearance_map(occ: Occupancy, bounds_are_walls: bool = True) -> np.ndarray:
+    """Distance (m) from each cell centre to the nearest obstacle cell's boundary (0 inside obstacles).
+
+    With ``bounds_are_walls`` the grid border counts as an obstacle.
+    """
+    grid = occ.grid
+    if bounds_are_walls:
+        grid = np.pad(grid, 1, constant_values=True)
+    if not grid.any():
+        return np.full(occ.grid.shape, np.inf)
+    d = ndimage.distance_transform_edt(~grid) * occ.resolution - 0.5 * occ.resolution
+    d = np.maximum(d, 0.0)
+    d[grid] = 0.0
+    return d[1:-1, 1:-1] if bounds_are_walls else d
+
+
+def grid_graph(free: np.ndarray, cost: np.ndarray | None = None):
+    """Sparse 8-connected graph of free cells. Edge weight = step length (cells) times the mean of
+    the two cells' ``cost`` (1 where cost is None)."""
+    h, w = free.shape
+    idx = np.arange(h * w).reshape(h, w)
+    rows, cols, vals = [], [], []
+    c = np.ones((h, w)) if cost is None else cost
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):  # dy >= 0: each undirected edge once
+        ys, y2 = slice(0, h - dy), slice(dy, h)
+        xa, xb = (slice(0, w - dx), slice(dx, w)) if dx >= 0 else (slice(-dx, w), slice(0, w + dx))
+        ok = free[ys, xa] & free[y2, xb]
+        if dx != 0 and dy != 0:  # no corner cutting
+            ok &= free[ys, xb] & free[y2, xa]
+        step = SQRT2 if (dx and dy) else 1.0
+        a = idx[ys, xa][ok]
+        b = idx[y2, xb][ok]
+        wgt = step * 0.5 * (c[ys, xa][ok] + c[y2, xb][ok])
+        rows += [a, b]
+        cols += [b, a]
+        vals += [wgt, wgt]
+    rows = np.concatenate(rows)
+    cols = np.concatenate(cols)
+    vals = np.concatenate(vals)
+    return coo_matrix((vals, (rows, cols)), shape=(h * w, h * w)).tocsr()
+
+
+def world_to_cell(occ: Occupancy, p) -> tuple[int, int]:
+    ix, iy = np.floor((np.asarray(p, dtype=np.float64) - occ.origin) / occ.resolution).astype(int)
+    h, w = occ.grid.shape
+    return int(np.clip(ix, 0, w - 1)), int(np.clip(iy, 0, h - 1))
+
+
+def shortest_path(occ: Occupancy, start, goal, free: np.ndarray | None = None,
+                  cost: np.ndarray | None = None) -> GridPath | None:
+    """Shortest 8-connected path between the cells of two world points, or None if there is none.
+
+    ``free`` defaults to the unoccupied cells; ``cost`` (per cell, >= 1) multiplies edge lengths.
+    The returned length is the path's geometric length in metres (not its cost).
+    """
+    free = ~occ.grid if free is None else free
+    s = world_to_cell(occ, start)
+    g = world_to_cell(occ, goal)
+    if not (free[s[1], s[0]] and free[g[1], g[0]]):
+        return None
+    h, w = free.shape
+    graph = grid_graph(free, cost)
+    si, gi = s[1] * w + s[0], g[1] * w + g[0]
+    dist, pred = dijkstra(graph, indices=si, return_predecessors=True)
+    if not np.isfinite(dist[gi]):
+        return None
+    chain = [gi]
+    while chain[-1] != si:
+        chain.append(pred[chain[-1]])
+    chain = np.array(chain[::-1])
+    cells = np.stack([chain % w, chain // w], axis=1)
+    steps = np.abs(np.diff(cells, axis=0)).sum(axis=1)
+    length = float(np.sum(np.where(steps == 2, SQRT2, 1.0)) * occ.resolution)
+    points = occ.origin + (cells + 0.5) * occ.resolution
+    return GridPath(length, cells, points)
+
+
+def feasible_path(scene: Scene, radius: float, resolution: float = 0.05) -> GridPath | None:
+    """Shortest path for a disc of ``radius`` on the true map (cells with clearance >= radius)."""
+    occ = scene.occupancy_grid(resolution)
+    free = clearance_map(occ) >= radius
+    return shortest_path(occ, scene.start, scene.goal, free=free)
+
+
+def segment_clear(scene: Scene, a, b, radius: float, step: float = 0.02) -> bool:
+    """True when a disc of ``radius`` swept along the segment a-b touches no true obstacle or wall."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    n = max(2, int(np.ceil(np.linalg.norm(b - a) / step)) + 1)
+    pts = a + np.linspace(0, 1, n)[:, None] * (b - a)
+    d, _ = scene.signed_distance(pts) if (len(scene.obstacles) or scene.occupancy is not None) else (np.full(n, np.inf), None)
+    lo, hi = scene.bounds[:2], scene.bounds[2:]
+    wall = np.minimum((pts - lo).min(axis=1), (hi - pts).min(axis=1))
+    return bool(np.all(np.minimum(d, wall) >= radius))

@@ -1,0 +1,544 @@
+"""The hyperelastic ring in Warp: model constants, batched worlds, states and T-step rollouts.
+
+Model/state/control split (as in Newton): :class:`RingModel` holds immutable constants and
+basis tables; :class:`RingState` one time step of (o, theta, s, psi) and their momenta;
+:class:`RingControls` the per-robot energy weights (beta, lambda, alpha_k, alpha_raster),
+friction mu, port u and goal; :class:`RingWorld` each robot's obstacles (padded circles plus
+an optional raster SDF). :class:`RingRollout` preallocates one state per step so a
+``wp.Tape`` can differentiate a loss of the trajectory (DESIGN.md: never reuse buffers).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import types
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+import warp_kernels  # noqa: F401  (initialises Warp)
+from warp_kernels import types as wt
+from warp_kernels.bspline import bspline_basis_kernel, ring_geometry_kernel
+from warp_kernels.distance import min_clearance_kernel, raster_distance_kernel
+from warp_kernels.generalized_force import generalized_force_kernel
+from warp_kernels.integrator import symplectic_euler_kernel
+from warp_kernels.ipc_barrier import ipc_barrier_kernel
+from warp_kernels.ring_energy import ring_energy_kernel, ring_sums_kernel
+
+from .errors import GrlsnamInputError
+
+DTYPES = {"float32": wp.float32, "float64": wp.float64}
+NP_DTYPES = {wp.float32: np.float32, wp.float64: np.float64}
+
+
+@dataclass(frozen=True)
+class RingParams:
+    """Constants of the ring robot; defaults from the paper (App. C, E) and DESIGN.md."""
+
+    n_ctrl: int = 20
+    n_samples: int = 64
+    rest_radius: float = 0.35
+    s_min: float = 0.5
+    s_max: float = 1.5
+    dhat: float = 0.5
+    barrier_dc: float = 0.01
+    k_bulk: float = 1.5
+    area_alpha: float = 0.25
+    area_beta: float = 2.5
+    k_smooth: float = 0.002
+    k_stretch: float = 0.5
+    k_target: float = 1.0
+    soft_kappa: float = 50.0
+    soft_dclip: float = 1.0
+    soft_dcap: float = 1.0
+    mass_center: float = 1.5
+    inertia: float = 0.6
+    mass_scale: float = 0.5
+    mass_shape: float = 0.3
+    gamma_center: float = 4.0
+    gamma_theta: float = 1.6
+    gamma_scale: float = 2.0
+    gamma_shape: float = 2.0
+    contact_mu: float = 0.1
+    dt: float = 0.03
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if not np.isfinite(v):
+                raise GrlsnamInputError(f"robot.{f.name}", v, "must be finite")
+        if self.n_ctrl < 4:
+            raise GrlsnamInputError("robot.n_ctrl", self.n_ctrl, "needs at least 4 control points")
+        if self.n_samples < self.n_ctrl:
+            raise GrlsnamInputError("robot.n_samples", self.n_samples, "must be at least n_ctrl")
+        for name in ("rest_radius", "dhat", "dt", "mass_center", "inertia", "mass_scale", "mass_shape", "soft_kappa"):
+            if getattr(self, name) <= 0:
+                raise GrlsnamInputError(f"robot.{name}", getattr(self, name), "must be > 0")
+        if not 0 < self.s_min <= 1.0 <= self.s_max:
+            raise GrlsnamInputError("robot.s_min", self.s_min, "need 0 < s_min <= 1 <= s_max")
+
+    @property
+    def shrink(self) -> float:
+        """Radius of the undeformed B-spline at its knots over the control radius: (2 + cos(2 pi/n)) / 3."""
+        return (2.0 + np.cos(2.0 * np.pi / self.n_ctrl)) / 3.0
+
+    @property
+    def r_min(self) -> float:
+        """Ring radius at minimum scale (the radius the planners must clear)."""
+        return self.s_min * self.rest_radius
+
+
+class RingModel:
+    """Immutable constants and basis tables of one :class:`RingParams` in one scalar type."""
+
+    def __init__(self, params: RingParams = RingParams(), dtype=wp.float32):
+        self.params = params
+        self.dtype = DTYPES.get(dtype, dtype)
+        self.vec = wt.VEC2[self.dtype]
+        self.np_dtype = NP_DTYPES[self.dtype]
+        n, k = params.n_ctrl, params.n_samples
+        self.weights = wp.zeros((k, 4), dtype=self.dtype)
+        self.dweights = wp.zeros((k, 4), dtype=self.dtype)
+        self.ddweights = wp.zeros((k, 4), dtype=self.dtype)
+        self.first = wp.zeros(k, dtype=wp.int32)
+        wp.launch(bspline_basis_kernel, dim=k, inputs=[n, k, self.dtype(1.0)],
+                  outputs=[self.weights, self.dweights, self.ddweights, self.first])
+        ang = 2.0 * np.pi * np.arange(n) / n
+        rest = params.rest_radius * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        self.rest_np = rest
+        self.rest = wp.array(rest, dtype=self.vec)
+        # rest-shape references from the dense basis (float64 in numpy)
+        dense = [self.dense_basis(w) for w in (self.weights, self.dweights, self.ddweights)]
+        a, a1, a2 = (m @ rest for m in dense)
+        self.l_ref_np = np.linalg.norm(a1, axis=1)
+        self.kappa_ref_np = (a1[:, 0] * a2[:, 1] - a1[:, 1] * a2[:, 0]) / self.l_ref_np**3
+        self.a_ref = 0.5 * float(np.sum(a[:, 0] * np.roll(a[:, 1], -1) - a[:, 1] * np.roll(a[:, 0], -1)))
+        self.l_ref = wp.array(self.l_ref_np, dtype=self.dtype)
+        self.kappa_ref = wp.array(self.kappa_ref_np, dtype=self.dtype)
+        values = dict(
+            dhat=params.dhat, k_bulk=params.k_bulk, area_alpha=params.area_alpha,
+            area_beta=params.area_beta, a_ref=self.a_ref, k_smooth=params.k_smooth,
+            k_stretch=params.k_stretch, k_target=params.k_target, soft_kappa=params.soft_kappa,
+            soft_dclip=params.soft_dclip, soft_dcap=params.soft_dcap,
+            mass_center=params.mass_center, inertia=params.inertia, mass_scale=params.mass_scale,
+            mass_shape=params.mass_shape, gamma_center=params.gamma_center,
+            gamma_theta=params.gamma_theta, gamma_scale=params.gamma_scale,
+            gamma_shape=params.gamma_shape, contact_mu=params.contact_mu, dt=params.dt,
+            s_min=params.s_min, s_max=params.s_max, barrier_dc=params.barrier_dc,
+        )
+        self.model = wp.array([values[f] for f in wt.MODEL_FIELDS], dtype=self.dtype)
+        k = self.kernels = types.SimpleNamespace()
+        k.sums = wt.concrete(ring_sums_kernel, self.dtype)
+        k.energy = wt.concrete(ring_energy_kernel, self.dtype)
+        k.forces = wt.concrete(generalized_force_kernel, self.dtype)
+        k.euler = wt.concrete(symplectic_euler_kernel, self.dtype)
+        k.geometry = wt.concrete(ring_geometry_kernel, self.dtype)
+        k.clearance = wt.concrete(min_clearance_kernel, self.dtype)
+
+    def dense_basis(self, table) -> np.ndarray:
+        """The (K x n_ctrl) matrix of a (K x 4) basis table."""
+        k, n = self.params.n_samples, self.params.n_ctrl
+        out = np.zeros((k, n))
+        w = table.numpy().astype(np.float64)
+        first = self.first.numpy()
+        for m in range(4):
+            np.add.at(out, (np.arange(k), (first + m) % n), w[:, m])
+        return out
+
+    @property
+    def geometry_args(self):
+        return [self.rest, self.weights, self.dweights, self.ddweights, self.first, self.l_ref, self.kappa_ref]
+
+
+@functools.lru_cache(maxsize=16)
+def cached_model(params: RingParams = RingParams(), dtype: str = "float32") -> RingModel:
+    return RingModel(params, DTYPES[dtype])
+
+
+# ----------------------------------------------------------------------------- state
+STATE_FIELDS = ("center", "theta", "scale", "psi", "p_center", "p_theta", "p_scale", "p_psi")
+
+
+@dataclass
+class RingState:
+    """One time step of B rings: q = (o, theta, s, psi) and p (Warp arrays)."""
+
+    center: wp.array
+    theta: wp.array
+    scale: wp.array
+    psi: wp.array
+    p_center: wp.array
+    p_theta: wp.array
+    p_scale: wp.array
+    p_psi: wp.array
+
+    @classmethod
+    def zeros(cls, model: RingModel, batch: int, requires_grad: bool = False) -> "RingState":
+        n, T, V = model.params.n_ctrl, model.dtype, model.vec
+        kw = dict(requires_grad=requires_grad)
+        return cls(
+            wp.zeros(batch, dtype=V, **kw), wp.zeros(batch, dtype=T, **kw),
+            wp.ones(batch, dtype=T, **kw) if not requires_grad else wp.array(np.ones(batch), dtype=T, **kw),
+            wp.zeros((batch, n), dtype=V, **kw), wp.zeros(batch, dtype=V, **kw),
+            wp.zeros(batch, dtype=T, **kw), wp.zeros(batch, dtype=T, **kw),
+            wp.zeros((batch, n), dtype=V, **kw),
+        )
+
+    @property
+    def arrays(self):
+        return [getattr(self, f) for f in STATE_FIELDS]
+
+    def assign(self, **values):
+        """Copy numpy values into the named fields (shapes must match)."""
+        for name, value in values.items():
+            arr = getattr(self, name)
+            arr.assign(np.asarray(value, dtype=np.float64).reshape(arr.numpy().shape).astype(arr.numpy().dtype))
+        return self
+
+    def copy_from(self, other: "RingState"):
+        for a, b in zip(self.arrays, other.arrays):
+            wp.copy(a, b)
+
+    def numpy(self) -> dict:
+        return {f: getattr(self, f).numpy().copy() for f in STATE_FIELDS}
+
+
+@dataclass
+class RingControls:
+    """Per-robot energy weights and inputs of eq. 45/46: x_g, beta, lambda, alpha_k, mu, u_f."""
+
+    goal: wp.array
+    beta: wp.array
+    lam: wp.array
+    alpha: wp.array
+    alpha_raster: wp.array
+    mu: wp.array
+    port: wp.array
+    active: wp.array
+
+    @classmethod
+    def constant(cls, model: RingModel, batch: int, n_obstacles: int, goal=(0.0, 0.0), beta=2.0,
+                 lam=1.0, alpha=1.5, mu=0.1, port=(0.0, 0.0), requires_grad=False) -> "RingControls":
+        """The constant meta-policy of paper E.2 (beta 2.0, lambda 1.0, alpha 1.5, mu 0.1, u_f 0)."""
+        T, V = model.dtype, model.vec
+        kw = dict(requires_grad=requires_grad)
+        col = lambda v: np.broadcast_to(np.asarray(v, dtype=np.float64), (batch,)).copy()
+        vec = lambda v: np.broadcast_to(np.asarray(v, dtype=np.float64), (batch, 2)).copy()
+        return cls(
+            goal=wp.array(vec(goal), dtype=V, **kw),
+            beta=wp.array(col(beta), dtype=T, **kw),
+            lam=wp.array(col(lam), dtype=T, **kw),
+            alpha=wp.array(np.broadcast_to(np.asarray(alpha, dtype=np.float64), (batch, max(n_obstacles, 1))).copy(), dtype=T, **kw),
+            alpha_raster=wp.array(col(alpha), dtype=T, **kw),
+            mu=wp.array(col(mu), dtype=T, **kw),
+            port=wp.array(vec(port), dtype=V, **kw),
+            active=wp.array(np.ones(batch, dtype=np.int32), dtype=wp.int32),
+        )
+
+    @property
+    def arrays(self):
+        return [self.goal, self.beta, self.lam, self.alpha, self.alpha_raster, self.mu, self.port]
+
+
+@dataclass
+class RingWorld:
+    """Each robot's obstacles: up to N circles (padded, with a count) and an optional raster SDF."""
+
+    obs_center: wp.array
+    obs_radius: wp.array
+    obs_count: wp.array
+    sdf: wp.array
+    raster_id: wp.array
+    raster_origin: wp.array
+    raster_res: wp.array
+
+    @classmethod
+    def build(cls, model: RingModel, circles: list, rasters: list | None = None, raster_ids=None) -> "RingWorld":
+        """``circles[b]`` is an (n_b, 3) array of (cx, cy, r); ``rasters`` a list of
+        ``(sdf[H, W], origin(x0, y0), resolution)`` and ``raster_ids[b]`` an index or -1."""
+        batch = len(circles)
+        circles = [np.asarray(c, dtype=np.float64).reshape(-1, 3) for c in circles]
+        n_max = max([1] + [len(c) for c in circles])
+        centers = np.zeros((batch, n_max, 2))
+        radii = np.ones((batch, n_max))
+        counts = np.zeros(batch, dtype=np.int32)
+        for b, c in enumerate(circles):
+            counts[b] = len(c)
+            centers[b, : len(c)] = c[:, :2]
+            radii[b, : len(c)] = c[:, 2]
+        rasters = rasters or []
+        if rasters:
+            h = max(r[0].shape[0] for r in rasters)
+            w = max(r[0].shape[1] for r in rasters)
+            stack = np.zeros((len(rasters), h, w))
+            for i, (sdf, _, _) in enumerate(rasters):
+                stack[i] = np.pad(sdf, ((0, h - sdf.shape[0]), (0, w - sdf.shape[1])), mode="edge")
+            origins = np.array([r[1] for r in rasters], dtype=np.float64).reshape(-1, 2)
+            res = np.array([r[2] for r in rasters], dtype=np.float64)
+        else:
+            stack, origins, res = np.ones((1, 2, 2)), np.zeros((1, 2)), np.ones(1)
+        ids = np.full(batch, -1, dtype=np.int32) if raster_ids is None else np.asarray(raster_ids, dtype=np.int32)
+        T, V = model.dtype, model.vec
+        return cls(
+            wp.array(centers, dtype=V), wp.array(radii, dtype=T), wp.array(counts, dtype=wp.int32),
+            wp.array(stack, dtype=T), wp.array(ids, dtype=wp.int32), wp.array(origins, dtype=V),
+            wp.array(res, dtype=T),
+        )
+
+    @property
+    def batch(self) -> int:
+        return self.obs_count.shape[0]
+
+    @property
+    def n_max(self) -> int:
+        return self.obs_center.shape[1]
+
+    def contact_args(self, controls: RingControls):
+        return [self.obs_center, self.obs_radius, self.obs_count, controls.alpha, controls.alpha_raster,
+                self.sdf, self.raster_id, self.raster_origin, self.raster_res]
+
+
+@dataclass
+class StepScratch:
+    """Per-step accumulators (one set per step inside a recorded rollout)."""
+
+    area: wp.array
+    soft_sum: wp.array
+    u_barrier: wp.array
+    e_smooth: wp.array
+    e_stretch: wp.array
+    f_center: wp.array
+    f_theta: wp.array
+    f_scale: wp.array
+    f_psi: wp.array
+
+    @classmethod
+    def zeros(cls, model: RingModel, batch: int, requires_grad: bool = False) -> "StepScratch":
+        T, V, n = model.dtype, model.vec, model.params.n_ctrl
+        kw = dict(requires_grad=requires_grad)
+        return cls(*(wp.zeros(batch, dtype=T, **kw) for _ in range(5)), wp.zeros(batch, dtype=V, **kw),
+                   wp.zeros(batch, dtype=T, **kw), wp.zeros(batch, dtype=T, **kw),
+                   wp.zeros((batch, n), dtype=V, **kw))
+
+    @property
+    def sums(self):
+        return [self.area, self.soft_sum, self.u_barrier, self.e_smooth, self.e_stretch]
+
+    @property
+    def forces(self):
+        return [self.f_center, self.f_theta, self.f_scale, self.f_psi]
+
+    def zero(self):
+        for a in self.sums + self.forces:
+            a.zero_()
+
+
+def _sums_args(model, world, state, controls, scratch, energy_terms):
+    return dict(kernel=model.kernels.sums, dim=(world.batch, model.params.n_samples),
+                inputs=[model.model, *model.geometry_args, state.center, state.theta, state.scale, state.psi,
+                        *world.contact_args(controls)],
+                outputs=scratch.sums + [int(energy_terms)])
+
+
+def _forces_args(model, world, state, controls, scratch):
+    return dict(kernel=model.kernels.forces, dim=(world.batch, model.params.n_samples),
+                inputs=[model.model, *model.geometry_args, *state.arrays, *world.contact_args(controls),
+                        controls.goal, controls.beta, controls.lam, scratch.area, scratch.soft_sum],
+                outputs=scratch.forces)
+
+
+def _euler_args(model, world, state, controls, scratch, out, numerical):
+    return dict(kernel=model.kernels.euler, dim=world.batch,
+                inputs=[model.model, *state.arrays, *scratch.forces, controls.mu, controls.port, controls.active],
+                outputs=[*out.arrays, numerical])
+
+
+def launch_sums(model: RingModel, world: RingWorld, state: RingState, controls: RingControls, scratch: StepScratch,
+                energy_terms: bool = True):
+    """Per-sample sums of one state (area, soft clearance; with ``energy_terms`` also barrier, smooth, stretch)."""
+    wp.launch(**_sums_args(model, world, state, controls, scratch, energy_terms))
+
+
+def launch_forces(model: RingModel, world: RingWorld, state: RingState, controls: RingControls, scratch: StepScratch):
+    """Generalized forces of one state (eqs. 42-44); needs :func:`launch_sums` first."""
+    wp.launch(**_forces_args(model, world, state, controls, scratch))
+
+
+def launch_step(model: RingModel, world: RingWorld, state: RingState, controls: RingControls,
+                scratch: StepScratch, out: RingState, numerical: wp.array):
+    """One symplectic Euler step ``state -> out`` (3 launches); ``scratch`` must be zeroed."""
+    launch_sums(model, world, state, controls, scratch, energy_terms=False)
+    launch_forces(model, world, state, controls, scratch)
+    wp.launch(**_euler_args(model, world, state, controls, scratch, out, numerical))
+
+
+def launch_energy(model: RingModel, world: RingWorld, state: RingState, controls: RingControls,
+                  scratch: StepScratch, energies: wp.array):
+    """Energy report (B, N_ENERGY) of a state; ``scratch`` must be zeroed."""
+    launch_sums(model, world, state, controls, scratch, energy_terms=True)
+    wp.launch(model.kernels.energy, dim=world.batch,
+              inputs=[model.model, *state.arrays, controls.goal, controls.beta, controls.lam, *scratch.sums],
+              outputs=[energies])
+
+
+class RingRollout:
+    """A T-step rollout of B rings with one preallocated state (and scratch) per step.
+
+    ``run()`` records on ``self.tape`` when ``requires_grad``; gradients of any loss of
+    ``self.states`` with respect to the initial state and the controls follow from
+    ``self.tape.backward``.
+    """
+
+    def __init__(self, model: RingModel, world: RingWorld, controls: RingControls, horizon: int,
+                 requires_grad: bool = False):
+        if horizon < 1:
+            raise GrlsnamInputError("horizon", horizon, "must be >= 1")
+        self.model, self.world, self.controls, self.horizon = model, world, controls, horizon
+        self.requires_grad = requires_grad
+        b = world.batch
+        self.states = [RingState.zeros(model, b, requires_grad) for _ in range(horizon + 1)]
+        self.scratch = [StepScratch.zeros(model, b, requires_grad) for _ in range(horizon)]
+        self.numerical = wp.zeros(b, dtype=wp.int32)
+        self.tape = wp.Tape() if requires_grad else None
+
+    @property
+    def initial(self) -> RingState:
+        return self.states[0]
+
+    def run(self):
+        for s in self.scratch:
+            s.zero()
+        for st in self.states[1:]:
+            for a in st.arrays:
+                a.zero_()
+        self.numerical.zero_()
+        if self.tape is not None:
+            self.tape.reset()
+            with self.tape:
+                self._steps()
+        else:
+            self._steps()
+        return self.states
+
+    def _steps(self):
+        for t in range(self.horizon):
+            launch_step(self.model, self.world, self.states[t], self.controls, self.scratch[t],
+                        self.states[t + 1], self.numerical)
+
+
+class RingSimulator:
+    """Forward-only stepping (no tape) for long runs: two states in turn, one scratch, and the
+    launches of both directions recorded once (``record_cmd``) so a step costs little Python.
+
+    The recorded launches hold the array pointers: change controls and world in place
+    (``assign``), never by rebinding their arrays.
+    """
+
+    def __init__(self, model: RingModel, world: RingWorld, controls: RingControls):
+        self.model, self.world, self.controls = model, world, controls
+        self._states = [RingState.zeros(model, world.batch), RingState.zeros(model, world.batch)]
+        self._current = 0
+        self.scratch = StepScratch.zeros(model, world.batch)
+        self.numerical = wp.zeros(world.batch, dtype=wp.int32)
+        self._cmds = []
+        for src, dst in ((0, 1), (1, 0)):
+            a, b = self._states[src], self._states[dst]
+            self._cmds.append([
+                wp.launch(**_sums_args(model, world, a, controls, self.scratch, False), record_cmd=True),
+                wp.launch(**_forces_args(model, world, a, controls, self.scratch), record_cmd=True),
+                wp.launch(**_euler_args(model, world, a, controls, self.scratch, b, self.numerical), record_cmd=True),
+            ])
+
+    @property
+    def state(self) -> RingState:
+        return self._states[self._current]
+
+    def step(self, n: int = 1) -> RingState:
+        for _ in range(n):
+            self.scratch.zero()
+            for cmd in self._cmds[self._current]:
+                cmd.launch()
+            self._current = 1 - self._current
+        return self.state
+
+
+# ----------------------------------------------------------------------------- numpy API
+def _single_state(model: RingModel, center, theta, scale, shape_offsets, requires_grad=False) -> RingState:
+    st = RingState.zeros(model, 1, requires_grad)
+    st.assign(center=np.asarray(center, dtype=np.float64).reshape(1, 2), theta=[theta], scale=[scale])
+    if shape_offsets is not None:
+        psi = np.asarray(shape_offsets, dtype=np.float64)
+        if psi.shape != (model.params.n_ctrl, 2):
+            raise GrlsnamInputError("shape_offsets", psi.shape, f"must have shape ({model.params.n_ctrl}, 2)")
+        st.assign(psi=psi.reshape(1, -1, 2))
+    return st
+
+
+def ipc_barrier(d, dhat: float = 0.5, barrier_dc: float = 0.01):
+    """b(d) and b'(d) of eq. 39 (with the C2 continuation below d_c = barrier_dc * dhat), float64."""
+    d = np.asarray(d, dtype=np.float64)
+    flat = wp.array(d.ravel(), dtype=wp.float64)
+    e = wp.zeros_like(flat)
+    g = wp.zeros_like(flat)
+    wp.launch(ipc_barrier_kernel, dim=flat.shape[0], inputs=[flat, wp.float64(dhat), wp.float64(barrier_dc * dhat)],
+              outputs=[e, g])
+    return e.numpy().reshape(d.shape), g.numpy().reshape(d.shape)
+
+
+def ring_samples(center, theta: float, scale: float, shape_offsets=None, n_ctrl: int = 20, K: int = 64,
+                 rest_radius: float = 0.35) -> np.ndarray:
+    """World positions X_j (K, 2) of one ring (eq. 36 with shape offsets psi)."""
+    model = cached_model(RingParams(n_ctrl=n_ctrl, n_samples=K, rest_radius=rest_radius), "float64")
+    st = _single_state(model, center, theta, scale, shape_offsets)
+    pts = wp.zeros((1, K), dtype=model.vec)
+    tan = wp.zeros((1, K), dtype=model.vec)
+    wp.launch(model.kernels.geometry, dim=(1, K),
+              inputs=[model.rest, model.weights, model.dweights, model.ddweights, model.first,
+                      st.center, st.theta, st.scale, st.psi], outputs=[pts, tan])
+    return pts.numpy()[0]
+
+
+def batch_ring_samples(model: RingModel, state: RingState) -> np.ndarray:
+    """World samples (B, K, 2) of a batched state."""
+    b, k = state.center.shape[0], model.params.n_samples
+    pts = wp.zeros((b, k), dtype=model.vec)
+    tan = wp.zeros((b, k), dtype=model.vec)
+    wp.launch(model.kernels.geometry, dim=(b, k),
+              inputs=[model.rest, model.weights, model.dweights, model.ddweights, model.first,
+                      state.center, state.theta, state.scale, state.psi], outputs=[pts, tan])
+    return pts.numpy()
+
+
+def min_clearance(model: RingModel, world: RingWorld, state: RingState, cap: float = 1e3) -> np.ndarray:
+    """Hard minimum clearance min_jk d_jk (B,) of the ring samples (Algorithm 1 line 4)."""
+    out = wp.zeros(world.batch, dtype=model.dtype)
+    wp.launch(model.kernels.clearance, dim=world.batch,
+              inputs=[model.rest, model.weights, model.dweights, model.ddweights, model.first,
+                      state.center, state.theta, state.scale, state.psi, world.obs_center, world.obs_radius,
+                      world.obs_count, world.sdf, world.raster_id, world.raster_origin, world.raster_res,
+                      model.dtype(cap)], outputs=[out])
+    return out.numpy()
+
+
+def energies(model: RingModel, world: RingWorld, state: RingState, controls: RingControls) -> dict:
+    """Energy report of a batched state as a dict of (B,) numpy arrays (names in ENERGY_FIELDS)."""
+    scratch = StepScratch.zeros(model, world.batch)
+    out = wp.zeros((world.batch, wt.N_ENERGY), dtype=model.dtype)
+    launch_energy(model, world, state, controls, scratch, out)
+    e = out.numpy()
+    return {name: e[:, i].copy() for i, name in enumerate(wt.ENERGY_FIELDS)}
+
+
+def raster_sdf_at(sdf: np.ndarray, origin, resolution: float, points) -> tuple[np.ndarray, np.ndarray]:
+    """Bilinear raster SDF and its gradient at points (M, 2), exactly as the kernels see it."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    grid = wp.array(np.asarray(sdf, dtype=np.float64)[None], dtype=wp.float64)
+    p = wp.array(pts, dtype=wp.vec2d)
+    d = wp.zeros(len(pts), dtype=wp.float64)
+    g = wp.zeros(len(pts), dtype=wp.vec2d)
+    wp.launch(raster_distance_kernel, dim=len(pts),
+              inputs=[grid, 0, wp.vec2d(*np.asarray(origin, dtype=np.float64)), wp.float64(resolution), p],
+              outputs=[d, g])
+    return d.numpy(), g.numpy()

@@ -1,0 +1,61 @@
+"""Matplotlib figures of scenes and ring rollouts (Agg backend, PNG output)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.collections import PatchCollection  # noqa: E402
+from matplotlib.patches import Circle, Rectangle  # noqa: E402
+
+from .scene import Scene  # noqa: E402
+
+
+def draw_scene(ax, scene: Scene, obstacle_color="0.35", path=None, ring_start=True):
+    x0, y0, x1, y1 = scene.bounds
+    ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, lw=1.5, ec="k"))
+    if scene.occupancy is not None:
+        occ = scene.occupancy
+        ex = occ.extent
+        ax.imshow(occ.grid, origin="lower", extent=(ex[0], ex[2], ex[1], ex[3]), cmap="Greys",
+                  vmin=0, vmax=1.4, interpolation="nearest")
+    if len(scene.obstacles):
+        patches = [Circle((x, y), r) for x, y, r in scene.obstacles]
+        ax.add_collection(PatchCollection(patches, fc=obstacle_color, ec="none", alpha=0.9))
+    if path is not None:
+        p = np.asarray(path)
+        ax.plot(p[:, 0], p[:, 1], "-", color="tab:blue", lw=1.2, label="path")
+    if ring_start:
+        ax.add_patch(Circle(scene.start, scene.robot.rest_radius, fill=False, ec="tab:green", lw=1.2, ls="--"))
+    ax.plot(*scene.start, "o", color="tab:green", ms=6, label="start")
+    ax.plot(*scene.goal, "*", color="tab:red", ms=12, label="goal")
+    ax.set_xlim(x0 - 0.1, x1 + 0.1)
+    ax.set_ylim(y0 - 0.1, y1 + 0.1)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+
+
+def save_figure(fig, out) -> Path:
+    """Save atomically (write a temporary file, then rename)."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.stem + ".tmp" + out.suffix)
+    fig.savefig(tmp, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    os.replace(tmp, out)
+    return out
+
+
+def scene_figure(scene: Scene, out, path=None, title=None) -> Path:
+    w, h = scene.size
+    fig, ax = plt.subplots(figsize=(min(14, 1.2 * w + 1.5), min(10, 1.2 * h + 1.0)))
+    draw_scene(ax, scene, path=path)
+    ax.set_title(title or scene.name)
+    ax.legend(loc="upper right", fontsize=8)
+    return save_figure(fig, out)

@@ -1,0 +1,16 @@
+"""The kernel benchmark runs and reports every field (no timing assertions: machines are noisy)."""
+
+import json
+
+from eval import bench_kernels
+
+
+def test_bench_reports_fields(tmp_path):
+    out = tmp_path / "k.json"
+    rows = bench_kernels.run(batches=(2,), out=str(out), repeats=1)
+    data = json.loads(out.read_text())
+    assert data["rows"] == rows and data["meta"]["horizon"] == 6
+    row = rows[0]
+    for key in ("warp_step_s", "warp_step_recorded_s", "torch_step_s", "warp_rollout_fwd_bwd_s",
+                "torch_rollout_fwd_bwd_s", "warp_backward_over_forward"):
+        assert row[key] > 0, key

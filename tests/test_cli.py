@@ -1,0 +1,74 @@
+"""The CLI as a user runs it: outputs written, bad input gives one line and exit 2, nothing written."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from .conftest import DATA
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "grlsnam", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_generate_then_show(tmp_path):
+    out = tmp_path / "g.json"
+    r = run("scene", "generate", "--generator", "clutter", "--seed", "4", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert json.loads(out.read_text())["format"] == "grlsnam-scene/1"
+    png = tmp_path / "g.png"
+    r = run("scene", "show", str(out), "--out", str(png), "--path")
+    assert r.returncode == 0, r.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_dungeon_convert(tmp_path):
+    out = tmp_path / "d.json"
+    r = run("scene", "dungeon", str(DATA / "dungeon" / "3.png"), "--out", str(out), "--resolution", "0.1")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(out.read_text())
+    assert d["occupancy"]["png"] == "d.png" and (tmp_path / "d.png").exists()
+    assert d["bounds"] == [0.0, 0.0, 64.0, 48.0]
+
+
+@pytest.mark.parametrize("args, field", [
+    (["scene", "generate", "--generator", "gates", "--seed", "-1"], "seed"),
+    (["scene", "show", "MISSING.json"], "scene"),
+    (["scene", "dungeon", str(DATA / "dungeon" / "1.png"), "--resolution", "-2"], "resolution"),
+])
+def test_bad_input_one_line_exit_2_nothing_written(tmp_path, args, field):
+    out = tmp_path / "out.file"
+    r = run(*args, "--out", str(out))
+    assert r.returncode == 2
+    lines = [l for l in r.stderr.splitlines() if l.strip()]
+    assert len(lines) == 1 and field in lines[0], r.stderr
+    assert not out.exists()
+
+
+def test_bad_scene_file_exit_2(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"format": "grlsnam-scene/1", "name": "x", "bounds": [0, 0, 1, 1],
+                               "start": [0.5, 0.5], "goal": [0.8, 0.8],
+                               "obstacles": [{"center": [0.2, 0.2], "radius": -1}]}))
+    r = run("scene", "show", str(bad), "--out", str(tmp_path / "x.png"))
+    assert r.returncode == 2 and "obstacles[0].radius" in r.stderr
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_demo_writes_pictures(tmp_path):
+    r = run("demo", "--out", str(tmp_path / "demo"), "--steps", "450", "--quiet")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads((tmp_path / "demo" / "demo.json").read_text())
+    assert summary["passed_gap"] and summary["min_clearance"] > 0
+    for name in ("rollout.png", "trace.png"):
+        assert (tmp_path / "demo" / name).stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_gradcheck_command_passes():
+    r = run("gradcheck", "--json")
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = json.loads(r.stdout)
+    assert len(rows) >= 14 and all(row["passed"] for row in rows)

@@ -1,0 +1,109 @@
+"""Symplectic Euler dynamics: dissipation, bounds, robustness, determinism, the squeeze demo."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from grlsnam import physics as ph
+from grlsnam.demo import doorway_scene, run_squeeze
+
+
+def _free_world(model, batch=1):
+    return ph.RingWorld.build(model, [np.zeros((0, 3))] * batch)
+
+
+def test_hamiltonian_decreases_without_port():
+    model = ph.RingModel(ph.RingParams(), wp.float64)
+    world = ph.RingWorld.build(model, [np.array([[0.9, 0.3, 0.25], [-0.2, -0.9, 0.3]])])
+    ctrl = ph.RingControls.constant(model, 1, world.n_max, goal=(0.4, 0.1))
+    sim = ph.RingSimulator(model, world, ctrl)
+    rng = np.random.default_rng(0)
+    sim.state.assign(p_center=[[0.6, -0.3]], p_theta=[0.2], p_scale=[0.1], psi=rng.normal(0, 0.01, (1, 20, 2)))
+    h = []
+    for _ in range(300):
+        h.append(ph.energies(model, world, sim.state, ctrl)["hamiltonian"][0])
+        sim.step()
+    h = np.array(h)
+    assert h[-1] < 0.5 * h[0]
+    assert np.max(np.diff(h)) < 1e-3 * h[0], "discrete H may wiggle, but not grow"
+
+
+def test_scale_stays_within_bounds_and_state_finite_under_violent_input():
+    model = ph.RingModel(ph.RingParams())
+    world = ph.RingWorld.build(model, [np.array([[0.0, 0.0, 0.3]]), np.array([[0.3, 0.0, 0.5]])])
+    ctrl = ph.RingControls.constant(model, 2, world.n_max, goal=(50.0, 0.0), beta=50.0)
+    sim = ph.RingSimulator(model, world, ctrl)
+    sim.state.assign(p_scale=[-40.0, 40.0], p_center=[[100.0, 0.0], [-100.0, 5.0]])  # start deep inside obstacles
+    for _ in range(200):
+        st = sim.step()
+        s = st.scale.numpy()
+        assert np.all(s >= 0.5 - 1e-6) and np.all(s <= 1.5 + 1e-6)
+        for arr in st.arrays:
+            assert np.all(np.isfinite(arr.numpy()))
+
+
+def test_non_finite_input_is_counted_not_propagated():
+    model = ph.RingModel(ph.RingParams())
+    world = _free_world(model, 2)
+    ctrl = ph.RingControls.constant(model, 2, world.n_max)
+    ctrl.port.assign(np.array([[np.inf, 0.0], [0.0, 0.0]]))
+    sim = ph.RingSimulator(model, world, ctrl)
+    before = sim.state.numpy()
+    sim.step(3)
+    after = sim.state.numpy()
+    assert sim.numerical.numpy().tolist() == [1, 0]
+    assert np.array_equal(after["center"][0], before["center"][0])
+    for arr in after.values():
+        assert np.all(np.isfinite(arr))
+
+
+def test_inactive_robots_are_frozen():
+    model = ph.RingModel(ph.RingParams())
+    world = _free_world(model, 2)
+    ctrl = ph.RingControls.constant(model, 2, world.n_max, goal=(1.0, 1.0))
+    ctrl.active.assign(np.array([1, 0], dtype=np.int32))
+    sim = ph.RingSimulator(model, world, ctrl)
+    sim.step(20)
+    c = sim.state.center.numpy()
+    assert np.linalg.norm(c[0]) > 1e-3 and np.all(c[1] == 0)
+
+
+def test_same_seed_same_bits():
+    def run():
+        model = ph.RingModel(ph.RingParams())
+        rng = np.random.default_rng(7)
+        world = ph.RingWorld.build(model, [np.column_stack([rng.uniform(-1, 1, (5, 2)) * 1.5, rng.uniform(0.1, 0.3, 5)])])
+        ctrl = ph.RingControls.constant(model, 1, world.n_max, goal=(2.0, 0.0))
+        sim = ph.RingSimulator(model, world, ctrl)
+        sim.step(100)
+        return sim.state.numpy()
+
+    a, b = run(), run()
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+
+
+def test_rollout_records_one_state_per_step():
+    model = ph.RingModel(ph.RingParams())
+    world = _free_world(model)
+    ctrl = ph.RingControls.constant(model, 1, world.n_max, goal=(1.0, 0.0))
+    roll = ph.RingRollout(model, world, ctrl, horizon=4)
+    roll.run()
+    xs = [st.center.numpy()[0, 0] for st in roll.states]
+    assert len(roll.states) == 5 and all(b > a for a, b in zip(xs, xs[1:]))
+    sim = ph.RingSimulator(model, world, ctrl)
+    sim.step(4)
+    assert np.allclose(sim.state.center.numpy(), roll.states[-1].center.numpy())
+
+
+def test_ring_squeezes_through_gap_narrower_than_rest_diameter():
+    scene = doorway_scene(gap=0.5)
+    assert 0.5 < 2 * scene.robot.rest_radius
+    rec = run_squeeze(scene, steps=500, record_every=5, progress=False)
+    centers = np.array(rec["center"])
+    scale = np.array(rec["scale"])
+    assert centers[-1, 0] > 2.2 + 0.35, "the ring got through the doorway"
+    in_gap = np.abs(centers[:, 0] - 2.2) < 0.15
+    assert in_gap.any() and scale[in_gap].min() < 0.8
+    assert min(rec["clearance"]) > 0, "no penetration"
+    assert rec["numerical"] == 0

@@ -1,0 +1,119 @@
+"""Scenes: JSON format, validation errors naming the field, signed distances, dungeon maps."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from grlsnam.dungeon import load_dungeon
+from grlsnam.errors import GrlsnamInputError
+from grlsnam.grid_path import feasible_path
+from grlsnam.scene import Scene, load_scene, scene_from_dict
+
+from .conftest import DATA
+
+BASE = {"format": "grlsnam-scene/1", "name": "doorway", "bounds": [0, 0, 4, 2], "start": [0.5, 1.0],
+        "goal": [3.5, 1.0], "obstacles": [{"center": [2.0, 0.2], "radius": 0.3}], "robot": {"rest_radius": 0.35}}
+
+
+def _with(**kw):
+    d = json.loads(json.dumps(BASE))
+    d.update(kw)
+    return d
+
+
+def test_roundtrip(tmp_path):
+    scene = scene_from_dict(BASE)
+    path = scene.save(tmp_path / "s.json")
+    again = load_scene(path)
+    assert again.name == "doorway"
+    assert np.array_equal(again.obstacles, scene.obstacles)
+    assert again.robot.rest_radius == 0.35
+    assert json.loads(path.read_text())["format"] == "grlsnam-scene/1"
+
+
+@pytest.mark.parametrize("data, field", [
+    ({k: v for k, v in BASE.items() if k != "goal"}, "goal"),
+    (_with(format="grlsnam-scene/9"), "format"),
+    (_with(bounds=[0, 0, "4", 2]), "bounds[2]"),
+    (_with(start=[float("nan"), 1.0]), "start[0]"),
+    (_with(obstacles=[{"center": [2.0, 0.2], "radius": 0.0}]), "obstacles[0].radius"),
+    (_with(obstacles=[{"center": [2.0, 0.2]}]), "obstacles[0].radius"),
+    (_with(start=[2.0, 0.3]), "start"),
+    (_with(goal=[5.0, 1.0]), "goal"),
+    (_with(bounds=[0, 0, -1, 2]), "bounds"),
+    (_with(robot={"rest_radius": -0.1}), "robot.rest_radius"),
+    (_with(robot={"wheels": 4}), "robot.wheels"),
+    (_with(occupancy={"png": "missing.png", "resolution": 0.05, "origin": [0, 0]}), "occupancy.png"),
+    (_with(occupancy={"png": "a.png", "resolution": -1, "origin": [0, 0]}), "occupancy.resolution"),
+])
+def test_bad_input_names_the_field(data, field):
+    with pytest.raises(GrlsnamInputError) as err:
+        scene_from_dict(data)
+    assert err.value.field == field
+    assert field in str(err.value)
+
+
+def test_unreadable_file_and_json(tmp_path):
+    with pytest.raises(GrlsnamInputError, match="scene"):
+        load_scene(tmp_path / "nope.json")
+    bad = tmp_path / "bad.json"
+    bad.write_text("{ not json")
+    with pytest.raises(GrlsnamInputError, match="invalid JSON"):
+        load_scene(bad)
+    png = tmp_path / "broken.png"
+    png.write_bytes(b"not a png")
+    d = _with(occupancy={"png": "broken.png", "resolution": 0.05, "origin": [0, 0]})
+    (tmp_path / "s.json").write_text(json.dumps(d))
+    with pytest.raises(GrlsnamInputError, match="occupancy.png"):
+        load_scene(tmp_path / "s.json")
+
+
+def test_circle_signed_distance_known_answers():
+    scene = scene_from_dict(BASE)
+    d, g = scene.signed_distance([[2.0, 1.0], [2.0, 0.2], [2.5, 0.2]])
+    assert np.allclose(d, [0.8 - 0.3, -0.3, 0.2])
+    assert np.allclose(g[0], [0, 1]) and np.allclose(g[2], [1, 0])
+
+
+def test_raster_sdf_approximates_true_distance(tmp_path):
+    circle = scene_from_dict(BASE)
+    occ = circle.occupancy_grid(0.02)
+    occ.png = "occ.png"
+    raster = Scene("r", circle.bounds, circle.start, circle.goal, np.zeros((0, 3)), occ)
+    path = raster.save(tmp_path / "r.json")
+    loaded = load_scene(path)
+    assert loaded.occupancy is not None and loaded.occupancy.grid.sum() == occ.grid.sum()
+    pts = np.array([[2.0, 1.0], [2.6, 0.2], [1.2, 0.8], [2.0, 0.25]])
+    d_true, _ = circle.signed_distance(pts)
+    d_r, g_r = loaded.signed_distance(pts)
+    assert np.allclose(d_r, d_true, atol=0.03)
+    assert np.allclose(np.linalg.norm(g_r[:3], axis=1), 1.0, atol=0.1)
+
+
+def test_dungeon_map_loads_with_markers():
+    scene = load_dungeon(DATA / "dungeon" / "1.png", resolution=0.05)
+    assert scene.bounds.tolist() == [0.0, 0.0, 32.0, 24.0]
+    assert scene.occupancy.grid.shape == (480, 640)
+    assert not scene.occupancy.occupied_at(scene.start)[0] and not scene.occupancy.occupied_at(scene.goal)[0]
+    assert 0.5 < scene.occupancy.grid.mean() < 0.9
+    assert feasible_path(scene, scene.robot.r_min, 0.1) is not None
+
+
+def test_dungeon_resolution_scales_world():
+    a = load_dungeon(DATA / "dungeon" / "2.png", resolution=0.05)
+    b = load_dungeon(DATA / "dungeon" / "2.png", resolution=0.1)
+    assert np.allclose(2 * a.start, b.start) and np.allclose(2 * a.bounds, b.bounds)
+
+
+def test_dungeon_without_markers_is_rejected(tmp_path):
+    from PIL import Image
+
+    img = np.full((40, 60, 3), 195, dtype=np.uint8)
+    img[:, :5] = 127
+    Image.fromarray(img).save(tmp_path / "plain.png")
+    with pytest.raises(GrlsnamInputError, match="marker"):
+        load_dungeon(tmp_path / "plain.png")
+    with pytest.raises(GrlsnamInputError, match="resolution"):
+        load_dungeon(DATA / "dungeon" / "1.png", resolution=0.0)

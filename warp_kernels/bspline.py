@@ -1,0 +1,160 @@
+"""Periodic uniform cubic B-spline ring geometry (paper eqs. 33-36, plus shape offsets psi).
+
+The ring boundary is S(u) = sum_i N_i3(u) P_i with world control points
+P_i = o + s R(theta) (P0_i + psi_i)  (eq. 35 with the shape offsets psi as true DOFs).
+Sample j sits at u_j = j / K; only four basis functions are non-zero there, so the basis
+is stored as (K, 4) weight tables plus the index of the first control point.
+"""
+
+from typing import Any
+
+import warp as wp
+
+from .types import overload_all
+
+
+@wp.func
+def cubic_bspline_weights(tau: Any):
+    """The four uniform cubic B-spline weights on one knot span, tau in [0, 1)."""
+    one = type(tau)(1.0)
+    sixth = one / type(tau)(6.0)
+    t2 = tau * tau
+    t3 = t2 * tau
+    w0 = (one - tau) * (one - tau) * (one - tau) * sixth
+    w1 = (type(tau)(3.0) * t3 - type(tau)(6.0) * t2 + type(tau)(4.0)) * sixth
+    w2 = (type(tau)(-3.0) * t3 + type(tau)(3.0) * t2 + type(tau)(3.0) * tau + one) * sixth
+    w3 = t3 * sixth
+    return w0, w1, w2, w3
+
+
+@wp.func
+def cubic_bspline_dweights(tau: Any):
+    """d/dtau of :func:`cubic_bspline_weights`."""
+    one = type(tau)(1.0)
+    half = type(tau)(0.5)
+    t2 = tau * tau
+    d0 = -(one - tau) * (one - tau) * half
+    d1 = type(tau)(1.5) * t2 - type(tau)(2.0) * tau
+    d2 = type(tau)(-1.5) * t2 + tau + half
+    d3 = t2 * half
+    return d0, d1, d2, d3
+
+
+@wp.func
+def cubic_bspline_ddweights(tau: Any):
+    """d^2/dtau^2 of :func:`cubic_bspline_weights`."""
+    one = type(tau)(1.0)
+    return one - tau, type(tau)(3.0) * tau - type(tau)(2.0), type(tau)(-3.0) * tau + one, tau
+
+
+@wp.kernel
+def bspline_basis_kernel(
+    n_ctrl: wp.int32,
+    n_samples: wp.int32,
+    unit: Any,
+    weights: wp.array2d(dtype=Any),
+    dweights: wp.array2d(dtype=Any),
+    ddweights: wp.array2d(dtype=Any),
+    first: wp.array(dtype=wp.int32),
+):
+    """Basis tables B, dB/du, d2B/du2 (K x 4) and first control index per sample (eq. 36)."""
+    j = wp.tid()
+    t = unit * type(unit)(j) * type(unit)(n_ctrl) / type(unit)(n_samples)
+    i0 = int(wp.floor(t))
+    tau = t - type(unit)(i0)
+    n = type(unit)(n_ctrl)
+    w0, w1, w2, w3 = cubic_bspline_weights(tau)
+    d0, d1, d2, d3 = cubic_bspline_dweights(tau)
+    e0, e1, e2, e3 = cubic_bspline_ddweights(tau)
+    weights[j, 0] = w0
+    weights[j, 1] = w1
+    weights[j, 2] = w2
+    weights[j, 3] = w3
+    dweights[j, 0] = d0 * n
+    dweights[j, 1] = d1 * n
+    dweights[j, 2] = d2 * n
+    dweights[j, 3] = d3 * n
+    ddweights[j, 0] = e0 * n * n
+    ddweights[j, 1] = e1 * n * n
+    ddweights[j, 2] = e2 * n * n
+    ddweights[j, 3] = e3 * n * n
+    first[j] = (i0 - 1 + n_ctrl) % n_ctrl
+
+
+overload_all(bspline_basis_kernel, ["i", "i", "T", "a2T", "a2T", "a2T", "ai"])
+
+
+@wp.func
+def rotate(theta: Any, v: Any):
+    """R(theta) v."""
+    c = wp.cos(theta)
+    s = wp.sin(theta)
+    return wp.vector(c * v[0] - s * v[1], s * v[0] + c * v[1])
+
+
+@wp.func
+def rotate_transpose(theta: Any, v: Any):
+    """R(theta)^T v."""
+    c = wp.cos(theta)
+    s = wp.sin(theta)
+    return wp.vector(c * v[0] + s * v[1], -s * v[0] + c * v[1])
+
+
+@wp.func
+def perp(v: Any):
+    """J v with J = [[0, -1], [1, 0]] (eq. 44)."""
+    return wp.vector(-v[1], v[0])
+
+
+@wp.func
+def cross2(a: Any, b: Any):
+    return a[0] * b[1] - a[1] * b[0]
+
+
+@wp.func
+def body_curve(
+    rest: wp.array(dtype=Any),
+    psi: wp.array2d(dtype=Any),
+    b: int,
+    j: int,
+    weights: wp.array2d(dtype=Any),
+    dweights: wp.array2d(dtype=Any),
+    ddweights: wp.array2d(dtype=Any),
+    first: wp.array(dtype=wp.int32),
+):
+    """Body-frame curve A_j = sum_i B_ji (P0_i + psi_i) and its first two u-derivatives."""
+    n = rest.shape[0]
+    a = rest[0] - rest[0]  # zero vector of the right type
+    a1 = a
+    a2 = a
+    for m in range(4):
+        i = (first[j] + m) % n
+        p = rest[i] + psi[b, i]
+        a += p * weights[j, m]
+        a1 += p * dweights[j, m]
+        a2 += p * ddweights[j, m]
+    return a, a1, a2
+
+
+@wp.kernel
+def ring_geometry_kernel(
+    rest: wp.array(dtype=Any),
+    weights: wp.array2d(dtype=Any),
+    dweights: wp.array2d(dtype=Any),
+    ddweights: wp.array2d(dtype=Any),
+    first: wp.array(dtype=wp.int32),
+    center: wp.array(dtype=Any),
+    theta: wp.array(dtype=Any),
+    scale: wp.array(dtype=Any),
+    psi: wp.array2d(dtype=Any),
+    points: wp.array2d(dtype=Any),
+    tangents: wp.array2d(dtype=Any),
+):
+    """World samples X_j = o + s R A_j and tangents X'_j = s R A'_j (eq. 36), shape (B, K)."""
+    b, j = wp.tid()
+    a, a1, a2 = body_curve(rest, psi, b, j, weights, dweights, ddweights, first)
+    points[b, j] = center[b] + rotate(theta[b], a) * scale[b]
+    tangents[b, j] = rotate(theta[b], a1) * scale[b]
+
+
+overload_all(ring_geometry_kernel, ["aV", "a2T", "a2T", "a2T", "ai", "aV", "aT", "aT", "a2V", "a2V", "a2V"])

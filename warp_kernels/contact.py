@@ -1,0 +1,94 @@
+"""Per-sample contact sums over a robot's obstacles (circles and raster), paper Alg. 1 lines 4-10.
+
+One loop over the obstacle list gives everything a sample needs: the alpha-weighted barrier
+sum, its gradient, the soft-clearance terms and the friction direction (tangential velocity
+weighted by the barrier pressure |alpha_k b'(d_jk)|).
+"""
+
+from typing import Any
+
+import warp as wp
+
+from .bulk import soft_clearance_term, soft_clearance_term_grad
+from .distance import circle_distance, raster_distance
+from .ipc_barrier import ipc_barrier, ipc_barrier_grad
+from .types import BARRIER_DC, DHAT, SOFT_DCAP, SOFT_DCLIP, SOFT_KAPPA
+
+
+@wp.func
+def contact_sums(
+    x: Any,
+    v: Any,
+    b: int,
+    model: wp.array(dtype=Any),
+    obs_center: wp.array2d(dtype=Any),
+    obs_radius: wp.array2d(dtype=Any),
+    obs_count: wp.array(dtype=wp.int32),
+    alpha: wp.array2d(dtype=Any),
+    alpha_raster: wp.array(dtype=Any),
+    sdf: wp.array3d(dtype=Any),
+    raster_id: wp.array(dtype=wp.int32),
+    raster_origin: wp.array(dtype=Any),
+    raster_res: wp.array(dtype=Any),
+):
+    """Returns (sum_k alpha_k b, sum_k alpha_k b' grad d, S_j, dS_j/dx, sum_k |alpha_k b'| v_t)."""
+    dhat = model[DHAT]
+    dc = model[BARRIER_DC] * dhat
+    kappa = model[SOFT_KAPPA]
+    dclip = model[SOFT_DCLIP]
+    dcap = model[SOFT_DCAP]
+    reach = wp.max(dhat, dcap)  # pairs beyond both contribute nothing
+    zero = dhat - dhat
+    energy = zero
+    soft = zero
+    grad = x - x
+    soft_grad = x - x
+    friction = x - x
+    for k in range(obs_count[b]):
+        d, nrm = circle_distance(x, obs_center[b, k], obs_radius[b, k])
+        if d < reach:
+            db = alpha[b, k] * ipc_barrier_grad(d, dhat, dc)
+            energy += alpha[b, k] * ipc_barrier(d, dhat, dc)
+            grad += nrm * db
+            soft += soft_clearance_term(d, kappa, dclip, dcap)
+            soft_grad += nrm * soft_clearance_term_grad(d, kappa, dclip, dcap)
+            friction += (v - nrm * wp.dot(v, nrm)) * wp.abs(db)
+    rid = raster_id[b]
+    if rid >= 0:
+        dr, gr = raster_distance(sdf, rid, raster_origin[rid], raster_res[rid], x)
+        dbr = alpha_raster[b] * ipc_barrier_grad(dr, dhat, dc)
+        energy += alpha_raster[b] * ipc_barrier(dr, dhat, dc)
+        grad += gr * dbr
+        soft += soft_clearance_term(dr, kappa, dclip, dcap)
+        soft_grad += gr * soft_clearance_term_grad(dr, kappa, dclip, dcap)
+        nr = wp.normalize(gr)
+        friction += (v - nr * wp.dot(v, nr)) * wp.abs(dbr)
+    return energy, grad, soft, soft_grad, friction
+
+
+@wp.func
+def soft_clearance_sum(
+    x: Any,
+    b: int,
+    model: wp.array(dtype=Any),
+    obs_center: wp.array2d(dtype=Any),
+    obs_radius: wp.array2d(dtype=Any),
+    obs_count: wp.array(dtype=wp.int32),
+    sdf: wp.array3d(dtype=Any),
+    raster_id: wp.array(dtype=wp.int32),
+    raster_origin: wp.array(dtype=Any),
+    raster_res: wp.array(dtype=Any),
+):
+    """S_j = sum_k exp(-kappa max(d_jk, -d_clip)) alone (what a dynamics step needs of the sums)."""
+    kappa = model[SOFT_KAPPA]
+    dclip = model[SOFT_DCLIP]
+    dcap = model[SOFT_DCAP]
+    soft = kappa - kappa
+    for k in range(obs_count[b]):
+        d, nrm = circle_distance(x, obs_center[b, k], obs_radius[b, k])
+        soft += soft_clearance_term(d, kappa, dclip, dcap)
+    rid = raster_id[b]
+    if rid >= 0:
+        dr, gr = raster_distance(sdf, rid, raster_origin[rid], raster_res[rid], x)
+        soft += soft_clearance_term(dr, kappa, dclip, dcap)
+    return soft

@@ -1,0 +1,149 @@
+"""Energies of the ring: per-sample sums (B x K launch) and per-robot totals (B launch).
+
+Potential R(q) = beta ||c - x_g||^2 + U_barrier + lambda E_obj              (eq. 45)
+E_obj = U_bulk + k_smooth E_smooth + k_stretch E_stretch + k_target E_target (eqs. 40, 57-59)
+U_barrier = sum_j w_j l_j sum_k alpha_k b(d_jk), w_j = 1/K, l_j = ||X'_j||     (eq. 38)
+"""
+
+from typing import Any
+
+import warp as wp
+
+from .bspline import body_curve, cross2, rotate
+from .bulk import area_target, soft_clearance
+from .contact import contact_sums, soft_clearance_sum
+from .shape_energy import smoothness_density, stretch_density
+from . import types as t
+from .types import overload_all
+
+GEOMETRY_CODES = ["aV", "a2T", "a2T", "a2T", "ai", "aT", "aT"]
+STATE_CODES = ["aV", "aT", "aT", "a2V"]
+MOMENTUM_CODES = ["aV", "aT", "aT", "a2V"]
+WORLD_CODES = ["a2V", "a2T", "ai", "a2T", "aT", "a3T", "ai", "aV", "aT"]
+
+
+@wp.kernel
+def ring_sums_kernel(
+    model: wp.array(dtype=Any),
+    rest: wp.array(dtype=Any),
+    weights: wp.array2d(dtype=Any),
+    dweights: wp.array2d(dtype=Any),
+    ddweights: wp.array2d(dtype=Any),
+    first: wp.array(dtype=wp.int32),
+    l_ref: wp.array(dtype=Any),
+    kappa_ref: wp.array(dtype=Any),
+    center: wp.array(dtype=Any),
+    theta: wp.array(dtype=Any),
+    scale: wp.array(dtype=Any),
+    psi: wp.array2d(dtype=Any),
+    obs_center: wp.array2d(dtype=Any),
+    obs_radius: wp.array2d(dtype=Any),
+    obs_count: wp.array(dtype=wp.int32),
+    alpha: wp.array2d(dtype=Any),
+    alpha_raster: wp.array(dtype=Any),
+    sdf: wp.array3d(dtype=Any),
+    raster_id: wp.array(dtype=wp.int32),
+    raster_origin: wp.array(dtype=Any),
+    raster_res: wp.array(dtype=Any),
+    area: wp.array(dtype=Any),
+    soft_sum: wp.array(dtype=Any),
+    u_barrier: wp.array(dtype=Any),
+    e_smooth: wp.array(dtype=Any),
+    e_stretch: wp.array(dtype=Any),
+    energy_terms: wp.int32,
+):
+    """Accumulate area, soft-clearance sum S and, if ``energy_terms``, U_barrier, E_smooth and
+    E_stretch per robot (a dynamics step needs only the area and S)."""
+    b, j = wp.tid()
+    n_samples = weights.shape[0]
+    w = type(scale[b])(1.0) / type(scale[b])(n_samples)
+    a, a1, a2 = body_curve(rest, psi, b, j, weights, dweights, ddweights, first)
+    an, an1, an2 = body_curve(rest, psi, b, (j + 1) % n_samples, weights, dweights, ddweights, first)
+    s = scale[b]
+    x = center[b] + rotate(theta[b], a) * s
+    xt = rotate(theta[b], a1) * s
+    wp.atomic_add(area, b, type(s)(0.5) * s * s * cross2(a, an))
+    if j == 0:
+        wp.atomic_add(soft_sum, b, wp.exp(-model[t.SOFT_KAPPA] * model[t.SOFT_DCAP]))
+    if energy_terms == 0:
+        soft_only = soft_clearance_sum(x, b, model, obs_center, obs_radius, obs_count, sdf, raster_id,
+                                       raster_origin, raster_res)
+        wp.atomic_add(soft_sum, b, soft_only)
+        return
+    energy, grad, soft, soft_grad, friction = contact_sums(
+        x, x - x, b, model, obs_center, obs_radius, obs_count, alpha, alpha_raster,
+        sdf, raster_id, raster_origin, raster_res,
+    )
+    wp.atomic_add(soft_sum, b, soft)
+    wp.atomic_add(u_barrier, b, w * wp.length(xt) * energy)
+    wp.atomic_add(e_smooth, b, w * smoothness_density(a1, a2, kappa_ref[j]))
+    wp.atomic_add(e_stretch, b, w * stretch_density(a1, l_ref[j]))
+
+
+overload_all(
+    ring_sums_kernel,
+    ["aT"] + GEOMETRY_CODES + STATE_CODES + WORLD_CODES + ["aT"] * 5 + ["i"],
+)
+
+
+@wp.kernel
+def ring_energy_kernel(
+    model: wp.array(dtype=Any),
+    center: wp.array(dtype=Any),
+    theta: wp.array(dtype=Any),
+    scale: wp.array(dtype=Any),
+    psi: wp.array2d(dtype=Any),
+    p_center: wp.array(dtype=Any),
+    p_theta: wp.array(dtype=Any),
+    p_scale: wp.array(dtype=Any),
+    p_psi: wp.array2d(dtype=Any),
+    goal: wp.array(dtype=Any),
+    beta: wp.array(dtype=Any),
+    lam: wp.array(dtype=Any),
+    area: wp.array(dtype=Any),
+    soft_sum: wp.array(dtype=Any),
+    u_barrier: wp.array(dtype=Any),
+    e_smooth: wp.array(dtype=Any),
+    e_stretch: wp.array(dtype=Any),
+    energies: wp.array2d(dtype=Any),
+):
+    """Per-robot energy report (columns in :mod:`warp_kernels.types`), H = T + R."""
+    b = wp.tid()
+    half = type(scale[b])(0.5)
+    n = psi.shape[1]
+    e_target = half - half
+    kin_psi = half - half
+    for i in range(n):
+        e_target += wp.dot(psi[b, i], psi[b, i])
+        kin_psi += wp.dot(p_psi[b, i], p_psi[b, i])
+    e_target = e_target / type(half)(n)
+    kinetic = half * (
+        wp.dot(p_center[b], p_center[b]) / model[t.M_O]
+        + p_theta[b] * p_theta[b] / model[t.INERTIA]
+        + p_scale[b] * p_scale[b] / model[t.M_S]
+        + kin_psi / model[t.M_PSI]
+    )
+    dsoft = soft_clearance(soft_sum[b], model[t.SOFT_KAPPA])
+    target = area_target(dsoft, model[t.AREA_ALPHA], model[t.AREA_BETA], model[t.A_REF])
+    u_bulk = half * model[t.K_BULK] * (area[b] - target) * (area[b] - target)
+    diff = center[b] - goal[b]
+    e_goal = wp.dot(diff, diff)
+    e_obj = u_bulk + model[t.K_SMOOTH] * e_smooth[b] + model[t.K_STRETCH] * e_stretch[b] + model[t.K_TARGET] * e_target
+    potential = beta[b] * e_goal + u_barrier[b] + lam[b] * e_obj
+    energies[b, t.E_GOAL] = e_goal
+    energies[b, t.U_BARRIER] = u_barrier[b]
+    energies[b, t.U_BULK] = u_bulk
+    energies[b, t.E_SMOOTH] = e_smooth[b]
+    energies[b, t.E_STRETCH] = e_stretch[b]
+    energies[b, t.E_TARGET] = e_target
+    energies[b, t.KINETIC] = kinetic
+    energies[b, t.POTENTIAL] = potential
+    energies[b, t.HAMILTONIAN] = kinetic + potential
+    energies[b, t.D_SOFT] = dsoft
+    energies[b, t.AREA] = area[b]
+
+
+overload_all(
+    ring_energy_kernel,
+    ["aT"] + STATE_CODES + MOMENTUM_CODES + ["aV", "aT", "aT"] + ["aT"] * 5 + ["a2T"],
+)
