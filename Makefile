@@ -21,8 +21,11 @@ $(TEST_STAMP): $(STAMP)
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $@
 
+# until the evaluation harness exists: the physics demo plus one navigation episode
 demo: $(STAMP)
 	$(BIN)/grlsnam demo --out results/demo
+	$(BIN)/grlsnam navigate --generator gates --seed 100010 --out results/navigate
+	@echo "results: results/demo/{rollout,trace}.png, results/navigate/{episode.json,rollout.png,trace.png}"
 
 test: $(TEST_STAMP)
 	$(BIN)/python -m pytest -q

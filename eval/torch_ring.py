@@ -89,6 +89,9 @@ class TorchRing:
         e_stretch = ((la1 - self.l_ref) ** 2).sum(-1) / k
         e_target = (psi**2).sum((1, 2)) / psi.shape[1]
         e_goal = ((center - goal) ** 2).sum(-1)
+        if p.goal_huber > 0:
+            r = torch.sqrt(e_goal)
+            e_goal = torch.where(r <= p.goal_huber, e_goal, 2 * p.goal_huber * r - p.goal_huber**2)
         e_obj = u_bulk + p.k_smooth * e_smooth + p.k_stretch * e_stretch + p.k_target * e_target
         aux = dict(x=x, rel=rel, diff=diff, dist=dist, db=db, length=length)
         return beta * e_goal + u_barrier + lam * e_obj, aux

@@ -4,8 +4,11 @@
     grlsnam scene show FILE --out F.png [--path]          draw a scene (JSON or dungeon PNG)
     grlsnam scene generate --generator NAME --seed N --out F.json [--family F]
     grlsnam scene dungeon MAP.png --out F.json [--resolution 0.05]
+    grlsnam navigate (--scene F.json | --generator NAME --seed N | --dungeon F.png) --out DIR
+    grlsnam field (--scene F.json | --generator NAME --seed N | --dungeon F.png) --out F.png
     grlsnam gradcheck [--json]                            tape gradients vs finite differences
     grlsnam bench kernels [--batches ...] [--out F.json]  Warp vs torch kernel timings
+    grlsnam bench navigator [--batches 1 16 128]          navigator env-steps per second
 
 Bad input: one line on stderr and exit code 2, nothing written.
 """
@@ -81,6 +84,89 @@ def cmd_scene_dungeon(args) -> int:
     return 0
 
 
+def _scene_from_args(args):
+    from .dungeon import load_dungeon
+    from .generators import generate
+    from .scene import load_scene
+
+    chosen = [x for x in (args.scene, args.generator, args.dungeon) if x]
+    if len(chosen) != 1:
+        raise GrlsnamInputError("scene", chosen or None, "give exactly one of --scene, --generator, --dungeon")
+    if args.scene:
+        return load_scene(args.scene)
+    if args.dungeon:
+        return load_dungeon(args.dungeon, args.resolution)
+    if args.seed_scene is None:
+        raise GrlsnamInputError("--seed", None, "--generator needs --seed N")
+    return generate(args.generator, args.seed_scene)
+
+
+def _meta_policy(value):
+    from .meta_policy import ConstantMetaPolicy
+
+    if value in (None, "constant"):
+        return ConstantMetaPolicy()
+    raise GrlsnamInputError("--meta-policy", value, "only 'constant' exists until learned meta-policies are trained")
+
+
+def cmd_navigate(args) -> int:
+    import os
+    from dataclasses import replace
+
+    from .navigator import NavigatorConfig, navigate
+    from .render_nav import rollout_figure, rollout_gif, trace_figure
+    from .sensing import SensingNoise
+
+    scene = _scene_from_args(args)
+    meta = _meta_policy(args.meta_policy)
+    noise = SensingNoise(args.noise_position, args.noise_radius, args.noise_miss, args.noise_false_positive)
+    cfg = NavigatorConfig(t_max=args.t_max, adapt=not args.no_adapt, port=not args.no_port, deform=not args.rigid,
+                          sensor_adapt=not args.fixed_sensor, noise=noise)
+    ep = navigate([scene], cfg, meta, seeds=[args.seed], progress=not args.quiet)[0]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = out / "episode.json.tmp"
+    tmp.write_text(json.dumps(ep) + "\n")
+    os.replace(tmp, out / "episode.json")
+    rollout_figure(scene, ep, out / "rollout.png")
+    trace_figure(ep, out / "trace.png", scene.robot.dt)
+    if args.animate:
+        rollout_gif(scene, ep, out / "rollout.gif")
+    keys = ("scene", "success", "termination", "steps", "path_length", "min_clearance", "mean_clearance",
+            "mapping_ratio", "collisions", "smoothness", "spl_straight", "min_scale")
+    print(json.dumps({k: ep[k] for k in keys}, indent=1))
+    print(f"wrote {out / 'episode.json'}, {out / 'rollout.png'}, {out / 'trace.png'}")
+    return 0
+
+
+def cmd_field(args) -> int:
+    from .field import field_figure
+
+    scene = _scene_from_args(args)
+    at = None if args.at is None else [float(v) for v in args.at]
+    out = field_figure(scene, args.out, center=at, half=args.half, n=args.n)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_bench_navigator(args) -> int:
+    from eval import bench_navigator
+
+    if any(b < 1 for b in args.batches):
+        raise GrlsnamInputError("--batches", args.batches, "batch sizes must be >= 1")
+    bench_navigator.run(args.batches, args.steps, args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _add_scene_args(p):
+    p.add_argument("--scene", help="scene JSON")
+    p.add_argument("--generator", choices=["gates", "clutter", "sine-corridor"])
+    p.add_argument("--seed", dest="seed_scene", type=int, help="generator seed (with --generator)")
+    p.add_argument("--dungeon", help="dungeon map PNG")
+    p.add_argument("--resolution", type=float, default=0.05, help="m/px for --dungeon")
+
+
 def cmd_gradcheck(args) -> int:
     from . import gradcheck
 
@@ -133,6 +219,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resolution", type=float, default=0.05)
     p.set_defaults(func=cmd_scene_dungeon)
 
+    p = sub.add_parser("navigate", help="run the GRL-SNAM navigator (Algorithm 3) on one scene")
+    _add_scene_args(p)
+    p.add_argument("--out", required=True)
+    p.add_argument("--meta-policy", default="constant")
+    p.add_argument("--episode-seed", dest="seed", type=int, default=0, help="seed of the sensing noise")
+    p.add_argument("--t-max", type=int, default=None)
+    p.add_argument("--animate", action="store_true", help="also write rollout.gif")
+    p.add_argument("--no-adapt", action="store_true", help="ablation: online adaptation off")
+    p.add_argument("--no-port", action="store_true", help="ablation: port correction off")
+    p.add_argument("--rigid", action="store_true", help="ablation: rigid ring (no deformation)")
+    p.add_argument("--fixed-sensor", action="store_true", help="ablation: sensor adaptation off")
+    p.add_argument("--noise-position", type=float, default=0.0)
+    p.add_argument("--noise-radius", type=float, default=0.0)
+    p.add_argument("--noise-miss", type=float, default=0.0)
+    p.add_argument("--noise-false-positive", type=float, default=0.0)
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_navigate)
+
+    p = sub.add_parser("field", help="Fig. 4: goal, barrier and composed force fields")
+    _add_scene_args(p)
+    p.add_argument("--out", required=True)
+    p.add_argument("--at", nargs=2, metavar=("X", "Y"), help="grid centre (default: the start)")
+    p.add_argument("--half", type=float, default=1.5)
+    p.add_argument("--n", type=int, default=21)
+    p.set_defaults(func=cmd_field)
+
     p = sub.add_parser("gradcheck", help="tape gradients against finite differences (float64)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_gradcheck)
@@ -144,6 +256,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repeats", type=int, default=7)
     p.add_argument("--out", default="results/bench/kernels.json")
     p.set_defaults(func=cmd_bench_kernels)
+    p = bsub.add_parser("navigator", help="navigator env-steps per second and where the time goes")
+    p.add_argument("--batches", type=int, nargs="+", default=[1, 16, 128])
+    p.add_argument("--steps", type=int, default=150)
+    p.add_argument("--out", default="results/bench/navigator.json")
+    p.set_defaults(func=cmd_bench_navigator)
     return ap
 
 

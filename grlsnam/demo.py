@@ -32,7 +32,7 @@ def doorway_scene(gap: float = 0.5, post_radius: float = 0.2) -> Scene:
     return Scene("doorway", [0, 0, 4.4, 2.4], [0.7, 1.2], [3.7, 1.2], np.array(circles))
 
 
-def run_squeeze(scene: Scene, steps: int = 900, beta: float = 0.5, alpha: float = 1.5, lam: float = 1.0,
+def run_squeeze(scene: Scene, steps: int = 900, beta: float = 2.0, alpha: float = 1.5, lam: float = 1.0,
                 record_every: int = 1, progress: bool = True) -> dict:
     """Integrate the ring from the scene's start under the goal force; returns the time series."""
     model = ph.RingModel(scene.robot)

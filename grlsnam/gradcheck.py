@@ -22,6 +22,7 @@ from warp_kernels.trajectory_loss import state_tracking_loss_kernel
 from . import physics as ph
 
 ENERGY_TOL = 1e-6
+CHECK_GOALS = np.array([[2.0, 0.4], [0.2, -0.1]])  # robot 0 on the Huber tail, robot 1 in the quadratic core
 ROLLOUT_TOL = 1e-5
 
 
@@ -122,7 +123,7 @@ def check_energy_term(term: str, with_raster: bool = False, dtype=wp.float64) ->
     world = check_scene(model, with_raster)
     batch = world.batch
     st = check_state(model, batch, momenta=True)
-    ctrl = ph.RingControls.constant(model, batch, world.n_max, goal=(2.0, 0.4))
+    ctrl = ph.RingControls.constant(model, batch, world.n_max, goal=CHECK_GOALS)
     col = wt.ENERGY_FIELDS.index(term)
     scratch = ph.StepScratch.zeros(model, batch, requires_grad=True)
     out = wp.zeros((batch, wt.N_ENERGY), dtype=model.dtype, requires_grad=True)
@@ -151,7 +152,7 @@ def check_forces_are_minus_gradient(with_raster: bool = False) -> CheckResult:
     model = ph.RingModel(ph.RingParams(), wp.float64)
     world = check_scene(model, with_raster)
     st = check_state(model, world.batch)
-    ctrl = ph.RingControls.constant(model, world.batch, world.n_max, goal=(2.0, 0.4))
+    ctrl = ph.RingControls.constant(model, world.batch, world.n_max, goal=CHECK_GOALS)
     scratch = ph.StepScratch.zeros(model, world.batch)
     ph.launch_sums(model, world, st, ctrl, scratch)
     ph.launch_forces(model, world, st, ctrl, scratch)
@@ -173,7 +174,7 @@ def check_force_jacobian(with_raster: bool = False) -> CheckResult:
     model = ph.RingModel(ph.RingParams(), wp.float64)
     world = check_scene(model, with_raster)
     st = check_state(model, world.batch, momenta=True)
-    ctrl = ph.RingControls.constant(model, world.batch, world.n_max, goal=(2.0, 0.4), requires_grad=True)
+    ctrl = ph.RingControls.constant(model, world.batch, world.n_max, goal=CHECK_GOALS, requires_grad=True)
     scratch = ph.StepScratch.zeros(model, world.batch, requires_grad=True)
     rng = np.random.default_rng(3)
     proj = [rng.normal(size=f.numpy().shape) for f in scratch.forces]
@@ -201,7 +202,7 @@ def check_rollout(horizon: int = 6) -> CheckResult:
     model = ph.RingModel(ph.RingParams(), wp.float64)
     world = check_scene(model, with_raster=False)
     batch = world.batch
-    ctrl = ph.RingControls.constant(model, batch, world.n_max, goal=(2.0, 0.4), port=(0.3, -0.2), requires_grad=True)
+    ctrl = ph.RingControls.constant(model, batch, world.n_max, goal=CHECK_GOALS, port=(0.3, -0.2), requires_grad=True)
     roll = ph.RingRollout(model, world, ctrl, horizon, requires_grad=True)
     init = check_state(model, batch, momenta=True)
     roll.initial.copy_from(init)

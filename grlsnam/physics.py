@@ -47,9 +47,9 @@ class RingParams:
     k_bulk: float = 1.5
     area_alpha: float = 0.25
     area_beta: float = 2.5
-    k_smooth: float = 0.002
-    k_stretch: float = 0.5
-    k_target: float = 1.0
+    k_smooth: float = 0.005
+    k_stretch: float = 2.0
+    k_target: float = 10.0
     soft_kappa: float = 50.0
     soft_dclip: float = 1.0
     soft_dcap: float = 1.0
@@ -63,6 +63,7 @@ class RingParams:
     gamma_shape: float = 2.0
     contact_mu: float = 0.1
     dt: float = 0.03
+    goal_huber: float = 0.5
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -76,6 +77,8 @@ class RingParams:
         for name in ("rest_radius", "dhat", "dt", "mass_center", "inertia", "mass_scale", "mass_shape", "soft_kappa"):
             if getattr(self, name) <= 0:
                 raise GrlsnamInputError(f"robot.{name}", getattr(self, name), "must be > 0")
+        if self.goal_huber < 0:
+            raise GrlsnamInputError("robot.goal_huber", self.goal_huber, "must be >= 0 (0: pure quadratic)")
         if not 0 < self.s_min <= 1.0 <= self.s_max:
             raise GrlsnamInputError("robot.s_min", self.s_min, "need 0 < s_min <= 1 <= s_max")
 
@@ -127,6 +130,7 @@ class RingModel:
             gamma_theta=params.gamma_theta, gamma_scale=params.gamma_scale,
             gamma_shape=params.gamma_shape, contact_mu=params.contact_mu, dt=params.dt,
             s_min=params.s_min, s_max=params.s_max, barrier_dc=params.barrier_dc,
+            goal_huber=params.goal_huber,
         )
         self.model = wp.array([values[f] for f in wt.MODEL_FIELDS], dtype=self.dtype)
         k = self.kernels = types.SimpleNamespace()

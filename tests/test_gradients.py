@@ -58,7 +58,7 @@ def test_float32_build_matches_float64():
         model = ph.RingModel(ph.RingParams(), dtype)
         world = gc.check_scene(model, with_raster=True)
         st = gc.check_state(model, world.batch, momenta=True)
-        ctrl = ph.RingControls.constant(model, world.batch, world.n_max, goal=(2.0, 0.4))
+        ctrl = ph.RingControls.constant(model, world.batch, world.n_max, goal=gc.CHECK_GOALS)
         vals[dtype] = ph.energies(model, world, st, ctrl)["hamiltonian"]
     assert np.allclose(vals[wp.float32], vals[wp.float64], rtol=1e-4)
 
@@ -77,7 +77,7 @@ def test_warp_matches_independent_torch_implementation():
     model = ph.RingModel(ph.RingParams(), wp.float64)
     world = gc.check_scene(model, with_raster=False)
     st = gc.check_state(model, world.batch, momenta=True)
-    ctrl = ph.RingControls.constant(model, world.batch, world.n_max, goal=(2.0, 0.4), port=(0.1, 0.2))
+    ctrl = ph.RingControls.constant(model, world.batch, world.n_max, goal=gc.CHECK_GOALS, port=(0.1, 0.2))
     obs, alpha, goal, beta, lam, mu, port = _torch_reference_inputs(model, world, ctrl)
     tr = TorchRing(model)
     tst = {k: torch.tensor(v) for k, v in st.numpy().items()}
@@ -94,7 +94,7 @@ def test_warp_matches_independent_torch_implementation():
 def test_bridge_passes_torch_gradcheck():
     model = ph.RingModel(ph.RingParams(), wp.float64)
     world = gc.check_scene(model, with_raster=False)
-    engine = bridge.RolloutEngine(model, world, goal=(2.0, 0.4), horizon=3)
+    engine = bridge.RolloutEngine(model, world, goal=gc.CHECK_GOALS, horizon=3)
     b, n = world.batch, model.params.n_ctrl
     g = torch.Generator().manual_seed(0)
 

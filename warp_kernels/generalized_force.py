@@ -15,6 +15,7 @@ import warp as wp
 from .bspline import body_curve, perp, rotate, rotate_transpose
 from .bulk import area_target, area_target_grad, shoelace_area_grad, soft_clearance
 from .contact import contact_sums
+from .goal import goal_energy_grad
 from .ring_energy import GEOMETRY_CODES, MOMENTUM_CODES, STATE_CODES, WORLD_CODES
 from .shape_energy import smoothness_density_grad, stretch_density_grad
 from . import types as t
@@ -60,7 +61,7 @@ def generalized_force_kernel(
 ):
     """Accumulate the conservative and friction generalized forces (F_o, tau, F_s, F_psi) of one step.
 
-    Thread j also adds the per-robot terms: the goal force -2 beta (o - x_g) (j = 0) and the
+    Thread j also adds the per-robot terms: the goal force -beta dE_goal/do (j = 0) and the
     target-shape force on control point i = j (j < n_ctrl).
     """
     b, j = wp.tid()
@@ -112,7 +113,7 @@ def generalized_force_kernel(
 
     wp.atomic_add(f_center, b, force)
     if j == 0:
-        wp.atomic_add(f_center, b, (goal[b] - center[b]) * (type(s)(2.0) * beta[b]))
+        wp.atomic_add(f_center, b, -goal_energy_grad(center[b] - goal[b], model[t.GOAL_HUBER]) * beta[b])
     wp.atomic_add(f_theta, b, wp.dot(force, perp(rel)) + wp.dot(force_t, perp(xt)))
     wp.atomic_add(f_scale, b, (wp.dot(force, rel) + wp.dot(force_t, xt)) / s)
 

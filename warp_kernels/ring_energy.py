@@ -11,6 +11,7 @@ import warp as wp
 
 from .bspline import body_curve, cross2, rotate
 from .bulk import area_target, soft_clearance
+from .goal import goal_energy
 from .contact import contact_sums, soft_clearance_sum
 from .shape_energy import smoothness_density, stretch_density
 from . import types as t
@@ -126,8 +127,7 @@ def ring_energy_kernel(
     dsoft = soft_clearance(soft_sum[b], model[t.SOFT_KAPPA])
     target = area_target(dsoft, model[t.AREA_ALPHA], model[t.AREA_BETA], model[t.A_REF])
     u_bulk = half * model[t.K_BULK] * (area[b] - target) * (area[b] - target)
-    diff = center[b] - goal[b]
-    e_goal = wp.dot(diff, diff)
+    e_goal = goal_energy(center[b] - goal[b], model[t.GOAL_HUBER])
     e_obj = u_bulk + model[t.K_SMOOTH] * e_smooth[b] + model[t.K_STRETCH] * e_stretch[b] + model[t.K_TARGET] * e_target
     potential = beta[b] * e_goal + u_barrier[b] + lam[b] * e_obj
     energies[b, t.E_GOAL] = e_goal

@@ -34,13 +34,14 @@ DT = wp.constant(20)           # time step tau
 S_MIN = wp.constant(21)        # scale lower bound
 S_MAX = wp.constant(22)        # scale upper bound
 BARRIER_DC = wp.constant(23)   # barrier continuation starts at d_c = BARRIER_DC * d_hat
-N_MODEL = 24
+GOAL_HUBER = wp.constant(24)   # goal attraction is quadratic within this distance, linear beyond (<= 0: quadratic)
+N_MODEL = 25
 
 MODEL_FIELDS = (
     "dhat", "k_bulk", "area_alpha", "area_beta", "a_ref", "k_smooth", "k_stretch",
     "k_target", "soft_kappa", "soft_dclip", "soft_dcap", "mass_center", "inertia",
     "mass_scale", "mass_shape", "gamma_center", "gamma_theta", "gamma_scale",
-    "gamma_shape", "contact_mu", "dt", "s_min", "s_max", "barrier_dc",
+    "gamma_shape", "contact_mu", "dt", "s_min", "s_max", "barrier_dc", "goal_huber",
 )
 assert len(MODEL_FIELDS) == N_MODEL
 
@@ -80,7 +81,7 @@ def concrete(kernel, scalar):
     return kernel.get_overload(signature(_CODES[kernel.key], scalar))
 
 # columns of the per-robot energy report written by ring_energy_kernel
-E_GOAL = wp.constant(0)        # ||c - x_g||^2 (unweighted, eq. 45)
+E_GOAL = wp.constant(0)        # Huber ||c - x_g||^2 (unweighted, eq. 45 / 62)
 U_BARRIER = wp.constant(1)     # sum_j w_j l_j sum_k alpha_k b(d_jk) (eq. 38, alpha-weighted)
 U_BULK = wp.constant(2)        # k_bulk/2 (A - A_target)^2 (eq. 40)
 E_SMOOTH = wp.constant(3)      # sum_j w_j (kappa_j - kappa_ref_j)^2 (eq. 57)

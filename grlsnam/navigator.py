@@ -1,0 +1,458 @@
+"""The GRL-SNAM navigator: Algorithm 3, batched over B episodes in lockstep.
+
+Per step t (the Python loop runs over time only; robots advance through the same Warp launches):
+  1. every T_y: sensor policy pi_y adapts its window and senses; E <- E u dE; active set C_t     (lines 5-7)
+  2. stage manager: exit of the current stage on the *sensed* map (re-plans on map changes)
+  3. every T_f: frame policy pi_f (velocities); every T_o: shape policy pi_o (clearances)         (lines 9-12)
+  4. meta-policy proposal at each stage start and for obstacles entering C_t                      (lines 13-15)
+  5. port-Hamiltonian symplectic Euler of the full ring state under the surrogate Hamiltonian     (lines 16-20)
+  6. observables y_t, secant Gauss-Newton update of zeta and the port correction                  (lines 21-32)
+  7. termination (E.3): success, collision with a *true* obstacle, timeout, stuck, numerical.
+Finished episodes are masked out (``active = 0``: their state is frozen in the kernels).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+import warp as wp
+from tqdm import tqdm
+
+from . import physics as ph
+from .adaptation import AdaptationConfig, SecantAdapter
+from .errors import GrlsnamInputError
+from .meta_policy import ConstantMetaPolicy, MetaPolicy, build_tokens
+from .policies import PolicyQuery, SensorConfig, SensorPolicy, frame_policy, shape_policy
+from .scene import Scene, grid_sdf
+from .sensing import BeliefMap, SensingNoise
+from .stages import StageConfig, StageManager
+
+TERMINATIONS = ("success", "collision", "timeout", "stuck", "numerical")
+WALL_RESOLUTION = 0.05
+
+
+@dataclass(frozen=True)
+class NavigatorConfig:
+    T_y: int = 10
+    T_f: int = 5
+    T_o: int = 1
+    t_max: int | None = None            # None: max(2000, 3 * straight distance / (v_min * tau))
+    goal_tolerance: float = 0.05
+    stuck_window: int = 50
+    stuck_distance: float = 0.01
+    dhat: float = 0.5                   # activation distance of C_t
+    physics_margin: float = 0.4         # obstacles within dhat + margin of the ring enter the physics
+    max_obstacles: int = 48
+    alpha_raster: float = 1.5
+    adapt: bool = True                  # ablation: adaptation off
+    port: bool = True                   # ablation: port off
+    deform: bool = True                 # ablation: rigid ring
+    sensor_adapt: bool = True           # ablation: fixed sensor window
+    log_every: int = 1
+    ring_log_every: int = 10
+    energy_log_every: int = 5
+    adaptation: AdaptationConfig = field(default_factory=AdaptationConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    stage: StageConfig = field(default_factory=StageConfig)
+    noise: SensingNoise = field(default_factory=SensingNoise)
+
+    def __post_init__(self):
+        for name in ("T_y", "T_f", "T_o", "stuck_window", "max_obstacles", "log_every", "ring_log_every",
+                     "energy_log_every"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < 1:
+                raise GrlsnamInputError(f"navigator.{name}", v, "must be an integer >= 1")
+        for name in ("goal_tolerance", "dhat", "stuck_distance"):
+            v = getattr(self, name)
+            if not np.isfinite(v) or v <= 0:
+                raise GrlsnamInputError(f"navigator.{name}", v, "must be > 0")
+        if self.t_max is not None and (not isinstance(self.t_max, int) or self.t_max < 1):
+            raise GrlsnamInputError("navigator.t_max", self.t_max, "must be an integer >= 1")
+
+
+def walls_grid(bounds, resolution: float, pad: int = 2):
+    """A boolean grid over the bounds plus ``pad`` cells of wall on every side; returns (grid, origin)."""
+    w = int(round((bounds[2] - bounds[0]) / resolution)) + 2 * pad
+    h = int(round((bounds[3] - bounds[1]) / resolution)) + 2 * pad
+    grid = np.zeros((h, w), dtype=bool)
+    grid[:pad], grid[-pad:], grid[:, :pad], grid[:, -pad:] = True, True, True, True
+    return grid, np.array([bounds[0] - pad * resolution, bounds[1] - pad * resolution])
+
+
+def _raster_with_walls(scene: Scene, cells: np.ndarray | None):
+    """(grid, origin, resolution) of the world walls, plus ``cells`` (occupied cells of the scene raster)."""
+    if scene.occupancy is None:
+        g, o = walls_grid(scene.bounds, WALL_RESOLUTION)
+        return g, o, WALL_RESOLUTION
+    occ = scene.occupancy
+    g, o = walls_grid(occ.extent, occ.resolution)
+    if cells is not None:
+        g[2:-2, 2:-2] |= cells
+    return g, o, occ.resolution
+
+
+def heading_change_per_metre(traj: np.ndarray) -> float:
+    """Mean absolute heading change per metre of path (segments shorter than 1 mm are skipped)."""
+    d = np.diff(traj, axis=0)
+    seg = np.linalg.norm(d, axis=1)
+    keep = seg > 1e-3
+    if keep.sum() < 2:
+        return 0.0
+    ang = np.unwrap(np.arctan2(d[keep, 1], d[keep, 0]))
+    return float(np.sum(np.abs(np.diff(ang))) / max(seg.sum(), 1e-9))
+
+
+class Navigator:
+    """B episodes of Algorithm 3 in lockstep. Every scene must use the same robot parameters."""
+
+    def __init__(self, scenes: list[Scene], config: NavigatorConfig = NavigatorConfig(),
+                 meta_policy: MetaPolicy | None = None, seeds=None):
+        if not scenes:
+            raise GrlsnamInputError("scenes", scenes, "need at least one scene")
+        robot = scenes[0].robot
+        for s in scenes:
+            if s.robot != robot:
+                raise GrlsnamInputError("robot", s.name, "all scenes of one batch must share robot parameters")
+        self.cfg = cfg = config
+        if not cfg.deform:  # rigid ring: scale pinned to 1, shape offsets frozen by a huge mass
+            robot = replace(robot, s_min=1.0, s_max=1.0, mass_shape=1e9)
+        self.scenes = scenes
+        self.B = B = len(scenes)
+        self.seeds = list(seeds) if seeds is not None else list(range(B))
+        self.meta = meta_policy or ConstantMetaPolicy()
+        self.model = model = ph.RingModel(robot)
+        self.robot = robot
+        N = cfg.max_obstacles
+        self.extent0 = robot.rest_radius * robot.shrink
+
+        # sensed world (physics) and true world (collision checks); raster slot: walls (+ raster)
+        sensed_r, true_r = [], []
+        for s in scenes:
+            sensed_r.append(self._raster_entry(s, None))
+            true_r.append(self._raster_entry(s, s.occupancy.grid if s.occupancy is not None else None))
+        empty = [np.zeros((N, 3))] * B
+        self.world = ph.RingWorld.build(model, empty, sensed_r, list(range(B)))
+        self.truth = ph.RingWorld.build(model, empty, true_r, list(range(B)))
+        self.world.obs_count.zero_()
+        self.truth.obs_count.zero_()
+        self.controls = ph.RingControls.constant(model, B, N, goal=np.array([s.goal for s in scenes]))
+        self.controls.alpha_raster.assign(np.full(B, cfg.alpha_raster))
+        self.sim = ph.RingSimulator(model, self.world, self.controls)
+        self.sim.state.assign(center=np.array([s.start for s in scenes]))
+        self.sensor = SensorPolicy(B, cfg.sensor, adapt=cfg.sensor_adapt)
+        self.frame = frame_policy(model, self.world, cfg.T_f)
+        self.shape = shape_policy(model, self.world, cfg.T_o)
+        self.beliefs = [BeliefMap(s, cfg.noise, np.random.default_rng([seed, 7])) for s, seed in zip(scenes, self.seeds)]
+        self.stages = [StageManager(bm, s.goal, robot.rest_radius, robot.r_min, cfg.stage)
+                       for bm, s in zip(self.beliefs, scenes)]
+        self.adapter = SecantAdapter(B, cfg.adaptation)
+        self.alpha_of = [dict() for _ in range(B)]
+        self.slot_ids = [[] for _ in range(B)]
+        self.active_ids = [[] for _ in range(B)]
+        self.beta = np.full(B, self.meta.propose(build_tokens(np.zeros(2), np.zeros(2), 1.0, 0.0, np.zeros(2),
+                                                               np.zeros((0, 3)))).beta)
+        self.lam = np.ones(B)
+        self.mu = np.full(B, 0.1)
+        self.port = np.zeros(B)
+        self.window = np.zeros((B, 3))   # centre x, y and half-size
+        self._truth_version = -1
+        straight = np.array([np.linalg.norm(s.goal - s.start) for s in scenes])
+        self.t_max = cfg.t_max or int(max(2000, np.ceil(3 * straight.max() / (cfg.adaptation.v_min * robot.dt))))
+        self.timing = {"sensing": 0.0, "stages": 0.0, "policies": 0.0, "physics": 0.0, "adaptation": 0.0,
+                       "bookkeeping": 0.0}
+
+    def _raster_entry(self, scene: Scene, cells):
+        g, o, res = _raster_with_walls(scene, cells)
+        return (grid_sdf(g, res), o, res)
+
+    # ------------------------------------------------------------------ helpers
+    def _ring_extent(self, scale):
+        return scale * self.extent0
+
+    def _refresh_physics_obstacles(self, b: int, center: np.ndarray, extent: float):
+        """Known circles within d_hat + margin of the ring go into robot b's physics slots."""
+        bm = self.beliefs[b]
+        reach = extent + self.cfg.dhat + self.cfg.physics_margin
+        ids = bm.near(center, reach)
+        if len(ids) > self.cfg.max_obstacles:
+            d = np.linalg.norm(bm.known[ids, :2] - center, axis=1) - bm.known[ids, 2]
+            ids = ids[np.argsort(d)[: self.cfg.max_obstacles]]
+        self.slot_ids[b] = [int(i) for i in ids]
+        new = [i for i in self.slot_ids[b] if i not in self.alpha_of[b]]
+        if new:
+            st = self.sim.state
+            tok = build_tokens(center, st.p_center.numpy()[b] / self.robot.mass_center, float(st.scale.numpy()[b]),
+                               0.0, self.controls.goal.numpy()[b], bm.known[new])
+            prop = self.meta.propose(tok)
+            for i, a in zip(new, prop.alpha):
+                self.alpha_of[b][i] = float(a)
+        return bm.known[ids] if len(ids) else np.zeros((0, 3))
+
+    def _write_world(self, circles_per_robot, world: ph.RingWorld):
+        N = self.cfg.max_obstacles
+        c = np.zeros((self.B, N, 2))
+        r = np.ones((self.B, N))
+        n = np.zeros(self.B, dtype=np.int32)
+        for b, circ in enumerate(circles_per_robot):
+            k = min(len(circ), N)
+            c[b, :k], r[b, :k], n[b] = circ[:k, :2], circ[:k, 2], k
+        world.obs_center.assign(c)
+        world.obs_radius.assign(r)
+        world.obs_count.assign(n)
+
+    def _write_alpha(self):
+        a = np.full((self.B, self.cfg.max_obstacles), 1.5)
+        for b in range(self.B):
+            for k, i in enumerate(self.slot_ids[b]):
+                a[b, k] = self.alpha_of[b][i]
+        self.controls.alpha.assign(a)
+
+    def _truth_circles(self, b, center, radius):
+        circ = self.scenes[b].obstacles
+        if not len(circ):
+            return circ
+        d = np.linalg.norm(circ[:, :2] - center, axis=1) - circ[:, 2]
+        idx = np.argsort(d)[: self.cfg.max_obstacles]
+        idx = idx[d[idx] <= radius]
+        return circ[idx]
+
+    # ------------------------------------------------------------------ one episode batch
+    def run(self, progress: bool = False) -> list[dict]:
+        cfg, B, model = self.cfg, self.B, self.model
+        done = np.zeros(B, dtype=bool)
+        termination = [None] * B
+        end_step = np.zeros(B, dtype=int)
+        logs = [dict(t=[], center=[], theta=[], scale=[], stage=[], window=[], beta=[], lam=[], mu=[], port=[],
+                     alpha_mean=[], y=[], residual=[], clearance_sensed=[], clearance_true=[], speed=[],
+                     f_goal=[], f_barrier=[], hamiltonian=[], n_known=[], n_active=[]) for _ in range(B)]
+        rings = [[] for _ in range(B)]
+        history = np.zeros((cfg.stuck_window + 1, B, 2))
+        frame_v = np.zeros((B, 2))
+        last_clear_true = np.full(B, np.inf)
+        heading = np.zeros((B, 2))
+        bar = tqdm(total=self.t_max, desc="navigate", unit="step", disable=not progress)
+        t = 0
+        tm = self.timing
+        while t < self.t_max and not done.all():
+            active = ~done
+            st = self.sim.state
+            center = st.center.numpy().astype(np.float64)
+            scale = st.scale.numpy().astype(np.float64)
+            extent = self._ring_extent(scale)
+
+            # 1. sensor policy
+            t0 = time.perf_counter()
+            if t % cfg.T_y == 0:
+                goal_now = self.controls.goal.numpy()
+                for b in range(B):
+                    d = goal_now[b] - center[b]
+                    heading[b] = d / max(np.linalg.norm(d), 1e-9)
+                known = [self.beliefs[b].known[self.beliefs[b].near(center[b], 3.0)] if self.beliefs[b].tree is not None
+                         else np.zeros((0, 3)) for b in range(B)]
+                free = [self.stages[b].stage.path[:8:2] if self.stages[b].stage is not None else np.zeros((0, 2))
+                        for b in range(B)]
+                resp = self.sensor.query(center, heading, extent, known, free, cfg.T_y)
+                y = resp.qoi["y"]
+                phys, truth = [], []
+                for b in range(B):
+                    if active[b]:
+                        half = extent[b] + y[b, 0]
+                        wc = center[b] + heading[b] * y[b, 1]
+                        self.window[b] = [wc[0], wc[1], half]
+                        v0 = self.beliefs[b].version
+                        self.beliefs[b].sense(wc, half)
+                        if self.scenes[b].occupancy is not None and self.beliefs[b].version != v0:
+                            g, o, res = _raster_with_walls(self.scenes[b], self.beliefs[b].known_raster.grid)
+                            sdf = grid_sdf(g, res)
+                            full = self.world.sdf.numpy()
+                            full[b, : sdf.shape[0], : sdf.shape[1]] = sdf
+                            self.world.sdf.assign(full)
+                    phys.append(self._refresh_physics_obstacles(b, center[b], extent[b]))
+                    truth.append(self._truth_circles(b, center[b], extent[b] + 2.0))
+                self._write_world(phys, self.world)
+                self._write_world(truth, self.truth)
+                self._write_alpha()
+            tm["sensing"] += time.perf_counter() - t0
+
+            # 2. stages (+ meta-policy proposal at stage starts)
+            t0 = time.perf_counter()
+            goals = self.controls.goal.numpy().astype(np.float64)
+            for b in np.nonzero(active)[0]:
+                prev = self.stages[b].stage.index if self.stages[b].stage is not None else -1
+                stage, changed = self.stages[b].update(center[b], allow_replan=(t % cfg.T_f == 0))
+                goals[b] = self.stages[b].waypoint(center[b], cfg.stage.lookahead)
+                if stage.index != prev:
+                    tok = build_tokens(center[b], st.p_center.numpy()[b] / self.robot.mass_center, scale[b], 0.0,
+                                       stage.exit, self.beliefs[b].known[self.slot_ids[b]] if self.slot_ids[b] else np.zeros((0, 3)))
+                    prop = self.meta.propose(tok)
+                    self.beta[b], self.lam[b], self.mu[b], self.port[b] = prop.beta, prop.lam, prop.mu, prop.port
+            self.controls.goal.assign(goals)
+            self.controls.beta.assign(self.beta)
+            self.controls.lam.assign(self.lam)
+            self.controls.mu.assign(self.mu)
+            to_exit = goals - center
+            u_dir = to_exit / np.maximum(np.linalg.norm(to_exit, axis=1, keepdims=True), 1e-9)
+            port_vec = (self.port[:, None] * u_dir) if cfg.port else np.zeros((B, 2))
+            self.controls.port.assign(port_vec)
+            self.controls.active.assign(active.astype(np.int32))
+            tm["stages"] += time.perf_counter() - t0
+
+            # 3. frame and shape policies
+            t0 = time.perf_counter()
+            terms = dict(goal=goals, beta=self.beta, lam=self.lam, alpha=self.controls.alpha.numpy(),
+                         alpha_raster=np.full(B, cfg.alpha_raster), mu=self.mu, port=port_vec,
+                         active=active.astype(np.int32))
+            if t % cfg.T_f == 0:
+                fr = self.frame.query(PolicyQuery(terms, st, cfg.T_f), clearance=False)
+                frame_v = fr.qoi["velocities"][-1]
+            if t % cfg.T_o == 0:
+                sh = self.shape.query(PolicyQuery(terms, st, cfg.T_o), clearance=True)
+                shape_clear = sh.qoi["clearance"].min(axis=0)
+            tm["policies"] += time.perf_counter() - t0
+
+            # 4. integrate the full state
+            t0 = time.perf_counter()
+            st = self.sim.step()
+            new_center = st.center.numpy().astype(np.float64)
+            p_center = st.p_center.numpy().astype(np.float64)
+            clear_sensed = ph.min_clearance(model, self.world, st).astype(np.float64)
+            clear_true = ph.min_clearance(model, self.truth, st).astype(np.float64)
+            numerical = self.sim.numerical.numpy().astype(bool)
+            tm["physics"] += time.perf_counter() - t0
+
+            # 5. observables and adaptation
+            t0 = time.perf_counter()
+            clr = np.minimum(clear_sensed, shape_clear)
+            dist = np.linalg.norm(new_center - np.array([s.goal for s in self.scenes]), axis=1)
+            speed = np.linalg.norm(p_center, axis=1) / self.robot.mass_center
+            new_scale = st.scale.numpy().astype(np.float64)
+            residual = np.zeros((B, 3))
+            dy = np.zeros((B, 3))
+            if cfg.adapt:
+                ids, vals = [], []
+                for b in range(B):
+                    bm = self.beliefs[b]
+                    ext = self._ring_extent(new_scale[b])
+                    cand = [i for i in self.slot_ids[b]
+                            if np.linalg.norm(bm.known[i, :2] - new_center[b]) - bm.known[i, 2] - ext <= cfg.dhat]
+                    cand.sort(key=lambda i: np.linalg.norm(bm.known[i, :2] - new_center[b]) - bm.known[i, 2])
+                    self.active_ids[b] = cand[: cfg.adaptation.max_active]
+                    ids.append(self.active_ids[b])
+                    vals.append([self.alpha_of[b][i] for i in self.active_ids[b]])
+                r_small = self.robot.s_min * self.extent0
+                m_target = np.array([max(cfg.adaptation.m_floor, self.stages[b].free_clearance(new_center[b]) - r_small)
+                                     for b in range(B)])
+                beta, lam, mu, alpha_new, u, residual, dy = self.adapter.step(
+                    active, clr, dist, speed, self.beta, self.lam, self.mu, ids, vals, m_target)
+                self.beta, self.lam, self.mu = np.where(active, beta, self.beta), np.where(active, lam, self.lam), \
+                    np.where(active, mu, self.mu)
+                if cfg.port:
+                    self.port = np.where(active, u, self.port)
+                for b in range(B):
+                    if active[b]:
+                        for i, a in zip(ids[b], alpha_new[b]):
+                            self.alpha_of[b][i] = float(a)
+                self._write_alpha()
+            tm["adaptation"] += time.perf_counter() - t0
+
+            # 6. termination and logs
+            t0 = time.perf_counter()
+            t += 1
+            history = np.roll(history, 1, axis=0)
+            history[0] = new_center
+            for b in np.nonzero(active)[0]:
+                reason = None
+                if numerical[b]:
+                    reason = "numerical"
+                elif clear_true[b] < 0 or self.scenes[b].signed_distance(new_center[b])[0][0] < 0:
+                    reason = "collision"  # a boundary sample inside, or the ring wrapped around an obstacle
+                elif np.linalg.norm(new_center[b] - self.scenes[b].goal) < cfg.goal_tolerance:
+                    reason = "success"
+                elif t > cfg.stuck_window and np.linalg.norm(history[0, b] - history[cfg.stuck_window, b]) < cfg.stuck_distance:
+                    reason = "stuck"
+                elif t >= self.t_max:
+                    reason = "timeout"
+                if reason:
+                    done[b] = True
+                    termination[b] = reason
+                    end_step[b] = t
+            log_now = (t - 1) % cfg.log_every == 0
+            energy = ph.energies(model, self.world, st, self.controls)["hamiltonian"] if (t - 1) % cfg.energy_log_every == 0 else None
+            if (t - 1) % cfg.ring_log_every == 0 or done.any():
+                outline = ph.batch_ring_samples(model, st)
+            fsc = self.sim.scratch.f_center.numpy()
+            for b in range(B):
+                if not active[b]:
+                    continue
+                if log_now or done[b]:
+                    L = logs[b]
+                    e = goals[b] - center[b]
+                    r = max(float(np.linalg.norm(e)), 1e-12)
+                    hub = self.robot.goal_huber
+                    fg = self.beta[b] * e * (2.0 if hub <= 0 or r <= hub else 2.0 * hub / r)
+                    L["t"].append(t)
+                    L["center"].append(new_center[b].tolist())
+                    L["theta"].append(float(st.theta.numpy()[b]))
+                    L["scale"].append(float(new_scale[b]))
+                    L["stage"].append(int(self.stages[b].stage.index))
+                    L["window"].append(self.window[b].tolist())
+                    L["beta"].append(float(self.beta[b]))
+                    L["lam"].append(float(self.lam[b]))
+                    L["mu"].append(float(self.mu[b]))
+                    L["port"].append(float(self.port[b]))
+                    act = [self.alpha_of[b][i] for i in self.active_ids[b]]
+                    L["alpha_mean"].append(float(np.mean(act)) if act else None)
+                    L["y"].append([-float(clr[b]), float(dist[b]), -float(speed[b])])
+                    L["residual"].append(residual[b].tolist())
+                    L["clearance_sensed"].append(float(clear_sensed[b]))
+                    L["clearance_true"].append(float(clear_true[b]))
+                    L["speed"].append(float(speed[b]))
+                    L["f_goal"].append(float(np.linalg.norm(fg)))
+                    L["f_barrier"].append(float(np.linalg.norm(fsc[b] - fg)))
+                    L["hamiltonian"].append(float(energy[b]) if energy is not None else None)
+                    L["n_known"].append(int(len(self.beliefs[b].known)))
+                    L["n_active"].append(len(self.active_ids[b]))
+                if (t - 1) % cfg.ring_log_every == 0 or done[b]:
+                    rings[b].append({"t": t, "points": outline[b].tolist()})
+            tm["bookkeeping"] += time.perf_counter() - t0
+            bar.update(1)
+        bar.close()
+        for b in range(B):
+            if termination[b] is None:
+                termination[b], end_step[b] = "timeout", t
+        return [self._episode(b, termination[b], int(end_step[b]), logs[b], rings[b]) for b in range(B)]
+
+    def _episode(self, b, termination, steps, log, rings) -> dict:
+        scene = self.scenes[b]
+        traj = np.vstack([scene.start, np.array(log["center"]).reshape(-1, 2)])
+        path = float(np.sum(np.linalg.norm(np.diff(traj, axis=0), axis=1)))
+        ct = np.array(log["clearance_true"]) if log["clearance_true"] else np.array([np.inf])
+        straight = float(np.linalg.norm(scene.goal - scene.start))
+        success = termination == "success"
+        bm = self.beliefs[b]
+        return {
+            "scene": scene.name, "method": "grlsnam", "meta_policy": self.meta.name, "seed": int(self.seeds[b]),
+            "success": bool(success), "termination": termination, "steps": steps,
+            "time_s": steps * self.robot.dt, "path_length": path,
+            "min_clearance": float(ct.min()), "mean_clearance": float(ct.mean()),
+            "mapping_ratio": bm.mapping_ratio(), "collisions": int(np.sum(ct < 0)),
+            "smoothness": heading_change_per_metre(traj),
+            "spl_straight": float(success * straight / max(straight, path)) if path > 0 else 0.0,
+            "straight_length": straight, "min_scale": float(np.min(log["scale"])) if log["scale"] else 1.0,
+            "stages": len(self.stages[b].history), "replans": self.stages[b].replans,
+            "known_obstacles": int(len(bm.known)), "sensed_true_obstacles": bm.sensed_true_obstacles().tolist(),
+            "trajectory": traj.tolist(),
+            "config": {"adapt": self.cfg.adapt, "port": self.cfg.port, "deform": self.cfg.deform,
+                       "sensor_adapt": self.cfg.sensor_adapt, "goal_tolerance": self.cfg.goal_tolerance,
+                       "t_max": self.t_max},
+            "log": log, "rings": rings,
+            "stage_frames": [{"index": s.index, "corners": s.corners.tolist(), "exit": s.exit.tolist(),
+                              "feasible": s.feasible} for s in self.stages[b].history],
+        }
+
+
+def navigate(scenes, config: NavigatorConfig = NavigatorConfig(), meta_policy=None, seeds=None, progress=False):
+    """Run Algorithm 3 on a list of scenes (one batch); returns one episode dict per scene."""
+    return Navigator(list(scenes), config, meta_policy, seeds).run(progress)

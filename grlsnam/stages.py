@@ -1,0 +1,174 @@
+"""Online stage manager: stage frames chained toward the goal, exits chosen from the *sensed* map.
+
+At a stage start the manager plans a shortest path on the known map (known circles, known raster
+cells, world bounds as walls; unknown space counts as free) over cells with clearance >= r_min,
+with a cost that prefers roomy passages (1 + w (r_rest/c - 1)_+^2). The stage frame is a
+L x W rectangle (default 2.6 x 2.0 m) from the stage start along the path's heading; the exit is
+the path point at arc length L - overlap/2 (so it lies in the overlap with the next frame),
+and the frame is oriented from the stage start towards it. The stage advances when the robot is within ``advance`` of the
+exit; it re-plans when the known map changed or the exit became infeasible. The last stage's
+exit is the goal. It reads nothing but the :class:`~grlsnam.sensing.BeliefMap`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .grid_path import clearance_map, shortest_path
+from .scene import Occupancy
+from .sensing import BeliefMap
+
+
+@dataclass(frozen=True)
+class StageConfig:
+    length: float = 2.6
+    width: float = 2.0
+    overlap: float = 0.3
+    advance: float = 0.45
+    lookahead: float = 0.6
+    resolution: float = 0.05
+    roominess_weight: float = 2.0
+    margin: float = 0.05      # first try passages with clearance >= r_min + margin
+    back_margin: float = 0.2
+
+
+@dataclass
+class Stage:
+    index: int
+    start: np.ndarray
+    exit: np.ndarray
+    axis: np.ndarray          # unit heading of the frame
+    corners: np.ndarray       # (4, 2) frame rectangle
+    path: np.ndarray          # (M, 2) planned path on the known map (from start to goal)
+    is_last: bool
+    feasible: bool            # False when the known map had no path (then straight to the goal)
+    exit_index: int = 0       # index of the exit on ``path``
+
+
+def known_occupancy(belief: BeliefMap, resolution: float) -> Occupancy:
+    """Known obstacles rasterised over the world bounds (cell blocked if its centre is inside)."""
+    b = belief.scene.bounds
+    w = max(1, int(round((b[2] - b[0]) / resolution)))
+    h = max(1, int(round((b[3] - b[1]) / resolution)))
+    xs = b[0] + (np.arange(w) + 0.5) * resolution
+    ys = b[1] + (np.arange(h) + 0.5) * resolution
+    gx, gy = np.meshgrid(xs, ys)
+    grid = np.zeros((h, w), dtype=bool)
+    for cx, cy, r in belief.known:
+        i0, i1 = max(0, int((cx - r - b[0]) / resolution)), min(w, int((cx + r - b[0]) / resolution) + 2)
+        j0, j1 = max(0, int((cy - r - b[1]) / resolution)), min(h, int((cy + r - b[1]) / resolution) + 2)
+        if i0 < i1 and j0 < j1:
+            grid[j0:j1, i0:i1] |= (gx[j0:j1, i0:i1] - cx) ** 2 + (gy[j0:j1, i0:i1] - cy) ** 2 <= r * r
+    kr = belief.known_raster
+    if kr is not None and kr.grid.any():
+        grid |= kr.occupied_at(np.stack([gx.ravel(), gy.ravel()], 1)).reshape(h, w)
+    return Occupancy(grid, resolution, b[:2].copy())
+
+
+class StageManager:
+    def __init__(self, belief: BeliefMap, goal, rest_radius: float, r_min: float, config: StageConfig = StageConfig()):
+        self.belief = belief
+        self.goal = np.asarray(goal, dtype=np.float64)
+        self.rest_radius, self.r_min, self.cfg = rest_radius, r_min, config
+        self.stage: Stage | None = None
+        self.history: list[Stage] = []
+        self._planned_version = -1
+        self.replans = 0
+        self._occ = None
+        self._clear = None
+
+    # ------------------------------------------------------------------ planning
+    def _plan_path(self, position: np.ndarray):
+        occ = known_occupancy(self.belief, self.cfg.resolution)
+        clear = clearance_map(occ)
+        self._occ, self._clear = occ, clear
+        h, w = clear.shape
+        ix, iy = np.clip(np.floor((position - occ.origin) / occ.resolution).astype(int), 0, [w - 1, h - 1])
+        cost = 1.0 + self.cfg.roominess_weight * np.maximum(0.0, self.rest_radius / np.maximum(clear, 1e-3) - 1.0) ** 2
+        path = None
+        for need in (self.r_min + self.cfg.margin, self.r_min):  # prefer passages with a margin
+            free = clear >= need
+            free[max(0, iy - 1):iy + 2, max(0, ix - 1):ix + 2] |= ~occ.grid[max(0, iy - 1):iy + 2, max(0, ix - 1):ix + 2]
+            path = shortest_path(occ, position, self.goal, free=free, cost=np.minimum(cost, 50.0))
+            if path is not None:
+                break
+        if path is None:
+            return np.vstack([position, self.goal]), False
+        pts = path.points.copy()
+        pts[0] = position
+        pts[-1] = self.goal
+        return pts, True
+
+    def _make_stage(self, index: int, position: np.ndarray) -> Stage:
+        cfg = self.cfg
+        path, feasible = self._plan_path(position)
+        seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        arc = np.concatenate([[0.0], np.cumsum(seg)])
+        reach = cfg.length - cfg.overlap / 2
+        k = int(np.searchsorted(arc, reach, side="left"))
+        is_last = k >= len(path) - 1
+        k = min(k, len(path) - 1)
+        exit_pt = self.goal.copy() if is_last else path[k]
+        axis = exit_pt - position
+        norm = np.linalg.norm(axis)
+        axis = axis / norm if norm > 1e-9 else np.array([1.0, 0.0])
+        normal = np.array([-axis[1], axis[0]])
+        o = position - axis * cfg.back_margin
+        corners = np.array([o + normal * cfg.width / 2, o + axis * cfg.length + normal * cfg.width / 2,
+                            o + axis * cfg.length - normal * cfg.width / 2, o - normal * cfg.width / 2])
+        return Stage(index, position.copy(), exit_pt.copy(), axis, corners, path, bool(is_last), feasible,
+                     len(path) - 1 if is_last else k)
+
+    def waypoint(self, position, lookahead: float) -> np.ndarray:
+        """The frame policy's waypoint: the point ``lookahead`` metres along the stage path beyond
+        the robot's nearest path point, never past the stage exit (paper A.5: pi_f generates
+        waypoints for shape control). Following it avoids the local minima of pulling straight at
+        an exit that lies behind an obstacle."""
+        st = self.stage
+        path = st.path[: st.exit_index + 1]
+        if len(path) < 2:
+            return st.exit.copy()
+        i = int(np.argmin(np.linalg.norm(path - np.asarray(position), axis=1)))
+        seg = np.linalg.norm(np.diff(path[i:], axis=0), axis=1)
+        arc = np.concatenate([[0.0], np.cumsum(seg)])
+        j = i + int(np.searchsorted(arc, lookahead, side="left"))
+        if j >= len(path) - 1:
+            return st.exit.copy()
+        return path[j].copy()
+
+    # ------------------------------------------------------------------ stepping
+    def update(self, position, allow_replan: bool = True) -> tuple[Stage, bool]:
+        """The current stage for the robot at ``position``; second value True when it changed."""
+        position = np.asarray(position, dtype=np.float64)
+        if self.stage is None:
+            return self._start(0, position), True
+        st = self.stage
+        if not st.is_last and np.linalg.norm(position - st.exit) < self.cfg.advance:
+            return self._start(st.index + 1, position), True
+        if allow_replan and self.belief.version != self._planned_version:
+            # the known map only grows, so new obstacles are the only way an exit becomes infeasible
+            self._planned_version = self.belief.version
+            new = self._make_stage(st.index, position)
+            self.replans += 1
+            changed = np.linalg.norm(new.exit - st.exit) > 1e-9
+            self.stage = new
+            self.history[-1] = new
+            return new, changed
+        return st, False
+
+    def free_clearance(self, position) -> float:
+        """Clearance of the known map at ``position`` (as of the last plan), in metres."""
+        if self._clear is None:
+            return np.inf
+        occ = self._occ
+        h, w = self._clear.shape
+        ix, iy = np.clip(np.floor((np.asarray(position) - occ.origin) / occ.resolution).astype(int), 0, [w - 1, h - 1])
+        return float(self._clear[iy, ix])
+
+    def _start(self, index: int, position: np.ndarray) -> Stage:
+        self._planned_version = self.belief.version
+        self.stage = self._make_stage(index, position)
+        self.history.append(self.stage)
+        return self.stage

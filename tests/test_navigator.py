@@ -1,0 +1,200 @@
+"""The navigator (Algorithm 3) as a user would run it, plus its parts: sensing, stages, adaptation."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import warp as wp
+
+from grlsnam.adaptation import AdaptationConfig, SecantAdapter
+from grlsnam.demo import doorway_scene
+from grlsnam.families import family_scenes
+from grlsnam.generators import generate
+from grlsnam.navigator import NavigatorConfig, navigate
+from grlsnam.policies import SensorConfig, SensorPolicy
+from grlsnam.scene import Scene
+from grlsnam.sensing import BeliefMap, SensingNoise, circle_overlaps_window
+from grlsnam.stages import StageManager
+
+
+def test_doorway_success_and_squeeze():
+    scene = doorway_scene(gap=0.5)
+    ep = navigate([scene], NavigatorConfig(t_max=900))[0]
+    assert ep["success"] and ep["termination"] == "success" and ep["collisions"] == 0
+    assert ep["min_clearance"] > 0
+    log = ep["log"]
+    c = np.array(log["center"])
+    in_gap = np.abs(c[:, 0] - 2.2) < 0.1
+    assert in_gap.any() and np.min(np.array(log["scale"])[in_gap]) < 1.0
+    for key in ("steps", "path_length", "mean_clearance", "mapping_ratio", "smoothness", "trajectory"):
+        assert key in ep
+    assert 0 < ep["mapping_ratio"] < 1
+
+
+def test_never_sensed_obstacle_changes_nothing():
+    scene = generate("gates", 100000)
+    cfg = NavigatorConfig(t_max=250)
+    a = navigate([scene], cfg)[0]
+    unseen = np.nonzero(~np.array(a["sensed_true_obstacles"]))[0]
+    assert len(unseen) > 3
+    drop = unseen[len(unseen) // 2]
+    reduced = Scene(scene.name, scene.bounds, scene.start, scene.goal, np.delete(scene.obstacles, drop, 0))
+    b = navigate([reduced], cfg)[0]
+    assert a["trajectory"] == b["trajectory"]
+    assert a["log"]["beta"] == b["log"]["beta"] and a["log"]["window"] == b["log"]["window"]
+
+
+def test_batched_lockstep_equals_single_runs():
+    scenes = [generate("clutter", 100001), generate("gates", 100004)]
+    cfg = NavigatorConfig(t_max=120)
+    both = navigate(scenes, cfg)
+    for s, ep in zip(scenes, both):
+        alone = navigate([s], cfg)[0]
+        assert alone["trajectory"] == ep["trajectory"]
+
+
+def test_timeout_and_stuck():
+    scene = generate("gates", 100002)
+    assert navigate([scene], NavigatorConfig(t_max=15))[0]["termination"] == "timeout"
+    # the goal sits inside a closed ring of circles: the robot ends against it, stuck
+    ring = [[4.0 + 0.7 * np.cos(a), 2.0 + 0.7 * np.sin(a), 0.2] for a in np.linspace(0, 2 * np.pi, 13)[:-1]]
+    trap = Scene("trap", [0, 0, 6, 4], [1.0, 2.0], [4.0, 2.0], np.array(ring))
+    ep = navigate([trap], NavigatorConfig(t_max=1500))[0]
+    assert ep["termination"] in ("stuck", "timeout") and not ep["success"] and ep["collisions"] == 0
+
+
+def test_ablation_switches_run():
+    scene = doorway_scene(gap=0.9)
+    for kw in ({"adapt": False}, {"port": False}, {"deform": False}, {"sensor_adapt": False}):
+        ep = navigate([scene], NavigatorConfig(t_max=200, **kw))[0]
+        assert ep["termination"] in ("success", "timeout", "stuck") and ep["collisions"] == 0
+        if kw.get("deform") is False:
+            assert ep["min_scale"] == pytest.approx(1.0)
+        if kw.get("adapt") is False:
+            assert set(ep["log"]["beta"]) == {2.0}
+
+
+def test_sensing_window_and_belief():
+    c = np.array([[1.0, 0.0], [2.0, 2.0], [0.0, 0.6]])
+    assert circle_overlaps_window(c, np.array([0.1, 0.5, 0.11]), np.zeros(2), 0.5).tolist() == [False, False, True]
+    scene = Scene("s", [0, 0, 4, 4], [0.5, 0.5], [3.5, 3.5], np.array([[2.0, 2.0, 0.3], [3.0, 0.5, 0.2]]))
+    bm = BeliefMap(scene)
+    assert len(bm.sense(np.array([0.5, 0.5]), 0.5)["circles"]) == 0 and bm.tree is None
+    r0 = bm.mapping_ratio()
+    got = bm.sense(np.array([1.6, 1.6]), 0.2)["circles"]
+    assert len(got) == 1 and np.allclose(got[0], [2.0, 2.0, 0.3])
+    assert bm.mapping_ratio() > r0 and bm.near(np.array([1.5, 1.5]), 0.5).tolist() == [0]
+    again = bm.sense(np.array([1.6, 1.6]), 0.2)["circles"]
+    assert len(again) == 0, "an obstacle is detected once"
+
+
+def test_sensing_noise_is_seeded():
+    scene = Scene("s", [0, 0, 4, 4], [0.5, 0.5], [3.5, 3.5], np.array([[2.0, 2.0, 0.3]]))
+    noise = SensingNoise(position_sigma=0.05, radius_error=0.2, false_positive_rate=2.0)
+    a = BeliefMap(scene, noise, np.random.default_rng(3))
+    b = BeliefMap(scene, noise, np.random.default_rng(3))
+    for bm in (a, b):
+        bm.sense(np.array([2.0, 2.0]), 0.6)
+    assert np.array_equal(a.known, b.known)
+    assert len(a.known) >= 1 and not np.allclose(a.known[0], [2.0, 2.0, 0.3])
+    with pytest.raises(Exception, match="noise.miss_probability"):
+        SensingNoise(miss_probability=1.5)
+
+
+def test_stage_manager_uses_only_the_sensed_map():
+    scene = generate("gates", 100000)
+    bm = BeliefMap(scene)
+    sm = StageManager(bm, scene.goal, 0.35, 0.175)
+    st, changed = sm.update(scene.start)
+    assert changed and st.index == 0 and not st.is_last
+    along = (st.exit - scene.start) @ st.axis
+    assert 0 < np.linalg.norm(st.exit - scene.start) <= 2.6 and along > 0
+    # nothing sensed: the planned path is the straight line (unknown space is free)
+    assert np.allclose(st.path[-1], scene.goal) and len(st.path) > 2
+    straight = np.linalg.norm(scene.goal - scene.start)
+    assert np.sum(np.linalg.norm(np.diff(st.path, axis=0), axis=1)) < straight * 1.1
+    bm.sense(np.array([2.0, 1.8]), 1.5)
+    st2, _ = sm.update(scene.start)
+    assert sm.replans == 1 and st2.path is not st.path
+    far, _ = sm.update(st2.exit + 0.01)
+    assert far.index == 1
+
+
+def test_secant_adapter_moves_weights_the_right_way():
+    ad = SecantAdapter(2, AdaptationConfig())
+    active = np.array([True, False])
+    args = dict(beta=np.array([2.0, 2.0]), lam=np.ones(2), mu=np.array([0.1, 0.1]))
+    # robot 0: clearance below target -> stronger barrier, weaker goal pull
+    beta, lam, mu, alpha, u, r, dy = ad.step(active, np.array([0.05, 0.05]), np.array([3.0, 3.0]),
+                                             np.array([0.2, 0.2]), alpha_ids=[[7], [7]], alpha_vals=[[1.5], [1.5]],
+                                             **args)
+    assert alpha[0][0] > 1.5 and beta[0] < 2.0 and dy[0, 0] < 0
+    assert beta[1] == 2.0 and alpha[1][0] == 1.5 and u[1] == 0.0, "inactive robots keep their values"
+    # far from obstacles and slow -> speed up (beta up or mu down) and push the port forward
+    ad2 = SecantAdapter(1)
+    beta, lam, mu, alpha, u, r, dy = ad2.step(np.array([True]), np.array([0.6]), np.array([3.0]), np.array([0.05]),
+                                              np.array([2.0]), np.ones(1), np.array([0.1]), [[]], [[]])
+    assert beta[0] > 2.0 or mu[0] < 0.1
+    assert u[0] > 0
+    cfg = AdaptationConfig()
+    for _ in range(200):  # boxes hold however hard it pushes
+        beta, lam, mu, alpha, u, r, dy = ad2.step(np.array([True]), np.array([0.6]), np.array([3.0]),
+                                                  np.array([0.0]), beta, lam, mu, [[]], [[]])
+    assert cfg.beta_box[0] <= beta[0] <= cfg.beta_box[1] and cfg.mu_box[0] <= mu[0] <= cfg.mu_box[1]
+    assert abs(u[0]) <= cfg.u_max
+
+
+def test_sensor_energy_gradient_matches_finite_differences():
+    cfg = SensorConfig(step=0.0)
+    pol = SensorPolicy(1, cfg)
+    centers, heading, ext = np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]]), np.array([0.34])
+    obs = [np.array([[1.0, 0.3, 0.2], [0.5, -0.8, 0.3], [-1.0, 0.2, 0.2]])]
+    free = [np.array([[1.2, 0.0], [2.0, 0.1]])]
+
+    def energy(h, a):
+        pol.y.assign(np.array([[h, a]]))
+        return pol.query(centers, heading, ext, obs, free, 0).qoi["energy"][0, 0]
+
+    h, a, eps = 0.5, 0.2, 1e-6
+    pol.y.assign(np.array([[h, a]]))
+    g = pol.query(centers, heading, ext, obs, free, 0).scores[0][0]
+    fd = [(energy(h + eps, a) - energy(h - eps, a)) / (2 * eps), (energy(h, a + eps) - energy(h, a - eps)) / (2 * eps)]
+    assert np.allclose(g, fd, rtol=1e-6, atol=1e-8)
+    # a larger window costs energy in empty space: the flow shrinks it to the minimum
+    pol2 = SensorPolicy(1, SensorConfig())
+    y = pol2.query(centers, heading, ext, [np.zeros((0, 3))], [np.zeros((0, 2))], 30).qoi["y"]
+    assert y[0, 0] == pytest.approx(SensorConfig().h_min)
+
+
+def test_navigate_cli(tmp_path):
+    out = tmp_path / "nav"
+    r = subprocess.run([sys.executable, "-m", "grlsnam", "navigate", "--generator", "gates", "--seed", "100004",
+                        "--out", str(out), "--quiet", "--t-max", "200"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    ep = json.loads((out / "episode.json").read_text())
+    for k in ("success", "termination", "steps", "path_length", "min_clearance", "mean_clearance",
+              "mapping_ratio", "collisions", "smoothness", "trajectory"):
+        assert k in ep
+    assert ep["termination"] in ("success", "collision", "timeout", "stuck", "numerical")
+    assert (out / "rollout.png").stat().st_size > 10_000 and (out / "trace.png").stat().st_size > 10_000
+    bad = subprocess.run([sys.executable, "-m", "grlsnam", "navigate", "--generator", "gates", "--out", str(out / "x")],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "--seed" in bad.stderr and not (out / "x").exists()
+
+
+@pytest.mark.slow
+def test_twenty_test_id_scenes():
+    """Issue acceptance: 20 test-id gates/clutter scenes, >= 90 % success, no collision, and the ring
+    shrinks inside gates narrower than its rest diameter."""
+    scenes = family_scenes("test-id", 20, generators=["gates", "clutter"])
+    eps = navigate(scenes)
+    assert np.mean([e["success"] for e in eps]) >= 0.9
+    assert sum(e["collisions"] for e in eps) == 0
+    for s, e in zip(scenes, eps):
+        for g in s.meta.get("gates", []):
+            if g["gap"] < 2 * s.robot.rest_radius and e["success"]:
+                c = np.array(e["log"]["center"])
+                near = np.abs(c[:, 0] - g["x"]) < 0.1
+                assert np.min(np.array(e["log"]["scale"])[near]) < 1.0

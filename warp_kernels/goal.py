@@ -1,0 +1,28 @@
+"""Goal attraction E_goal (paper eqs. 45, 62) with a Huber tail.
+
+E_goal = ||e||^2                          for ||e|| <= delta
+E_goal = 2 delta ||e|| - delta^2          beyond (C1; the force saturates at 2 beta delta)
+with e = c - x_g. The paper's pure quadratic (delta <= 0) pulls with 2 beta ||e||, ~10 N at a
+2.5 m stage exit, far faster than a window sensed every T_y steps can keep up with.
+"""
+
+from typing import Any
+
+import warp as wp
+
+
+@wp.func
+def goal_energy(e: Any, delta: Any):
+    r = wp.length(e)
+    if delta <= type(delta)(0.0) or r <= delta:
+        return wp.dot(e, e)
+    return type(delta)(2.0) * delta * r - delta * delta
+
+
+@wp.func
+def goal_energy_grad(e: Any, delta: Any):
+    """dE_goal/de."""
+    r = wp.length(e)
+    if delta <= type(delta)(0.0) or r <= delta:
+        return e * type(delta)(2.0)
+    return e * (type(delta)(2.0) * delta / r)
