@@ -9,7 +9,7 @@ For each batch size B (K = 64 samples, N = 16 circles per robot, float32) it tim
   torch: ``create_graph=True`` and ``loss.backward()``), and the same Warp rollout replayed
   from a CPU graph captured with ``wp.ScopedCapture``.
 ``recorded`` is the same step through :class:`grlsnam.physics.RingSimulator` (launches
-recorded once with ``record_cmd``). Times are medians of repeated runs (seconds). Ratios: torch / Warp (>1 means Warp is faster)
+recorded once with ``record_cmd``). Times are the best of repeated runs (seconds). Ratios: torch / Warp (>1 means Warp is faster)
 and backward / forward.
 """
 
@@ -34,13 +34,15 @@ HORIZON = 6
 
 
 def _median_time(fn, repeats: int) -> float:
+    """Best of ``repeats`` runs after a warm-up (the minimum is the least noisy estimate on a
+    shared machine; the name stays for the JSON's history)."""
     fn()  # warm-up
     ts = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         fn()
         ts.append(time.perf_counter() - t0)
-    return float(np.median(ts))
+    return float(np.min(ts))
 
 
 def bench_world(model: ph.RingModel, batch: int, n_obs: int, seed: int = 0):

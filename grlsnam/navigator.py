@@ -157,6 +157,7 @@ class Navigator:
         self.mu = np.full(B, 0.1)
         self.port = np.zeros(B)
         self.window = np.zeros((B, 3))   # centre x, y and half-size
+        self._clear_buf = [wp.zeros(B, dtype=model.dtype), wp.zeros(B, dtype=model.dtype)]
         self._truth_version = -1
         straight = np.array([np.linalg.norm(s.goal - s.start) for s in scenes])
         self.t_max = cfg.t_max or int(max(2000, np.ceil(3 * straight.max() / (cfg.adaptation.v_min * robot.dt))))
@@ -282,7 +283,8 @@ class Navigator:
             for b in np.nonzero(active)[0]:
                 prev = self.stages[b].stage.index if self.stages[b].stage is not None else -1
                 stage, changed = self.stages[b].update(center[b], allow_replan=(t % cfg.T_f == 0))
-                goals[b] = self.stages[b].waypoint(center[b], cfg.stage.lookahead)
+                if changed or t % cfg.T_f == 0:  # the waypoint moves 0.6 m ahead; refresh it every T_f
+                    goals[b] = self.stages[b].waypoint(center[b], cfg.stage.lookahead)
                 if stage.index != prev:
                     tok = build_tokens(center[b], st.p_center.numpy()[b] / self.robot.mass_center, scale[b], 0.0,
                                        stage.exit, self.beliefs[b].known[self.slot_ids[b]] if self.slot_ids[b] else np.zeros((0, 3)))
@@ -306,7 +308,7 @@ class Navigator:
                          active=active.astype(np.int32))
             if t % cfg.T_f == 0:
                 fr = self.frame.query(PolicyQuery(terms, st, cfg.T_f), clearance=False)
-                frame_v = fr.qoi["velocities"][-1]
+                frame_v = fr.qoi["velocities"]
             if t % cfg.T_o == 0:
                 sh = self.shape.query(PolicyQuery(terms, st, cfg.T_o), clearance=True)
                 shape_clear = sh.qoi["clearance"].min(axis=0)
@@ -317,8 +319,8 @@ class Navigator:
             st = self.sim.step()
             new_center = st.center.numpy().astype(np.float64)
             p_center = st.p_center.numpy().astype(np.float64)
-            clear_sensed = ph.min_clearance(model, self.world, st).astype(np.float64)
-            clear_true = ph.min_clearance(model, self.truth, st).astype(np.float64)
+            clear_sensed = ph.min_clearance(model, self.world, st, out=self._clear_buf[0]).astype(np.float64)
+            clear_true = ph.min_clearance(model, self.truth, st, out=self._clear_buf[1]).astype(np.float64)
             numerical = self.sim.numerical.numpy().astype(bool)
             tm["physics"] += time.perf_counter() - t0
 
@@ -383,6 +385,7 @@ class Navigator:
             if (t - 1) % cfg.ring_log_every == 0 or done.any():
                 outline = ph.batch_ring_samples(model, st)
             fsc = self.sim.scratch.f_center.numpy()
+            theta_now = st.theta.numpy()
             for b in range(B):
                 if not active[b]:
                     continue
@@ -394,7 +397,7 @@ class Navigator:
                     fg = self.beta[b] * e * (2.0 if hub <= 0 or r <= hub else 2.0 * hub / r)
                     L["t"].append(t)
                     L["center"].append(new_center[b].tolist())
-                    L["theta"].append(float(st.theta.numpy()[b]))
+                    L["theta"].append(float(theta_now[b]))
                     L["scale"].append(float(new_scale[b]))
                     L["stage"].append(int(self.stages[b].stage.index))
                     L["window"].append(self.window[b].tolist())

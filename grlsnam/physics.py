@@ -515,9 +515,11 @@ def batch_ring_samples(model: RingModel, state: RingState) -> np.ndarray:
     return pts.numpy()
 
 
-def min_clearance(model: RingModel, world: RingWorld, state: RingState, cap: float = 1e3) -> np.ndarray:
-    """Hard minimum clearance min_jk d_jk (B,) of the ring samples (Algorithm 1 line 4)."""
-    out = wp.zeros(world.batch, dtype=model.dtype)
+def min_clearance(model: RingModel, world: RingWorld, state: RingState, cap: float = 1e3,
+                  out: wp.array | None = None) -> np.ndarray:
+    """Hard minimum clearance min_jk d_jk (B,) of the ring samples (Algorithm 1 line 4);
+    ``out`` may be a preallocated (B,) array to write into."""
+    out = wp.zeros(world.batch, dtype=model.dtype) if out is None else out
     wp.launch(model.kernels.clearance, dim=world.batch,
               inputs=[model.rest, model.weights, model.dweights, model.ddweights, model.first,
                       state.center, state.theta, state.scale, state.psi, world.obs_center, world.obs_radius,

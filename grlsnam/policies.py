@@ -32,8 +32,8 @@ class PolicyQuery:
 
 @dataclass
 class PolicyResponse:
-    z: list                # states along the rollout (numpy dicts), or sensor states y_l
-    scores: list           # drift per step
+    z: list                # states along the rollout (RingState Warp arrays), or sensor states y_l
+    scores: list           # drift per step (the step's generalized forces), or dE/dy
     qoi: dict = field(default_factory=dict)
 
 
@@ -112,27 +112,28 @@ class RolloutPolicy:
         self.use_goal, self.use_shape, self.use_port = use_goal, use_shape, use_port
         self.controls = ph.RingControls.constant(model, world.batch, world.n_max)
         self.rollout = ph.RingRollout(model, world, self.controls, horizon)
+        self._clear = [wp.zeros(world.batch, dtype=model.dtype) for _ in range(horizon + 1)]
+        self._zeros = np.zeros(world.batch)
+        self._zeros2 = np.zeros((world.batch, 2))
 
     def query(self, q: PolicyQuery, clearance: bool) -> PolicyResponse:
         c, t = self.controls, q.terms
         c.goal.assign(t["goal"])
-        c.beta.assign(t["beta"] if self.use_goal else np.zeros(self.world.batch))
-        c.lam.assign(t["lam"] if self.use_shape else np.zeros(self.world.batch))
+        c.beta.assign(t["beta"] if self.use_goal else self._zeros)
+        c.lam.assign(t["lam"] if self.use_shape else self._zeros)
         c.alpha.assign(t["alpha"])
         c.alpha_raster.assign(t["alpha_raster"])
-        c.mu.assign(t["mu"] if self.use_goal else np.zeros(self.world.batch))
-        c.port.assign(t["port"] if self.use_port else np.zeros((self.world.batch, 2)))
+        c.mu.assign(t["mu"] if self.use_goal else self._zeros)
+        c.port.assign(t["port"] if self.use_port else self._zeros2)
         c.active.assign(t["active"])
         self.rollout.initial.copy_from(q.state)
         self.rollout.run()
         m_o = self.model.params.mass_center
-        z = [st.numpy() for st in self.rollout.states]
-        scores = [np.concatenate([s.f_center.numpy(), s.f_theta.numpy()[:, None], s.f_scale.numpy()[:, None]], 1)
-                  for s in self.rollout.scratch]
-        qoi = {"velocities": [zz["p_center"] / m_o for zz in z]}
+        qoi = {"velocities": self.rollout.states[-1].p_center.numpy() / m_o}
         if clearance:
-            qoi["clearance"] = np.stack([ph.min_clearance(self.model, self.world, st) for st in self.rollout.states])
-        return PolicyResponse(z=z, scores=scores, qoi=qoi)
+            qoi["clearance"] = np.stack([ph.min_clearance(self.model, self.world, st, out=o)
+                                         for st, o in zip(self.rollout.states, self._clear)])
+        return PolicyResponse(z=self.rollout.states, scores=self.rollout.scratch, qoi=qoi)
 
 
 def frame_policy(model, world, horizon: int = 5) -> RolloutPolicy:

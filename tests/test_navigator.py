@@ -184,7 +184,6 @@ def test_navigate_cli(tmp_path):
     assert bad.returncode == 2 and "--seed" in bad.stderr and not (out / "x").exists()
 
 
-@pytest.mark.slow
 def test_twenty_test_id_scenes():
     """Issue acceptance: 20 test-id gates/clutter scenes, >= 90 % success, no collision, and the ring
     shrinks inside gates narrower than its rest diameter."""

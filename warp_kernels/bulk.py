@@ -29,6 +29,18 @@ def soft_clearance_term_grad(d: Any, kappa: Any, dclip: Any, dcap: Any):
 
 
 @wp.func
+def soft_clearance_term_and_grad(d: Any, kappa: Any, dclip: Any, dcap: Any):
+    """(term, d term / dd) sharing one exponential."""
+    zero = type(d)(0.0)
+    if d >= dcap:
+        return zero, zero
+    if d > -dclip:
+        ex = wp.exp(-kappa * d)
+        return ex - wp.exp(-kappa * dcap), -kappa * ex
+    return wp.exp(kappa * dclip) - wp.exp(-kappa * dcap), zero
+
+
+@wp.func
 def soft_clearance(total: Any, kappa: Any):
     """d_soft = -ln(S) / kappa."""
     return -wp.log(total) / kappa

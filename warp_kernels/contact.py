@@ -9,9 +9,9 @@ from typing import Any
 
 import warp as wp
 
-from .bulk import soft_clearance_term, soft_clearance_term_grad
+from .bulk import soft_clearance_term, soft_clearance_term_and_grad
 from .distance import circle_distance, raster_distance
-from .ipc_barrier import ipc_barrier, ipc_barrier_grad
+from .ipc_barrier import ipc_barrier_and_grad
 from .types import BARRIER_DC, DHAT, SOFT_DCAP, SOFT_DCLIP, SOFT_KAPPA
 
 
@@ -47,20 +47,24 @@ def contact_sums(
     for k in range(obs_count[b]):
         d, nrm = circle_distance(x, obs_center[b, k], obs_radius[b, k])
         if d < reach:
-            db = alpha[b, k] * ipc_barrier_grad(d, dhat, dc)
-            energy += alpha[b, k] * ipc_barrier(d, dhat, dc)
+            bv, bg = ipc_barrier_and_grad(d, dhat, dc)
+            sv, sg = soft_clearance_term_and_grad(d, kappa, dclip, dcap)
+            db = alpha[b, k] * bg
+            energy += alpha[b, k] * bv
             grad += nrm * db
-            soft += soft_clearance_term(d, kappa, dclip, dcap)
-            soft_grad += nrm * soft_clearance_term_grad(d, kappa, dclip, dcap)
+            soft += sv
+            soft_grad += nrm * sg
             friction += (v - nrm * wp.dot(v, nrm)) * wp.abs(db)
     rid = raster_id[b]
     if rid >= 0:
         dr, gr = raster_distance(sdf, rid, raster_origin[rid], raster_res[rid], x)
-        dbr = alpha_raster[b] * ipc_barrier_grad(dr, dhat, dc)
-        energy += alpha_raster[b] * ipc_barrier(dr, dhat, dc)
+        bv, bg = ipc_barrier_and_grad(dr, dhat, dc)
+        sv, sg = soft_clearance_term_and_grad(dr, kappa, dclip, dcap)
+        dbr = alpha_raster[b] * bg
+        energy += alpha_raster[b] * bv
         grad += gr * dbr
-        soft += soft_clearance_term(dr, kappa, dclip, dcap)
-        soft_grad += gr * soft_clearance_term_grad(dr, kappa, dclip, dcap)
+        soft += sv
+        soft_grad += gr * sg
         nr = wp.normalize(gr)
         friction += (v - nr * wp.dot(v, nr)) * wp.abs(dbr)
     return energy, grad, soft, soft_grad, friction

@@ -58,6 +58,22 @@ def ipc_barrier_grad(d: Any, dhat: Any, dc: Any):
     return ipc_barrier_log_grad(dc, dhat) + ipc_barrier_log_hess(dc, dhat) * (d - dc)
 
 
+@wp.func
+def ipc_barrier_and_grad(d: Any, dhat: Any, dc: Any):
+    """(b(d), b'(d)) sharing one logarithm (the contact loop's hot path)."""
+    zero = type(d)(0.0)
+    if d >= dhat:
+        return zero, zero
+    if d >= dc:
+        lg = wp.log(d / dhat)
+        e = d - dhat
+        return -e * e * lg, -e * (type(d)(2.0) * lg - dhat / d + type(d)(1.0))
+    e = d - dc
+    g = ipc_barrier_log_grad(dc, dhat)
+    h = ipc_barrier_log_hess(dc, dhat)
+    return ipc_barrier_log(dc, dhat) + g * e + type(d)(0.5) * h * e * e, g + h * e
+
+
 @wp.kernel
 def ipc_barrier_kernel(
     d: wp.array(dtype=Any),
