@@ -44,8 +44,9 @@ def clearance_map(occ: Occupancy, bounds_are_walls: bool = True) -> np.ndarray:
 
 
 def grid_graph(free: np.ndarray, cost: np.ndarray | None = None):
-    """Sparse 8-connected graph of free cells. Edge weight = step length (cells) times the mean of
-    the two cells' ``cost`` (1 where cost is None)."""
+    """Sparse 8-connected graph of free cells, each undirected edge stored once (use it with
+    ``directed=False``). Edge weight = step length (cells) times the mean of the two cells'
+    ``cost`` (1 where cost is None)."""
     h, w = free.shape
     idx = np.arange(h * w).reshape(h, w)
     rows, cols, vals = [], [], []
@@ -60,9 +61,9 @@ def grid_graph(free: np.ndarray, cost: np.ndarray | None = None):
         a = idx[ys, xa][ok]
         b = idx[y2, xb][ok]
         wgt = step * 0.5 * (c[ys, xa][ok] + c[y2, xb][ok])
-        rows += [a, b]
-        cols += [b, a]
-        vals += [wgt, wgt]
+        rows.append(a)
+        cols.append(b)
+        vals.append(wgt)
     rows = np.concatenate(rows)
     cols = np.concatenate(cols)
     vals = np.concatenate(vals)
@@ -90,7 +91,12 @@ def shortest_path(occ: Occupancy, start, goal, free: np.ndarray | None = None,
     h, w = free.shape
     graph = grid_graph(free, cost)
     si, gi = s[1] * w + s[0], g[1] * w + g[0]
-    dist, pred = dijkstra(graph, indices=si, return_predecessors=True)
+    # explore only up to a generous multiple of the straight-line cost first (most plans end
+    # there); if the goal lies beyond it, search the whole grid
+    bound = 4.0 * float(np.hypot(s[0] - g[0], s[1] - g[1])) * (1.0 if cost is None else float(np.median(cost))) + 50.0
+    dist, pred = dijkstra(graph, directed=False, indices=si, return_predecessors=True, limit=bound)
+    if not np.isfinite(dist[gi]):
+        dist, pred = dijkstra(graph, directed=False, indices=si, return_predecessors=True)
     if not np.isfinite(dist[gi]):
         return None
     chain = [gi]

@@ -158,6 +158,7 @@ class Navigator:
         self.port = np.zeros(B)
         self.window = np.zeros((B, 3))   # centre x, y and half-size
         self._clear_buf = [wp.zeros(B, dtype=model.dtype), wp.zeros(B, dtype=model.dtype)]
+        self._truth_np = np.zeros((B, 1, 3)) - np.array([0.0, 0.0, 1.0])
         self._truth_version = -1
         straight = np.array([np.linalg.norm(s.goal - s.start) for s in scenes])
         self.t_max = cfg.t_max or int(max(2000, np.ceil(3 * straight.max() / (cfg.adaptation.v_min * robot.dt))))
@@ -202,6 +203,8 @@ class Navigator:
         world.obs_center.assign(c)
         world.obs_radius.assign(r)
         world.obs_count.assign(n)
+        padded = np.concatenate([c, np.where(np.arange(N)[None, :] < n[:, None], r, -1.0)[..., None]], axis=2)
+        return padded  # (B, N, 3); padding has radius -1 (never "inside")
 
     def _write_alpha(self):
         a = np.full((self.B, self.cfg.max_obstacles), 1.5)
@@ -218,6 +221,17 @@ class Navigator:
         idx = np.argsort(d)[: self.cfg.max_obstacles]
         idx = idx[d[idx] <= radius]
         return circ[idx]
+
+    def _centre_inside_true_obstacle(self, centers: np.ndarray) -> np.ndarray:
+        """A ring whose centre is inside a true obstacle has wrapped around it: a collision even if
+        every boundary sample is outside. Vectorised over the robots' nearby true circles."""
+        tc = self._truth_np
+        d = np.linalg.norm(tc[:, :, :2] - centers[:, None, :], axis=2) - tc[:, :, 2]
+        inside = np.any(d < 0, axis=1)
+        for b, s in enumerate(self.scenes):
+            if s.occupancy is not None:
+                inside[b] |= bool(s.occupancy.occupied_at(centers[b])[0])
+        return inside
 
     # ------------------------------------------------------------------ one episode batch
     def run(self, progress: bool = False) -> list[dict]:
@@ -273,7 +287,7 @@ class Navigator:
                     phys.append(self._refresh_physics_obstacles(b, center[b], extent[b]))
                     truth.append(self._truth_circles(b, center[b], extent[b] + 2.0))
                 self._write_world(phys, self.world)
-                self._write_world(truth, self.truth)
+                self._truth_np = self._write_world(truth, self.truth)
                 self._write_alpha()
             tm["sensing"] += time.perf_counter() - t0
 
@@ -335,11 +349,15 @@ class Navigator:
             if cfg.adapt:
                 ids, vals = [], []
                 for b in range(B):
-                    bm = self.beliefs[b]
-                    ext = self._ring_extent(new_scale[b])
-                    cand = [i for i in self.slot_ids[b]
-                            if np.linalg.norm(bm.known[i, :2] - new_center[b]) - bm.known[i, 2] - ext <= cfg.dhat]
-                    cand.sort(key=lambda i: np.linalg.norm(bm.known[i, :2] - new_center[b]) - bm.known[i, 2])
+                    slots = self.slot_ids[b]
+                    if slots:
+                        kc = self.beliefs[b].known[slots]
+                        d = np.linalg.norm(kc[:, :2] - new_center[b], axis=1) - kc[:, 2]
+                        order = np.argsort(d)
+                        ext = self._ring_extent(new_scale[b])
+                        cand = [slots[i] for i in order if d[i] - ext <= cfg.dhat]
+                    else:
+                        cand = []
                     self.active_ids[b] = cand[: cfg.adaptation.max_active]
                     ids.append(self.active_ids[b])
                     vals.append([self.alpha_of[b][i] for i in self.active_ids[b]])
@@ -361,6 +379,7 @@ class Navigator:
 
             # 6. termination and logs
             t0 = time.perf_counter()
+            center_inside = self._centre_inside_true_obstacle(new_center)
             t += 1
             history = np.roll(history, 1, axis=0)
             history[0] = new_center
@@ -368,7 +387,7 @@ class Navigator:
                 reason = None
                 if numerical[b]:
                     reason = "numerical"
-                elif clear_true[b] < 0 or self.scenes[b].signed_distance(new_center[b])[0][0] < 0:
+                elif clear_true[b] < 0 or center_inside[b]:
                     reason = "collision"  # a boundary sample inside, or the ring wrapped around an obstacle
                 elif np.linalg.norm(new_center[b] - self.scenes[b].goal) < cfg.goal_tolerance:
                     reason = "success"

@@ -72,6 +72,7 @@ class BeliefMap:
             self._raster_sdf = None
         self._sensed_true = np.zeros(len(self.true_circles), dtype=bool)
         self.version = 0  # bumps whenever the known map changes
+        self.additions: list[np.ndarray] = []  # (n, 3) circles per change: new circles, or new cells as discs
 
     # ------------------------------------------------------------------ sensing
     def sense(self, center: np.ndarray, half: float) -> dict:
@@ -104,6 +105,7 @@ class BeliefMap:
             self.known = np.vstack([self.known, new])
             self.tree = cKDTree(self.known[:, :2])
             self.version += 1
+            self.additions.append(new.copy())
         cells = 0
         if self.raster is not None:
             cells = self._sense_raster(center, half)
@@ -123,11 +125,15 @@ class BeliefMap:
         occ = self.raster
         ys, xs = self._window_slice(occ.origin, occ.resolution, occ.grid.shape, center, half)
         before = self.known_cells[ys, xs]
-        new_occupied = int(np.sum(occ.grid[ys, xs] & ~before))
+        fresh = occ.grid[ys, xs] & ~before
+        new_occupied = int(np.sum(fresh))
         self.known_cells[ys, xs] = True
         if new_occupied:
             self._raster_sdf = None
             self.version += 1
+            iy, ix = np.nonzero(fresh)
+            centres = occ.origin + (np.stack([ix + xs.start, iy + ys.start], 1) + 0.5) * occ.resolution
+            self.additions.append(np.column_stack([centres, np.full(len(centres), 0.71 * occ.resolution)]))
         return new_occupied
 
     # ------------------------------------------------------------------ queries

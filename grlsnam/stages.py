@@ -6,7 +6,8 @@ with a cost that prefers roomy passages (1 + w (r_rest/c - 1)_+^2). The stage fr
 L x W rectangle (default 2.6 x 2.0 m) from the stage start along the path's heading; the exit is
 the path point at arc length L - overlap/2 (so it lies in the overlap with the next frame),
 and the frame is oriented from the stage start towards it. The stage advances when the robot is within ``advance`` of the
-exit; it re-plans when the known map changed or the exit became infeasible. The last stage's
+exit; it re-plans when newly sensed obstacles lie near the planned path (within r_rest + margin +
+W/2: they can block the exit or change the passage cost; additions farther away change nothing). The last stage's
 exit is the goal. It reads nothing but the :class:`~grlsnam.sensing.BeliefMap`.
 """
 
@@ -75,6 +76,7 @@ class StageManager:
         self.stage: Stage | None = None
         self.history: list[Stage] = []
         self._planned_version = -1
+        self._seen_additions = 0
         self.replans = 0
         self._occ = None
         self._clear = None
@@ -148,8 +150,11 @@ class StageManager:
         if not st.is_last and np.linalg.norm(position - st.exit) < self.cfg.advance:
             return self._start(st.index + 1, position), True
         if allow_replan and self.belief.version != self._planned_version:
-            # the known map only grows, so new obstacles are the only way an exit becomes infeasible
+            # the known map only grows: re-plan when something new lies near the planned path
+            # (it may block the exit or change the passage cost); far-away additions change nothing
             self._planned_version = self.belief.version
+            if not self._additions_touch_path(st):
+                return st, False
             new = self._make_stage(st.index, position)
             self.replans += 1
             changed = np.linalg.norm(new.exit - st.exit) > 1e-9
@@ -157,6 +162,16 @@ class StageManager:
             self.history[-1] = new
             return new, changed
         return st, False
+
+    def _additions_touch_path(self, st: Stage) -> bool:
+        adds = self.belief.additions[self._seen_additions:]
+        self._seen_additions = len(self.belief.additions)
+        if not adds:
+            return False
+        new = np.vstack(adds)
+        reach = self.rest_radius + self.cfg.margin + 0.5 * self.cfg.width
+        d = np.linalg.norm(st.path[None, :, :] - new[:, None, :2], axis=2).min(axis=1) - new[:, 2]
+        return bool(np.any(d < reach))
 
     def free_clearance(self, position) -> float:
         """Clearance of the known map at ``position`` (as of the last plan), in metres."""
@@ -169,6 +184,7 @@ class StageManager:
 
     def _start(self, index: int, position: np.ndarray) -> Stage:
         self._planned_version = self.belief.version
+        self._seen_additions = len(self.belief.additions)
         self.stage = self._make_stage(index, position)
         self.history.append(self.stage)
         return self.stage

@@ -10,7 +10,7 @@ from typing import Any
 import warp as wp
 
 from .bulk import soft_clearance_term, soft_clearance_term_and_grad
-from .distance import circle_distance, raster_distance
+from .distance import circle_distance, circle_signed_distance, raster_distance
 from .ipc_barrier import ipc_barrier_and_grad
 from .types import BARRIER_DC, DHAT, SOFT_DCAP, SOFT_DCLIP, SOFT_KAPPA
 
@@ -89,8 +89,9 @@ def soft_clearance_sum(
     dcap = model[SOFT_DCAP]
     soft = kappa - kappa
     for k in range(obs_count[b]):
-        d, nrm = circle_distance(x, obs_center[b, k], obs_radius[b, k])
-        soft += soft_clearance_term(d, kappa, dclip, dcap)
+        d = circle_signed_distance(x, obs_center[b, k], obs_radius[b, k])
+        if d < dcap:
+            soft += soft_clearance_term(d, kappa, dclip, dcap)
     rid = raster_id[b]
     if rid >= 0:
         dr, gr = raster_distance(sdf, rid, raster_origin[rid], raster_res[rid], x)

@@ -15,9 +15,18 @@ from .types import overload_all
 
 @wp.func
 def circle_distance(x: Any, c: Any, r: Any):
-    """Signed distance from point x to the circle (c, r) and its unit gradient."""
+    """Signed distance from point x to the circle (c, r) and its unit gradient (one square root)."""
     diff = x - c
-    return wp.length(diff) - r, wp.normalize(diff)
+    length = wp.length(diff)
+    if length > type(r)(0.0):
+        return length - r, diff / length
+    return -r, diff  # at the centre: zero gradient, as wp.normalize gives
+
+
+@wp.func
+def circle_signed_distance(x: Any, c: Any, r: Any):
+    """Signed distance alone (no gradient)."""
+    return wp.length(x - c) - r
 
 
 @wp.func
