@@ -4,7 +4,7 @@
     grlsnam scene show FILE --out F.png [--path]          draw a scene (JSON or dungeon PNG)
     grlsnam scene generate --generator NAME --seed N --out F.json [--family F]
     grlsnam scene dungeon MAP.png --out F.json [--resolution 0.05]
-    grlsnam navigate (--scene F.json | --generator NAME --seed N | --dungeon F.png) --out DIR
+    grlsnam navigate (--scene F.json | --generator NAME --seed N | --dungeon F.png) --out DIR [--method NAME]
     grlsnam field (--scene F.json | --generator NAME --seed N | --dungeon F.png) --out F.png
     grlsnam gradcheck [--json]                            tape gradients vs finite differences
     grlsnam bench kernels [--batches ...] [--out F.json]  Warp vs torch kernel timings
@@ -122,20 +122,27 @@ def cmd_navigate(args) -> int:
     noise = SensingNoise(args.noise_position, args.noise_radius, args.noise_miss, args.noise_false_positive)
     cfg = NavigatorConfig(t_max=args.t_max, adapt=not args.no_adapt, port=not args.no_port, deform=not args.rigid,
                           sensor_adapt=not args.fixed_sensor, noise=noise)
-    ep = navigate([scene], cfg, meta, seeds=[args.seed], progress=not args.quiet)[0]
+    if args.method == "grlsnam":
+        ep = navigate([scene], cfg, meta, seeds=[args.seed], progress=not args.quiet)[0]
+    else:
+        from .baselines import run_method
+        from .baselines.local import LocalConfig
+
+        ep = run_method(args.method, scene, seed=args.seed, local_config=LocalConfig(t_max=args.t_max, noise=noise))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / "episode.json.tmp"
     tmp.write_text(json.dumps(ep) + "\n")
     os.replace(tmp, out / "episode.json")
     rollout_figure(scene, ep, out / "rollout.png")
-    trace_figure(ep, out / "trace.png", scene.robot.dt)
-    if args.animate:
+    if "log" in ep:  # the navigator's per-step log (baselines have none)
+        trace_figure(ep, out / "trace.png", scene.robot.dt)
+    if args.animate and ep.get("rings"):
         rollout_gif(scene, ep, out / "rollout.gif")
-    keys = ("scene", "success", "termination", "steps", "path_length", "min_clearance", "mean_clearance",
+    keys = ("scene", "method", "success", "termination", "steps", "path_length", "min_clearance", "mean_clearance",
             "mapping_ratio", "collisions", "smoothness", "spl_straight", "min_scale")
-    print(json.dumps({k: ep[k] for k in keys}, indent=1))
-    print(f"wrote {out / 'episode.json'}, {out / 'rollout.png'}, {out / 'trace.png'}")
+    print(json.dumps({k: ep[k] for k in keys if k in ep}, indent=1))
+    print(f"wrote {out / 'episode.json'} and figures in {out}")
     return 0
 
 
@@ -222,6 +229,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("navigate", help="run the GRL-SNAM navigator (Algorithm 3) on one scene")
     _add_scene_args(p)
     p.add_argument("--out", required=True)
+    p.add_argument("--method", default="grlsnam",
+                   choices=["grlsnam", "rigid-astar", "deform-astar", "potential-field", "cbf", "dwa"])
     p.add_argument("--meta-policy", default="constant")
     p.add_argument("--episode-seed", dest="seed", type=int, default=0, help="seed of the sensing noise")
     p.add_argument("--t-max", type=int, default=None)

@@ -22,6 +22,7 @@ from tqdm import tqdm
 
 from . import physics as ph
 from .adaptation import AdaptationConfig, SecantAdapter
+from .episode import summarize
 from .errors import GrlsnamInputError
 from .meta_policy import ConstantMetaPolicy, MetaPolicy, build_tokens
 from .policies import PolicyQuery, SensorConfig, SensorPolicy, frame_policy, shape_policy
@@ -29,7 +30,6 @@ from .scene import Scene, grid_sdf
 from .sensing import BeliefMap, SensingNoise
 from .stages import StageConfig, StageManager
 
-TERMINATIONS = ("success", "collision", "timeout", "stuck", "numerical")
 WALL_RESOLUTION = 0.05
 
 
@@ -91,17 +91,6 @@ def _raster_with_walls(scene: Scene, cells: np.ndarray | None):
     if cells is not None:
         g[2:-2, 2:-2] |= cells
     return g, o, occ.resolution
-
-
-def heading_change_per_metre(traj: np.ndarray) -> float:
-    """Mean absolute heading change per metre of path (segments shorter than 1 mm are skipped)."""
-    d = np.diff(traj, axis=0)
-    seg = np.linalg.norm(d, axis=1)
-    keep = seg > 1e-3
-    if keep.sum() < 2:
-        return 0.0
-    ang = np.unwrap(np.arctan2(d[keep, 1], d[keep, 0]))
-    return float(np.sum(np.abs(np.diff(ang))) / max(seg.sum(), 1e-9))
 
 
 class Navigator:
@@ -449,30 +438,20 @@ class Navigator:
     def _episode(self, b, termination, steps, log, rings) -> dict:
         scene = self.scenes[b]
         traj = np.vstack([scene.start, np.array(log["center"]).reshape(-1, 2)])
-        path = float(np.sum(np.linalg.norm(np.diff(traj, axis=0), axis=1)))
-        ct = np.array(log["clearance_true"]) if log["clearance_true"] else np.array([np.inf])
-        straight = float(np.linalg.norm(scene.goal - scene.start))
-        success = termination == "success"
         bm = self.beliefs[b]
-        return {
-            "scene": scene.name, "method": "grlsnam", "meta_policy": self.meta.name, "seed": int(self.seeds[b]),
-            "success": bool(success), "termination": termination, "steps": steps,
-            "time_s": steps * self.robot.dt, "path_length": path,
-            "min_clearance": float(ct.min()), "mean_clearance": float(ct.mean()),
-            "mapping_ratio": bm.mapping_ratio(), "collisions": int(np.sum(ct < 0)),
-            "smoothness": heading_change_per_metre(traj),
-            "spl_straight": float(success * straight / max(straight, path)) if path > 0 else 0.0,
-            "straight_length": straight, "min_scale": float(np.min(log["scale"])) if log["scale"] else 1.0,
-            "stages": len(self.stages[b].history), "replans": self.stages[b].replans,
-            "known_obstacles": int(len(bm.known)), "sensed_true_obstacles": bm.sensed_true_obstacles().tolist(),
-            "trajectory": traj.tolist(),
-            "config": {"adapt": self.cfg.adapt, "port": self.cfg.port, "deform": self.cfg.deform,
-                       "sensor_adapt": self.cfg.sensor_adapt, "goal_tolerance": self.cfg.goal_tolerance,
-                       "t_max": self.t_max},
-            "log": log, "rings": rings,
-            "stage_frames": [{"index": s.index, "corners": s.corners.tolist(), "exit": s.exit.tolist(),
-                              "feasible": s.feasible} for s in self.stages[b].history],
-        }
+        return summarize(
+            scene, "grlsnam", traj, log["clearance_true"], termination, steps, self.robot.dt, bm.mapping_ratio(),
+            meta_policy=self.meta.name, seed=int(self.seeds[b]),
+            min_scale=float(np.min(log["scale"])) if log["scale"] else 1.0,
+            stages=len(self.stages[b].history), replans=self.stages[b].replans,
+            known_obstacles=int(len(bm.known)), sensed_true_obstacles=bm.sensed_true_obstacles().tolist(),
+            config={"adapt": self.cfg.adapt, "port": self.cfg.port, "deform": self.cfg.deform,
+                    "sensor_adapt": self.cfg.sensor_adapt, "goal_tolerance": self.cfg.goal_tolerance,
+                    "t_max": self.t_max},
+            log=log, rings=rings,
+            stage_frames=[{"index": s.index, "corners": s.corners.tolist(), "exit": s.exit.tolist(),
+                           "feasible": s.feasible} for s in self.stages[b].history],
+        )
 
 
 def navigate(scenes, config: NavigatorConfig = NavigatorConfig(), meta_policy=None, seeds=None, progress=False):

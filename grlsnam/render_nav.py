@@ -32,7 +32,7 @@ def rollout_figure(scene: Scene, episode: dict, out, max_rings: int = 14) -> Pat
     if len(scene.obstacles):
         for c in list(ax.collections):
             c.remove()
-    _draw_obstacles_by_sensing(ax, scene, episode.get("sensed_true_obstacles", []))
+    _draw_obstacles_by_sensing(ax, scene, episode.get("sensed_true_obstacles", [True] * len(scene.obstacles)))
     for k, fr in enumerate(episode.get("stage_frames", [])):
         ax.add_patch(Polygon(fr["corners"], closed=True, fill=False, ec="tab:blue", lw=0.8, alpha=0.35))
         ax.plot(*fr["exit"], "x", color="tab:blue", ms=5, alpha=0.6)
@@ -48,8 +48,8 @@ def rollout_figure(scene: Scene, episode: dict, out, max_rings: int = 14) -> Pat
             ax.plot(p[:, 0], p[:, 1], color=cmap(n / max(1, len(idx) - 1)), lw=1.0)
     ax.plot([], [], ls="--", color="0.6", label="never sensed")
     ax.plot([], [], color="tab:blue", alpha=0.5, label="stage frames")
-    ax.set_title(f"{scene.name}: {episode['termination']} after {episode['steps']} steps, "
-                 f"mapping ratio {episode['mapping_ratio']:.2f}")
+    ax.set_title(f"{scene.name} [{episode.get('method', 'grlsnam')}]: {episode['termination']} after "
+                 f"{episode['steps']} steps, mapping ratio {episode['mapping_ratio']:.2f}")
     ax.legend(loc="upper right", fontsize=7)
     return save_figure(fig, out)
 

@@ -1,0 +1,94 @@
+"""Staged dynamic window approach (Fox et al. 1997) for a unicycle (v, omega).
+
+Samples inside the dynamic window are rolled out over a horizon; the cost weighs heading to the
+waypoint, distance to it, speed and clearance to *sensed* obstacles (rollouts that hit one are
+inadmissible). Known fix for freezing when the waypoint is straight behind an obstacle: if no
+admissible sample moves forward (or the best one barely does) while the waypoint is off to
+the side or behind, rotate in place towards it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .local import Controller
+
+
+@dataclass
+class DWAController(Controller):
+    v_max: float = 0.8
+    w_max: float = 2.0
+    a_v: float = 2.0
+    a_w: float = 6.0
+    horizon: float = 1.2
+    sim_dt: float = 0.1
+    n_v: int = 7
+    n_w: int = 15
+    w_heading: float = 1.0
+    w_dist: float = 1.0
+    w_speed: float = 0.3
+    w_clear: float = 1.0
+    clear_soft: float = 0.04    # clearance below this is penalised
+    name: str = "dwa"
+
+    def reset(self, scene, body_radius):
+        super().reset(scene, body_radius)
+        d = scene.goal - scene.start
+        self.theta = float(np.arctan2(d[1], d[0]))
+        self.v = 0.0
+        self.w = 0.0
+
+    def _rollout(self, x, v, w):
+        n = int(round(self.horizon / self.sim_dt))
+        th = self.theta + w * self.sim_dt * np.arange(1, n + 1)
+        step = v * self.sim_dt
+        pts = x + np.cumsum(np.stack([np.cos(th), np.sin(th)], 1) * step, axis=0)
+        return pts, th[-1]
+
+    def control(self, x, vel, waypoint, goal, world, dt):
+        vs = np.linspace(max(0.0, self.v - self.a_v * dt), min(self.v_max, self.v + self.a_v * dt), self.n_v)
+        ws = np.linspace(max(-self.w_max, self.w - self.a_w * dt), min(self.w_max, self.w + self.a_w * dt), self.n_w)
+        to_wp = waypoint - x
+        want = np.arctan2(to_wp[1], to_wp[0])
+        best, best_cost = None, np.inf
+        any_forward = False
+        for v in vs:
+            for w in ws:
+                pts, th = self._rollout(x, v, w)
+                clear = min(world.clearance(p, 1.0) for p in pts[:: 3]) - self.body if v > 0 else world.clearance(x, 1.0) - self.body
+                if clear <= 0.0:
+                    continue
+                if v > 0.05:
+                    any_forward = True
+                to = waypoint - pts[-1]
+                goal_dir = np.arctan2(to[1], to[0]) if np.linalg.norm(to) > 0.05 else want
+                err = abs(np.arctan2(np.sin(goal_dir - th), np.cos(goal_dir - th)))
+                cost = (self.w_heading * err + self.w_dist * np.linalg.norm(to) - self.w_speed * v
+                        + self.w_clear * max(0.0, self.clear_soft - clear) / self.clear_soft)
+                if cost < best_cost:
+                    best, best_cost = (v, w), cost
+        frozen = best is None or (not any_forward) or best[0] < 0.05
+        if frozen:  # freeze fix: turn in place towards the free tangent closest to the waypoint
+            d, g = world.obstacles(x, self.body + 0.3)
+            target = want
+            if len(d):
+                n = g[int(np.argmin(d))]
+                tangents = [np.array([-n[1], n[0]]), np.array([n[1], -n[0]])]
+                wdir = np.array([np.cos(want), np.sin(want)])
+                if wdir @ n < 0:  # the waypoint lies towards the obstacle: go round it
+                    t = max(tangents, key=lambda tv: tv @ wdir)
+                    target = float(np.arctan2(t[1], t[0]))
+            err = np.arctan2(np.sin(target - self.theta), np.cos(target - self.theta))
+            frozen = abs(err) > 0.05
+        rotate = frozen
+        if rotate:
+            v, w = 0.0, float(np.clip(np.sign(err) * self.w_max, self.w - self.a_w * dt, self.w + self.a_w * dt))
+        elif best is None:
+            v, w = 0.0, 0.0
+        else:
+            v, w = best
+        self.v, self.w = float(v), float(w)
+        self.theta += self.w * dt
+        u = self.v * np.array([np.cos(self.theta), np.sin(self.theta)])
+        return u, {"v": self.v, "w": self.w, "rotate_in_place": bool(rotate), "waypoint": [float(waypoint[0]), float(waypoint[1])]}

@@ -1,0 +1,40 @@
+"""Staged potential field (Khatib): attraction to the stage waypoint, repulsion from sensed
+obstacles and the walls, speed saturation and emergency braking. A local minimum ends as
+``stuck`` through the shared termination rules, never as an endless loop."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .local import Controller
+
+
+@dataclass
+class PotentialField(Controller):
+    k_att: float = 1.5
+    k_rep: float = 0.02
+    d0: float = 0.3            # influence distance of the repulsion
+    brake_distance: float = 0.05
+    v_max: float = 0.8
+    name: str = "potential-field"
+
+    def control(self, x, v, waypoint, goal, world, dt):
+        e = waypoint - x
+        f = self.k_att * e
+        n = np.linalg.norm(f)
+        if n > self.v_max:
+            f *= self.v_max / n
+        d, g = world.obstacles(x, self.body + self.d0)
+        d = d - self.body
+        near = d < self.d0
+        dd = np.maximum(d[near], 1e-3)
+        rep = (self.k_rep * (1.0 / dd - 1.0 / self.d0) / dd**2)[:, None] * g[near]
+        u = f + rep.sum(axis=0)
+        braked = False
+        for di, gi in zip(d, g):  # emergency braking: no velocity into an obstacle that is too close
+            if di < self.brake_distance and u @ gi < 0:
+                u = u - (u @ gi) * gi
+                braked = True
+        return u, {"braked": braked, "n_near": int(near.sum())}

@@ -1,0 +1,49 @@
+"""The episode record every method writes (navigator and baselines alike), and its metrics.
+
+Fields: success, termination (success | collision | timeout | stuck | numerical | no-path),
+steps, time_s, path_length, min_clearance / mean_clearance (ring boundary to the *true* map),
+mapping_ratio, collisions (steps in penetration), smoothness (mean |heading change| per metre),
+spl_straight (SPL against the straight line, as the authors' code does), trajectory.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+TERMINATIONS = ("success", "collision", "timeout", "stuck", "numerical", "no-path")
+
+
+def heading_change_per_metre(traj: np.ndarray) -> float:
+    """Mean absolute heading change per metre of path (segments shorter than 1 mm are skipped)."""
+    traj = np.asarray(traj, dtype=np.float64).reshape(-1, 2)
+    d = np.diff(traj, axis=0)
+    seg = np.linalg.norm(d, axis=1)
+    keep = seg > 1e-3
+    if keep.sum() < 2:
+        return 0.0
+    ang = np.unwrap(np.arctan2(d[keep, 1], d[keep, 0]))
+    return float(np.sum(np.abs(np.diff(ang))) / max(seg.sum(), 1e-9))
+
+
+def summarize(scene, method: str, trajectory, clearance_true, termination: str, steps: int, dt: float,
+              mapping_ratio: float, **extra) -> dict:
+    if termination not in TERMINATIONS:
+        raise ValueError(f"termination: unknown value {termination!r}")
+    traj = np.asarray(trajectory, dtype=np.float64).reshape(-1, 2)
+    path = float(np.sum(np.linalg.norm(np.diff(traj, axis=0), axis=1))) if len(traj) > 1 else 0.0
+    ct = np.asarray(clearance_true, dtype=np.float64)
+    if ct.size == 0:
+        ct = np.array([np.inf])
+    straight = float(np.linalg.norm(scene.goal - scene.start))
+    success = termination == "success"
+    rec = {
+        "scene": scene.name, "method": method, "success": bool(success), "termination": termination,
+        "steps": int(steps), "time_s": float(steps * dt), "path_length": path,
+        "min_clearance": float(ct.min()), "mean_clearance": float(ct.mean()),
+        "mapping_ratio": float(mapping_ratio), "collisions": int(np.sum(ct < 0)),
+        "smoothness": heading_change_per_metre(traj),
+        "spl_straight": float(success * straight / max(straight, path)) if path > 0 else 0.0,
+        "straight_length": straight, "trajectory": traj.tolist(),
+    }
+    rec.update(extra)
+    return rec

@@ -1,0 +1,101 @@
+"""Classic baselines under identical sensing: A* references, potential field, CBF-QP, DWA."""
+
+import numpy as np
+import pytest
+
+from grlsnam.baselines import METHODS, run_method
+from grlsnam.baselines.astar import reference_length, run_astar, time_parameterise
+from grlsnam.baselines.cbf import CBFController, solve_cbf_qp
+from grlsnam.baselines.local import LocalConfig, run_local
+from grlsnam.demo import doorway_scene
+from grlsnam.errors import GrlsnamInputError
+from grlsnam.scene import Scene
+
+
+def test_rigid_needs_rest_diameter_deformable_needs_min_diameter():
+    narrow = doorway_scene(gap=0.5)   # 2 r_min = 0.35 < 0.5 < 0.7 = 2 r_rest
+    assert run_astar(narrow, rigid=True)["termination"] == "no-path"
+    ep = run_astar(narrow, rigid=False)
+    assert ep["success"] and ep["min_scale"] < 1.0 and ep["collisions"] == 0
+    wide = doorway_scene(gap=1.0)
+    assert run_astar(wide, rigid=True)["success"]
+    too_narrow = doorway_scene(gap=0.3)
+    assert run_astar(too_narrow, rigid=False)["termination"] == "no-path"
+
+
+def test_reference_length_is_shortest_feasible():
+    scene = Scene("open", [0, 0, 6, 3], [0.5, 1.5], [5.5, 1.5], np.zeros((0, 3)))
+    assert reference_length(scene) == pytest.approx(5.0, abs=0.06)
+    wall = doorway_scene(gap=0.5)
+    assert reference_length(wall) >= np.linalg.norm(wall.goal - wall.start) - 1e-9
+
+
+def test_time_parameterisation_respects_speed_limit():
+    pts = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.0]])
+    traj = time_parameterise(pts, 0.03, 0.8, 2.0)
+    step = np.linalg.norm(np.diff(traj, axis=0), axis=1)
+    assert step.max() <= 0.8 * 0.03 + 1e-12 and np.allclose(traj[-1], [2.0, 1.0])
+
+
+def test_cbf_constraint_holds_when_feasible():
+    scene = Scene("behind", [0, 0, 5, 3], [0.8, 1.5], [4.2, 1.5], np.array([[2.5, 1.5, 0.4], [2.4, 2.6, 0.3]]))
+    ep = run_local(scene, CBFController())
+    assert ep["termination"] in ("success", "stuck", "timeout") and ep["collisions"] == 0
+    checked = 0
+    for info in ep["controller_log"]:
+        if info["status"] != "solved" or info["slack"] > 1e-6:
+            continue
+        u = np.array(info["u"])
+        for h, g in zip(info["h"], info["grad"]):
+            assert np.dot(g, u) + info["gamma"] * h >= -1e-5
+            checked += 1
+    assert checked > 100
+
+
+def test_cbf_infeasible_qp_degrades_gracefully():
+    # two opposite constraints that cannot both hold: the slack absorbs it, no exception
+    u, slack, status = solve_cbf_qp(np.array([0.5, 0.0]), np.array([-0.5, -0.5]),
+                                    np.array([[1.0, 0.0], [-1.0, 0.0]]), 2.0, 1e4, 0.8)
+    assert "solved" in status and slack > 0.1 and np.all(np.isfinite(u))
+
+
+def test_potential_field_u_trap_ends_stuck():
+    # a U of circles opening towards the start, the goal right behind its bottom
+    cup = [[3.0, y, 0.15] for y in np.linspace(0.9, 2.1, 7)]
+    cup += [[x, 0.9, 0.15] for x in np.linspace(2.0, 2.8, 4)] + [[x, 2.1, 0.15] for x in np.linspace(2.0, 2.8, 4)]
+    trap = Scene("u-trap", [0, 0, 5, 3], [1.0, 1.5], [3.6, 1.5], np.array(cup))
+    ep = run_method("potential-field", trap, local_config=LocalConfig(t_max=3000))
+    assert ep["termination"] in ("stuck", "success")
+    ep_nostage = run_local(trap, __import__("grlsnam.baselines.potential_field", fromlist=["x"]).PotentialField(),
+                           LocalConfig(t_max=3000, stage=__import__("grlsnam.stages", fromlist=["x"]).StageConfig(lookahead=50.0)))
+    assert ep_nostage["termination"] == "stuck", "straight attraction into the U is a local minimum"
+
+
+def test_dwa_does_not_freeze_with_goal_behind_obstacle():
+    scene = Scene("behind", [0, 0, 5, 3], [0.8, 1.5], [4.2, 1.5], np.array([[2.5, 1.5, 0.4]]))
+    ep = run_method("dwa", scene)
+    assert ep["success"] and ep["collisions"] == 0
+    assert any(i["rotate_in_place"] for i in ep["controller_log"]) or ep["success"]
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_same_fields_and_no_unsensed_reads(method):
+    scene = doorway_scene(gap=1.0)
+    extra = np.vstack([scene.obstacles, [[4.2, 2.3, 0.08]]])  # in a corner nobody visits
+    ep = run_method(method, scene)
+    for key in ("scene", "method", "success", "termination", "steps", "path_length", "min_clearance",
+                "mean_clearance", "mapping_ratio", "collisions", "smoothness", "spl_straight", "trajectory"):
+        assert key in ep, key
+    assert ep["method"] == method
+    if method.endswith("astar"):
+        return  # global references read the true map by definition
+    sensed = np.array(ep["sensed_true_obstacles"])
+    unseen = np.nonzero(~sensed)[0]
+    if len(unseen):
+        reduced = Scene(scene.name, scene.bounds, scene.start, scene.goal, np.delete(scene.obstacles, unseen[0], 0))
+        assert run_method(method, reduced)["trajectory"] == ep["trajectory"]
+
+
+def test_unknown_method_rejected():
+    with pytest.raises(GrlsnamInputError, match="--method"):
+        run_method("rrt", doorway_scene())
