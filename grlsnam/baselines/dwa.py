@@ -39,12 +39,27 @@ class DWAController(Controller):
         self.v = 0.0
         self.w = 0.0
 
-    def _rollout(self, x, v, w):
-        n = int(round(self.horizon / self.sim_dt))
-        th = self.theta + w * self.sim_dt * np.arange(1, n + 1)
-        step = v * self.sim_dt
-        pts = x + np.cumsum(np.stack([np.cos(th), np.sin(th)], 1) * step, axis=0)
-        return pts, th[-1]
+    def _clearance(self, world, x, pts, reach):
+        """Min clearance of the disc along each rollout (S, M, 2) to the sensed circles, raster and walls."""
+        from .sensed_world import wall_distances
+
+        bm = world.belief
+        flat = pts.reshape(-1, 2)
+        best = np.full(len(flat), np.inf)
+        idx = bm.near(x, reach)
+        if len(idx):
+            c = bm.known[idx]
+            d = np.linalg.norm(flat[:, None, :] - c[None, :, :2], axis=2) - c[None, :, 2]
+            best = np.minimum(best, d.min(axis=1))
+        sdf = bm.raster_sdf()
+        if sdf is not None and bm.known_raster.grid.any():
+            from ..physics import raster_sdf_at
+
+            best = np.minimum(best, raster_sdf_at(sdf, bm.raster.origin, bm.raster.resolution, flat)[0])
+        b = world.bounds
+        wall = np.minimum.reduce([flat[:, 0] - b[0], b[2] - flat[:, 0], flat[:, 1] - b[1], b[3] - flat[:, 1]])
+        best = np.minimum(best, wall)
+        return best.reshape(pts.shape[:2]).min(axis=1) - self.body
 
     def control(self, x, vel, waypoint, goal, world, dt):
         vs = np.linspace(max(0.0, self.v - self.a_v * dt), min(self.v_max, self.v + self.a_v * dt), self.n_v)
@@ -53,21 +68,26 @@ class DWAController(Controller):
         want = np.arctan2(to_wp[1], to_wp[0])
         best, best_cost = None, np.inf
         any_forward = False
-        for v in vs:
-            for w in ws:
-                pts, th = self._rollout(x, v, w)
-                clear = min(world.clearance(p, 1.0) for p in pts[:: 3]) - self.body if v > 0 else world.clearance(x, 1.0) - self.body
-                if clear <= 0.0:
-                    continue
-                if v > 0.05:
-                    any_forward = True
-                to = waypoint - pts[-1]
-                goal_dir = np.arctan2(to[1], to[0]) if np.linalg.norm(to) > 0.05 else want
-                err = abs(np.arctan2(np.sin(goal_dir - th), np.cos(goal_dir - th)))
-                cost = (self.w_heading * err + self.w_dist * np.linalg.norm(to) - self.w_speed * v
-                        + self.w_clear * max(0.0, self.clear_soft - clear) / self.clear_soft)
-                if cost < best_cost:
-                    best, best_cost = (v, w), cost
+        # every sample's rollout at once: (n_v * n_w, n_steps, 2) points against the sensed obstacles
+        V, W = np.meshgrid(vs, ws, indexing="ij")
+        V, W = V.ravel(), W.ravel()
+        n = int(round(self.horizon / self.sim_dt))
+        th = self.theta + W[:, None] * self.sim_dt * np.arange(1, n + 1)[None, :]
+        pts = x + np.cumsum(np.stack([np.cos(th), np.sin(th)], -1) * (V * self.sim_dt)[:, None, None], axis=1)
+        reach = self.v_max * self.horizon + self.body + 1.0
+        clear = self._clearance(world, x, pts[:, ::2], reach)
+        to = waypoint - pts[:, -1]
+        dist = np.linalg.norm(to, axis=1)
+        goal_dir = np.where(dist > 0.05, np.arctan2(to[:, 1], to[:, 0]), want)
+        err = np.abs(np.arctan2(np.sin(goal_dir - th[:, -1]), np.cos(goal_dir - th[:, -1])))
+        cost = (self.w_heading * err + self.w_dist * dist - self.w_speed * V
+                + self.w_clear * np.maximum(0.0, self.clear_soft - clear) / self.clear_soft)
+        ok = clear > 0.0
+        if ok.any():
+            cost[~ok] = np.inf
+            k = int(np.argmin(cost))
+            best = (float(V[k]), float(W[k]))
+            any_forward = bool(np.any(ok & (V > 0.05)))
         frozen = best is None or (not any_forward) or best[0] < 0.05
         if frozen:  # freeze fix: turn in place towards the free tangent closest to the waypoint
             d, g = world.obstacles(x, self.body + 0.3)
