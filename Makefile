@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 TEST_STAMP := $(VENV)/.installed-test
 
-.PHONY: demo test test-slow gradcheck bench clean
+.PHONY: demo physics-demo test test-slow gradcheck bench clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -21,11 +21,13 @@ $(TEST_STAMP): $(STAMP)
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $@
 
-# until the evaluation harness exists: the physics demo plus one navigation episode
+# the main job: every method on the default suite (test-id + test-ood), report under results/default
 demo: $(STAMP)
+	$(BIN)/grlsnam eval --suite default --out results/default
+	@echo "report: results/default/report.md (tables summary.csv, figures results/default/fig*.png)"
+
+physics-demo: $(STAMP)
 	$(BIN)/grlsnam demo --out results/demo
-	$(BIN)/grlsnam navigate --generator gates --seed 100010 --out results/navigate
-	@echo "results: results/demo/{rollout,trace}.png, results/navigate/{episode.json,rollout.png,trace.png}"
 
 test: $(TEST_STAMP)
 	$(BIN)/python -m pytest -q

@@ -6,9 +6,11 @@
     grlsnam scene dungeon MAP.png --out F.json [--resolution 0.05]
     grlsnam navigate (--scene F.json | --generator NAME --seed N | --dungeon F.png) --out DIR [--method NAME]
     grlsnam field (--scene F.json | --generator NAME --seed N | --dungeon F.png) --out F.png
+    grlsnam eval [--suite default|FILE] [--scenes A.json ...] [--methods a,b] [--trials N] [--out DIR] [--resume] [--json]
     grlsnam gradcheck [--json]                            tape gradients vs finite differences
     grlsnam bench kernels [--batches ...] [--out F.json]  Warp vs torch kernel timings
     grlsnam bench navigator [--batches 1 16 128]          navigator env-steps per second
+    grlsnam bench eval                                    evaluation episodes per minute, 1 and 2 workers
 
 Bad input: one line on stderr and exit code 2, nothing written.
 """
@@ -166,6 +168,19 @@ def cmd_bench_navigator(args) -> int:
     return 0
 
 
+def cmd_eval(args) -> int:
+    from eval.evaluate import main_eval
+
+    return main_eval(args)
+
+
+def cmd_bench_eval(args) -> int:
+    from eval import bench_eval
+
+    bench_eval.run(args.scenes, args.out)
+    return 0
+
+
 def _add_scene_args(p):
     p.add_argument("--scene", help="scene JSON")
     p.add_argument("--generator", choices=["gates", "clutter", "sine-corridor"])
@@ -254,6 +269,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n", type=int, default=21)
     p.set_defaults(func=cmd_field)
 
+    p = sub.add_parser("eval", help="evaluate methods on a suite; writes report.md, summary.csv and figures")
+    p.add_argument("--suite", default=None, help="built-in suite name (default, full, dungeon, robustness, ablation) or a JSON file")
+    p.add_argument("--scenes", nargs="+", help="scene JSON files instead of a suite")
+    p.add_argument("--methods", help="comma-separated method names")
+    p.add_argument("--trials", type=int)
+    p.add_argument("--out", help="output folder (default results/<suite name>)")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--resume", action="store_true", help="skip the episodes already in episodes.jsonl")
+    p.add_argument("--json", action="store_true", help="print the summary rows as JSON")
+    p.set_defaults(func=cmd_eval)
+
     p = sub.add_parser("gradcheck", help="tape gradients against finite differences (float64)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_gradcheck)
@@ -270,6 +296,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=150)
     p.add_argument("--out", default="results/bench/navigator.json")
     p.set_defaults(func=cmd_bench_navigator)
+    p = bsub.add_parser("eval", help="evaluation episodes per minute per method, one and two workers")
+    p.add_argument("--scenes", type=int, default=4)
+    p.add_argument("--out", default="results/bench/eval.json")
+    p.set_defaults(func=cmd_bench_eval)
     return ap
 
 

@@ -1,0 +1,42 @@
+"""Evaluation throughput: episodes per minute per method on default-suite scenes, one worker
+and two (``grlsnam bench eval``)."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+
+from .runner import run_jobs
+from .suite import jobs, load_suite
+
+
+def run(n_scenes: int = 4, out: str = "results/bench/eval.json") -> dict:
+    suite = load_suite("default")
+    for sp in suite.splits:
+        sp["n"] = max(1, n_scenes // len(suite.splits))
+    all_jobs = jobs(suite)
+    res = {"per_method": {}, "workers": {}}
+    with tempfile.TemporaryDirectory() as d:
+        recs = run_jobs(all_jobs, Path(d) / "w1", workers=1, progress=False)
+        for m in dict.fromkeys(r["method"] for r in recs):
+            t = sum(r.get("wall_s", 0.0) for r in recs if r["method"] == m)
+            k = sum(r["method"] == m for r in recs)
+            res["per_method"][m] = {"episodes": k, "episodes_per_min_one_worker": 60 * k / max(t, 1e-9)}
+        for w in (1, 2):
+            t0 = time.perf_counter()
+            run_jobs(all_jobs, Path(d) / f"run{w}", workers=w, progress=False)
+            wall = time.perf_counter() - t0
+            res["workers"][w] = {"episodes": len(all_jobs), "wall_s": wall, "episodes_per_min": 60 * len(all_jobs) / wall}
+    for m, v in res["per_method"].items():
+        print(f"{m:16s} {v['episodes_per_min_one_worker']:8.1f} episodes/min (one worker, in-process time)")
+    for w, v in res["workers"].items():
+        print(f"workers={w}: {v['episodes']} episodes in {v['wall_s']:.1f} s = {v['episodes_per_min']:.1f} episodes/min")
+    p = Path(out)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_name(p.name + ".tmp")
+    tmp.write_text(json.dumps(res, indent=1) + "\n")
+    os.replace(tmp, p)
+    return res

@@ -1,0 +1,71 @@
+"""``grlsnam eval``: run a suite and write ``results/<name>/`` (episodes.jsonl, summary.csv,
+report.md, figures)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from grlsnam.errors import GrlsnamInputError
+
+from . import figures
+from .report import write_tables
+from .runner import load_scene_ref, run_jobs
+from .suite import Suite, _method_entry, jobs, load_suite
+
+
+def build_suite(suite: str | None, scenes=None, methods=None, trials=None) -> Suite:
+    from grlsnam.baselines.registry import METHODS
+
+    for m in methods or []:
+        if m not in METHODS:
+            raise GrlsnamInputError("--methods", m, f"unknown method; choose from {list(METHODS)}")
+    if scenes:
+        for i, p in enumerate(scenes):
+            if not Path(p).exists():
+                raise GrlsnamInputError(f"--scenes[{i}]", p, "file not found")
+        s = Suite("custom", [{"name": "custom", "scenes": [str(Path(p).resolve()) for p in scenes]}],
+                  [_method_entry(m, i) for i, m in enumerate(methods or ["grlsnam"])], trials or 1)
+        return s
+    s = load_suite(suite or "default")
+    if methods:
+        s.methods = [_method_entry(m, i) for i, m in enumerate(methods)]
+    if trials:
+        if trials < 1:
+            raise GrlsnamInputError("--trials", trials, "must be >= 1")
+        s.trials = trials
+    return s
+
+
+def run_eval(suite: Suite, out_dir, workers: int = 2, resume: bool = False, progress: bool = True,
+             command: str = "grlsnam eval") -> list[dict]:
+    out = Path(out_dir)
+    js = jobs(suite)
+    records = run_jobs(js, out, workers=workers, resume=resume, progress=progress)
+    rows = write_tables(records, out, suite.name, command)
+    ok = [r for r in records if r.get("error") is None]
+    if ok:
+        figures.fig9(ok, out)
+        split = next((s["name"] for s in suite.splits if "ood" in s["name"]), suite.splits[0]["name"])
+        job0 = next(j for j in js if j["split"] == split)
+        scene = load_scene_ref(job0["scene_ref"])
+        figures.fig8(ok, scene, split, 0, out)
+        figures.fig10(out / "traces", out)
+        figures.fig4(scene, out)
+    return rows
+
+
+def main_eval(args) -> int:
+    methods = args.methods.split(",") if args.methods else None
+    suite = build_suite(args.suite, args.scenes, methods, args.trials)
+    out = args.out or f"results/{suite.name}"
+    if args.workers < 1:
+        raise GrlsnamInputError("--workers", args.workers, "must be >= 1")
+    rows = run_eval(suite, out, workers=args.workers, resume=args.resume, progress=not args.json,
+                    command="grlsnam " + " ".join(sys.argv[1:]))
+    if args.json:
+        print(json.dumps(rows, indent=1))
+    else:
+        print(f"report: {Path(out) / 'report.md'} (tables: summary.csv, figures: fig*.png)")
+    return 0

@@ -1,0 +1,165 @@
+"""Tables of an evaluation run: ``summary.csv`` and ``report.md`` (with the paper's numbers beside
+ours, clearly labelled), from ``episodes.jsonl``."""
+
+from __future__ import annotations
+
+import csv
+import datetime
+import json
+import os
+import platform
+from pathlib import Path
+
+import numpy as np
+
+# Paper Table 1 / Table 4 (success-only runs) and Table 6, as printed; for comparison only.
+PAPER_TABLE1 = {
+    "potential-field": {"spl": 0.77, "detour": 1.42, "min_clearance": 0.18, "mapping_pct": 10.3},
+    "cbf": {"spl": 0.96, "detour": 1.04, "min_clearance": 0.32, "mapping_pct": 11.2},
+    "grlsnam": {"spl": 0.95, "detour": 1.09, "min_clearance": 0.26, "mapping_pct": 10.7},
+    "PPO": {"spl": 0.07, "detour": 1.65, "min_clearance": -0.09, "mapping_pct": 14.7},
+    "TRPO": {"spl": 0.57, "detour": 1.44, "min_clearance": 0.004, "mapping_pct": 14.3},
+    "SAC": {"spl": 0.57, "detour": 1.53, "min_clearance": 0.004, "mapping_pct": 14.6},
+}
+PAPER_TABLE6 = [("Nominal (0.0, 1.0)", 98.7, 0.82, 0.36, 0.3), ("Mild Noise (0.05, 0.9)", 91.3, 0.79, 0.33, 0.7),
+                ("Severe Noise (0.10, 0.7)", 87.1, 0.72, 0.29, 1.1)]
+
+COLUMNS = ("split", "method", "perturbation", "episodes", "errors", "success_rate", "spl_all", "spl", "detour",
+           "min_clearance", "mean_clearance", "mapping_pct", "smoothness", "ompl_smoothness", "collisions",
+           "spl_straight", "steps", "wall_s")
+
+
+def _mean(vals):
+    vals = [v for v in vals if v is not None and np.isfinite(v)]
+    return float(np.mean(vals)) if vals else None
+
+
+def aggregate(records: list[dict], split: str | None, method: str, perturbation: str | None = None) -> dict:
+    rs = [r for r in records if r["method"] == method and (split is None or r["split"] == split)
+          and (perturbation is None or r.get("perturbation") == perturbation)]
+    ok = [r for r in rs if r.get("error") is None]
+    succ = [r for r in ok if r["success"]]
+    row = {"split": split or "all", "method": method, "perturbation": perturbation or "all", "episodes": len(rs),
+           "errors": len(rs) - len(ok),
+           "success_rate": _mean([float(r["success"]) for r in ok]),
+           "spl_all": _mean([r.get("spl", 0.0) for r in ok]),
+           # success-only quality (as the paper's Table 1)
+           "spl": _mean([r["spl"] for r in succ]), "detour": _mean([r["detour"] for r in succ]),
+           "min_clearance": _mean([r["min_clearance"] for r in succ]),
+           "mean_clearance": _mean([r["mean_clearance"] for r in succ]),
+           "mapping_pct": _mean([100 * r["mapping_ratio"] for r in succ]),
+           "smoothness": _mean([r["smoothness"] for r in succ]),
+           "ompl_smoothness": _mean([r["ompl_smoothness"] for r in succ]),
+           "collisions": _mean([r["collisions"] for r in ok]),
+           "spl_straight": _mean([r["spl_straight"] for r in succ]),
+           "steps": _mean([r["steps"] for r in succ]), "wall_s": _mean([r.get("wall_s") for r in rs])}
+    return row
+
+
+def summary_rows(records: list[dict]) -> list[dict]:
+    methods = list(dict.fromkeys(r["method"] for r in records))
+    splits = list(dict.fromkeys(r["split"] for r in records))
+    perts = list(dict.fromkeys(r.get("perturbation", "nominal") for r in records))
+    rows = []
+    for p in perts:
+        for m in methods:
+            for s in splits + ([None] if len(splits) > 1 else []):
+                row = aggregate(records, s, m, p)
+                if row["episodes"]:
+                    rows.append(row)
+    return rows
+
+
+def _fmt(v, nd=2):
+    if v is None:
+        return "—"
+    return f"{v:.{nd}f}"
+
+
+def write_tables(records: list[dict], out_dir, suite_name: str, command: str) -> list[dict]:
+    out = Path(out_dir)
+    rows = summary_rows(records)
+    tmp = out / "summary.csv.tmp"
+    with open(tmp, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: r[k] for k in COLUMNS})
+    os.replace(tmp, out / "summary.csv")
+
+    methods = list(dict.fromkeys(r["method"] for r in records))
+    splits = list(dict.fromkeys(r["split"] for r in records))
+    perts = list(dict.fromkeys(r.get("perturbation", "nominal") for r in records))
+    nominal = perts[0]
+    L = [f"# grlsnam evaluation: suite `{suite_name}`", "",
+         f"Generated {datetime.datetime.now().isoformat(timespec='seconds')} on {platform.machine()} "
+         f"({os.cpu_count()} cores) by `{command}`.",
+         f"{len(records)} episodes ({sum(r.get('error') is not None for r in records)} errors); "
+         f"splits: {', '.join(splits)}; methods: {', '.join(methods)}.", "",
+         "SPL uses l = the shortest *feasible* path of the ring on the true map (deformable A* without "
+         "penalty); `SPL (straight)` uses the straight line as the authors' code does. Quality columns are "
+         "over successful runs only, as in the paper's Table 1. Definitions: `docs/metrics.md`.", ""]
+
+    L += ["## Success rate per split", "", "| method | " + " | ".join(splits) + (" | all |" if len(splits) > 1 else " |"),
+          "|---|" + "---|" * (len(splits) + (1 if len(splits) > 1 else 0))]
+    for m in methods:
+        cells = [_fmt(aggregate(records, s, m, nominal)["success_rate"]) for s in splits]
+        if len(splits) > 1:
+            cells.append(_fmt(aggregate(records, None, m, nominal)["success_rate"]))
+        L.append(f"| {m} | " + " | ".join(cells) + " |")
+    L.append("")
+
+    L += ["## Table 1 — navigation quality (successful runs, all splits)", "",
+          "| method | SPL ↑ | detour ↓ | min clearance (m) ↑ | mapping ratio (%) ↓ | smoothness (rad/m) ↓ | SPL (straight) | success | episodes |",
+          "|---|---|---|---|---|---|---|---|---|"]
+    for m in methods:
+        a = aggregate(records, None, m, nominal)
+        L.append(f"| {m} | {_fmt(a['spl'])} | {_fmt(a['detour'])} | {_fmt(a['min_clearance'], 3)} | "
+                 f"{_fmt(a['mapping_pct'], 1)} | {_fmt(a['smoothness'])} | {_fmt(a['spl_straight'])} | "
+                 f"{_fmt(a['success_rate'])} | {a['episodes']} |")
+    L += ["", "**The paper's Table 1 (as printed; not measured here):**", "",
+          "| method (paper) | SPL | detour | min clearance (m) | mapping ratio (%) |", "|---|---|---|---|---|"]
+    for m, v in PAPER_TABLE1.items():
+        L.append(f"| {m} | {v['spl']} | {v['detour']} | {v['min_clearance']} | {v['mapping_pct']} |")
+    L.append("")
+
+    # honest reading: which method is best on each column (ours)
+    L += ["## Who wins where (our measurements)", ""]
+    aggs = {m: aggregate(records, None, m, nominal) for m in methods}
+    for col, better, label in (("success_rate", max, "success rate"), ("spl", max, "SPL (successful runs)"),
+                               ("min_clearance", max, "minimum clearance"), ("mapping_pct", min, "mapping ratio"),
+                               ("smoothness", min, "smoothness")):
+        vals = {m: a[col] for m, a in aggs.items() if a[col] is not None}
+        if not vals:
+            continue
+        best = better(vals, key=vals.get)
+        g = vals.get("grlsnam")
+        note = "" if best == "grlsnam" or g is None else f" (GRL-SNAM: {_fmt(g, 3)})"
+        L.append(f"- best {label}: **{best}** ({_fmt(vals[best], 3)}){note}")
+    L.append("")
+
+    if len(perts) > 1:
+        L += ["## Table 6 — robustness of GRL-SNAM", "",
+              "| perturbation | success (%) | SPL | min clearance (m) | collisions / episode | episodes |", "|---|---|---|---|---|---|"]
+        for p in perts:
+            a = aggregate(records, None, "grlsnam", p)
+            if a["episodes"]:
+                L.append(f"| {p} | {_fmt(100 * a['success_rate'] if a['success_rate'] is not None else None, 1)} | "
+                         f"{_fmt(a['spl_all'])} | {_fmt(a['min_clearance'], 3)} | {_fmt(a['collisions'])} | {a['episodes']} |")
+        L += ["", "**The paper's Table 6 (as printed):**", "", "| perturbation | success (%) | SPL | min clearance | collisions |",
+              "|---|---|---|---|---|"]
+        for row in PAPER_TABLE6:
+            L.append("| " + " | ".join(str(v) for v in row) + " |")
+        L += ["", "Levels here: (σ, k) = sensing noise σ (position jitter σ m, radius error ±σ, miss "
+              "probability σ, 2σ false positives per query) and damping scale k.", ""]
+
+    errs = [r for r in records if r.get("error")]
+    if errs:
+        L += ["## Errors", ""] + [f"- `{r['key']}`: {r['error']}" for r in errs[:20]] + [""]
+    L += ["## Figures", "", "- `fig9_success.png`, `fig9_spl.png`, `fig9_clearance.png`, `fig9_smoothness.png`, "
+          "`fig9_pareto.png` — Fig. 9 panels", "- `fig8_rollouts.png` — one scene, every method (Fig. 8)",
+          "- `fig10_trace.png` — one GRL-SNAM run (Fig. 10)", "- `fig4_field.png` — force fields (Fig. 4)", ""]
+    tmp = out / "report.md.tmp"
+    tmp.write_text("\n".join(L) + "\n")
+    os.replace(tmp, out / "report.md")
+    return rows

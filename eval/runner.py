@@ -1,0 +1,156 @@
+"""The evaluation runner: methods x scenes x trials (x perturbations), deterministic per job,
+both cores through a process pool, a progress bar, results appended to ``episodes.jsonl`` as each
+episode ends (``--resume`` skips what is there; a killed run loses only the episodes in flight),
+and a crashing episode recorded as an error while the suite goes on.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import time
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+HEAVY = ("log", "rings", "controller_log", "stage_frames")
+
+
+def load_scene_ref(ref: dict):
+    from grlsnam.dungeon import load_dungeon
+    from grlsnam.families import family_scenes
+    from grlsnam.scene import load_scene
+
+    if "family" in ref:
+        return family_scenes(ref["family"], 1, generators=ref.get("generators"), start=ref["index"])[0]
+    if "dungeon" in ref:
+        return load_dungeon(ref["dungeon"], ref["resolution"])
+    return load_scene(ref["scene_file"])
+
+
+def jitter_start(scene, trial: int, radius: float, seed: int):
+    """Trial 0 keeps the start; later trials move it up to ``radius`` m (seeded, kept feasible)."""
+    from grlsnam.baselines.sensed_world import true_clearance
+    from grlsnam.scene import Scene
+
+    if trial == 0 or radius <= 0:
+        return scene
+    rng = np.random.default_rng(seed)
+    for _ in range(50):
+        p = scene.start + rng.uniform(-radius, radius, 2)
+        if true_clearance(scene, p, scene.robot.rest_radius)[0] > 0.02:
+            return Scene(scene.name, scene.bounds, p, scene.goal, scene.obstacles, scene.occupancy, scene.robot,
+                         meta=dict(scene.meta))
+    return scene
+
+
+def run_job(job: dict, trace_dir: str | None = None) -> dict:
+    """One episode; never raises (an exception becomes an ``error`` record)."""
+    t0 = time.perf_counter()
+    base = {"key": job["key"], "split": job["split"], "scene_index": job["scene_index"], "trial": job["trial"],
+            "method": job["method"]["name"], "perturbation": job["perturbation"]["name"], "seed": job["seed"]}
+    try:
+        from grlsnam.baselines.astar import reference_length
+        from grlsnam.baselines.local import LocalConfig
+        from grlsnam.baselines.registry import run_method
+        from grlsnam.metrics import episode_metrics
+        from grlsnam.navigator import NavigatorConfig
+        from grlsnam.sensing import SensingNoise
+
+        scene = jitter_start(load_scene_ref(job["scene_ref"]), job["trial"], job["start_jitter"], job["seed"])
+        pert = job["perturbation"]
+        sigma = float(pert.get("noise", 0.0))
+        noise = SensingNoise(position_sigma=sigma, radius_error=sigma, miss_probability=sigma,
+                             false_positive_rate=2 * sigma)
+        dyn = float(pert.get("dynamics", 1.0))
+        if dyn != 1.0:
+            r = scene.robot
+            scene.robot = replace(r, gamma_center=r.gamma_center * dyn, gamma_theta=r.gamma_theta * dyn,
+                                  gamma_scale=r.gamma_scale * dyn, gamma_shape=r.gamma_shape * dyn)
+        nav_cfg = NavigatorConfig(noise=noise, **job["method"]["navigator"])
+        ep = run_method(job["method"]["method"], scene, seed=job["seed"], navigator_config=nav_cfg,
+                        local_config=LocalConfig(noise=noise))
+        ref = reference_length(scene)
+        ep.update(episode_metrics(ep, ref))
+        if trace_dir and "log" in ep and job["trial"] == 0:
+            Path(trace_dir).mkdir(parents=True, exist_ok=True)
+            name = job["key"].replace("|", "__").replace(" ", "_").replace("/", "_")
+            trace = {k: ep[k] for k in ("scene", "method", "termination", "steps", "log", "mapping_ratio")}
+            tmp = Path(trace_dir) / (name + ".json.tmp")
+            tmp.write_text(json.dumps(trace))
+            os.replace(tmp, Path(trace_dir) / (name + ".json"))
+        rec = {k: v for k, v in ep.items() if k not in HEAVY}
+        rec.update(base)
+        rec["method_kind"] = job["method"]["method"]
+        rec["wall_s"] = time.perf_counter() - t0
+        rec["error"] = None
+        return rec
+    except Exception as exc:  # noqa: BLE001 - the suite goes on
+        rec = dict(base)
+        rec.update(success=False, termination="error", error=f"{type(exc).__name__}: {exc}",
+                   traceback=traceback.format_exc(limit=5), wall_s=time.perf_counter() - t0)
+        return rec
+
+
+def read_done(path: Path) -> dict:
+    done = {}
+    if path.exists():
+        for line in path.read_text().splitlines():
+            line = line.strip()
+            if not line:
+                continue
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError:
+                continue  # a line cut by a kill: that episode runs again
+            done[rec["key"]] = rec
+    return done
+
+
+def run_jobs(jobs: list[dict], out_dir, workers: int = 2, resume: bool = False, progress: bool = True) -> list[dict]:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "episodes.jsonl"
+    if not resume and path.exists():
+        path.unlink()
+    done = read_done(path) if resume else {}
+    if resume and path.exists():
+        # drop a line cut by a kill (and anything unreadable) so that appends start on a clean line
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text("".join(json.dumps(r) + "\n" for r in done.values()))
+        os.replace(tmp, path)
+    todo = [j for j in jobs if j["key"] not in done]
+    trace_dir = str(out / "traces")
+    bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="eval", unit="ep", disable=not progress)
+    with open(path, "a") as fh:
+        def write(rec):
+            fh.write(json.dumps(rec) + "\n")
+            fh.flush()
+            done[rec["key"]] = rec
+            bar.update(1)
+            bar.set_postfix_str(f"{rec['method']}: {rec['termination']}")
+
+        if workers <= 1:
+            for j in todo:
+                write(run_job(j, trace_dir))
+        elif todo:
+            ctx = mp.get_context("spawn")
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+                futs = {pool.submit(run_job, j, trace_dir): j for j in todo}
+                for f in as_completed(futs):
+                    j = futs[f]
+                    try:
+                        rec = f.result()
+                    except Exception as exc:  # a worker died
+                        rec = {"key": j["key"], "split": j["split"], "scene_index": j["scene_index"],
+                               "trial": j["trial"], "method": j["method"]["name"],
+                               "perturbation": j["perturbation"]["name"], "success": False,
+                               "termination": "error", "error": f"worker failed: {exc}"}
+                    write(rec)
+    bar.close()
+    return [done[j["key"]] for j in jobs if j["key"] in done]

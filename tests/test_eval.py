@@ -1,0 +1,98 @@
+"""The evaluation harness: suites, deterministic jobs, resume, crash records, report and figures."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from eval.evaluate import build_suite, run_eval
+from eval.runner import read_done, run_job, run_jobs
+from eval.suite import jobs, load_suite, suite_from_dict
+from grlsnam.errors import GrlsnamInputError
+
+
+def small_suite():
+    return suite_from_dict({"format": "grlsnam-suite/1", "name": "tiny",
+                            "splits": [{"name": "test-id", "family": "test-id", "n": 2, "generators": ["gates"]},
+                                       {"name": "test-ood", "family": "test-ood", "n": 1, "generators": ["gates"]}],
+                            "methods": ["grlsnam", "deform-astar", "cbf"], "trials": 1}, base=None)
+
+
+def test_builtin_suites_load_and_jobs_are_deterministic():
+    for name in ("default", "full", "robustness", "ablation"):
+        s = load_suite(name)
+        js = jobs(s)
+        assert js and [j["seed"] for j in js] == [j["seed"] for j in jobs(load_suite(name))]
+        assert len({j["key"] for j in js}) == len(js)
+    rob = load_suite("robustness")
+    assert len(rob.perturbations) == 3
+    assert len(jobs(load_suite("full"))) == 12 * 6 * 50
+
+
+@pytest.mark.parametrize("bad, field", [
+    ({"format": "x"}, "format"),
+    ({"format": "grlsnam-suite/1", "name": "a", "splits": [{"name": "s", "family": "nope"}], "methods": ["cbf"]}, "splits[0].family"),
+    ({"format": "grlsnam-suite/1", "name": "a", "splits": [{"name": "s", "family": "train"}], "methods": ["rrt"]}, "methods[0]"),
+    ({"format": "grlsnam-suite/1", "name": "a", "splits": [{"name": "s", "family": "train"}], "methods": ["cbf"], "trials": 0}, "trials"),
+])
+def test_bad_suites_name_the_field(bad, field):
+    with pytest.raises(GrlsnamInputError) as err:
+        suite_from_dict(bad, base=None)
+    assert err.value.field == field
+
+
+def test_crashing_episode_is_recorded_not_raised():
+    job = jobs(small_suite())[0]
+    job = dict(job, scene_ref={"scene_file": "/nonexistent/scene.json"})
+    rec = run_job(job)
+    assert rec["termination"] == "error" and "scene" in rec["error"]
+
+
+def test_run_report_and_resume(tmp_path):
+    suite = small_suite()
+    rows = run_eval(suite, tmp_path, workers=1, progress=False)
+    lines = (tmp_path / "episodes.jsonl").read_text().splitlines()
+    assert len(lines) == len(jobs(suite)) == 9
+    for name in ("summary.csv", "report.md", "fig9_success.png", "fig9_pareto.png", "fig8_rollouts.png",
+                 "fig10_trace.png", "fig4_field.png"):
+        assert (tmp_path / name).exists(), name
+    report = (tmp_path / "report.md").read_text()
+    assert "paper's Table 1" in report and "Success rate per split" in report
+    g = next(r for r in rows if r["method"] == "grlsnam" and r["split"] == "all")
+    assert g["episodes"] == 3 and 0 <= g["success_rate"] <= 1
+    # an interrupted run: drop two records (one of them half-written) and resume
+    (tmp_path / "episodes.jsonl").write_text("\n".join(lines[:-2]) + "\n" + lines[-2][: len(lines[-2]) // 2])
+    before = read_done(tmp_path / "episodes.jsonl")
+    assert len(before) == 7
+    recs = run_jobs(jobs(suite), tmp_path, workers=1, resume=True, progress=False)
+    assert len(recs) == 9 and len(read_done(tmp_path / "episodes.jsonl")) == 9
+    again = {r["key"]: r["trajectory"] for r in recs}
+    first = {json.loads(l)["key"]: json.loads(l)["trajectory"] for l in lines}
+    assert again == first, "same seed, same results"
+
+
+def test_parallel_workers_give_the_same_results(tmp_path):
+    suite = suite_from_dict({"format": "grlsnam-suite/1", "name": "t2",
+                             "splits": [{"name": "test-id", "family": "test-id", "n": 2, "generators": ["clutter"]}],
+                             "methods": ["grlsnam", "potential-field"]}, base=None)
+    a = run_jobs(jobs(suite), tmp_path / "a", workers=1, progress=False)
+    b = run_jobs(jobs(suite), tmp_path / "b", workers=2, progress=False)
+    assert [r["trajectory"] for r in a] == [r["trajectory"] for r in b]
+
+
+def test_eval_cli_json_and_errors(tmp_path):
+    scene = tmp_path / "s.json"
+    r = subprocess.run([sys.executable, "-m", "grlsnam", "scene", "generate", "--generator", "gates", "--seed", "5",
+                        "--out", str(scene)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([sys.executable, "-m", "grlsnam", "eval", "--scenes", str(scene), "--methods", "deform-astar,cbf",
+                        "--out", str(tmp_path / "ev"), "--workers", "1", "--json"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    rows = json.loads(r.stdout)
+    assert {row["method"] for row in rows} == {"deform-astar", "cbf"}
+    bad = subprocess.run([sys.executable, "-m", "grlsnam", "eval", "--suite", "nosuch", "--out", str(tmp_path / "x")],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "--suite" in bad.stderr and not (tmp_path / "x").exists()
+    with pytest.raises(GrlsnamInputError, match="--methods"):
+        build_suite(None, [str(scene)], ["bogus"])

@@ -1,0 +1,46 @@
+"""Metrics on hand-made trajectories with known answers."""
+
+import math
+
+import numpy as np
+import pytest
+
+from grlsnam.episode import heading_change_per_metre, summarize
+from grlsnam.metrics import detour, normalised_auc, ompl_smoothness, spl, steps_to_threshold
+from grlsnam.scene import Scene
+
+
+def test_spl_and_detour():
+    assert spl(True, 4.0, 5.0) == pytest.approx(0.8)
+    assert spl(True, 4.0, 3.5) == pytest.approx(1.0)  # max(l, p) in the denominator
+    assert spl(False, 4.0, 4.0) == 0.0 and spl(True, None, 4.0) == 0.0
+    assert detour(True, 4.0, 5.0) == pytest.approx(1.25) and detour(False, 4.0, 5.0) is None
+
+
+def test_smoothness_known_answers():
+    straight = np.column_stack([np.linspace(0, 3, 31), np.zeros(31)])
+    assert ompl_smoothness(straight) == pytest.approx(0.0, abs=1e-12) and heading_change_per_metre(straight) == pytest.approx(0.0, abs=1e-12)
+    corner = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])  # one right angle, a = b = 1
+    assert ompl_smoothness(corner) == pytest.approx((2 * (math.pi / 2) / 2) ** 2)
+    assert heading_change_per_metre(corner) == pytest.approx((math.pi / 2) / 2.0)
+    circle = np.stack([np.cos(np.linspace(0, 2 * np.pi, 721)), np.sin(np.linspace(0, 2 * np.pi, 721))], 1)
+    assert heading_change_per_metre(circle) == pytest.approx(1.0, rel=2e-3)  # curvature of a unit circle (one turn lost at the ends)
+
+
+def test_sample_efficiency():
+    steps = [0, 100, 200, 300, 400]
+    succ = [0.0, 0.5, 0.8, 0.9, 1.0]
+    assert normalised_auc(steps, succ) == pytest.approx((0.25 + 0.65 + 0.85 + 0.95) / 4)
+    assert steps_to_threshold(steps, succ, 0.8) == 200 and steps_to_threshold(steps, succ, 1.1) is None
+
+
+def test_episode_record_counts_collisions_and_clearance():
+    scene = Scene("s", [0, 0, 4, 2], [0.5, 1.0], [3.5, 1.0], np.zeros((0, 3)))
+    traj = np.column_stack([np.linspace(0.5, 3.5, 11), np.ones(11)])
+    ep = summarize(scene, "m", traj, [0.3, 0.2, -0.01, 0.1], "collision", 4, 0.03, 0.4)
+    assert ep["collisions"] == 1 and ep["min_clearance"] == pytest.approx(-0.01)
+    assert ep["path_length"] == pytest.approx(3.0) and ep["spl_straight"] == 0.0
+    ok = summarize(scene, "m", traj, [0.3], "success", 10, 0.03, 0.4)
+    assert ok["spl_straight"] == pytest.approx(1.0)
+    with pytest.raises(ValueError):
+        summarize(scene, "m", traj, [], "exploded", 1, 0.03, 0.0)
