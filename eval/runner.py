@@ -1,5 +1,6 @@
 """The evaluation runner: methods x scenes x trials (x perturbations), deterministic per job,
-both cores through a process pool, a progress bar, results appended to ``episodes.jsonl`` as each
+both cores through a process pool (GRL-SNAM episodes in lockstep batches inside each worker), a
+progress bar, results appended to ``episodes.jsonl`` as each
 episode ends (``--resume`` skips what is there; a killed run loses only the episodes in flight),
 and a crashing episode recorded as an error while the suite goes on.
 """
@@ -49,52 +50,106 @@ def jitter_start(scene, trial: int, radius: float, seed: int):
     return scene
 
 
+def _base(job):
+    return {"key": job["key"], "split": job["split"], "scene_index": job["scene_index"], "trial": job["trial"],
+            "method": job["method"]["name"], "perturbation": job["perturbation"]["name"], "seed": job["seed"]}
+
+
+def _error(job, exc, t0):
+    rec = _base(job)
+    rec.update(success=False, termination="error", error=f"{type(exc).__name__}: {exc}",
+               traceback=traceback.format_exc(limit=5), wall_s=time.perf_counter() - t0)
+    return rec
+
+
+def _prepare(job):
+    """The job's scene (start jittered, dynamics perturbed) and its sensing noise."""
+    from grlsnam.sensing import SensingNoise
+
+    scene = jitter_start(load_scene_ref(job["scene_ref"]), job["trial"], job["start_jitter"], job["seed"])
+    pert = job["perturbation"]
+    sigma = float(pert.get("noise", 0.0))
+    noise = SensingNoise(position_sigma=sigma, radius_error=sigma, miss_probability=sigma, false_positive_rate=2 * sigma)
+    dyn = float(pert.get("dynamics", 1.0))
+    if dyn != 1.0:
+        r = scene.robot
+        scene.robot = replace(r, gamma_center=r.gamma_center * dyn, gamma_theta=r.gamma_theta * dyn,
+                              gamma_scale=r.gamma_scale * dyn, gamma_shape=r.gamma_shape * dyn)
+    return scene, noise
+
+
+def _finish(job, scene, ep, trace_dir, wall):
+    from grlsnam.baselines.astar import reference_length
+    from grlsnam.metrics import episode_metrics
+
+    ep.update(episode_metrics(ep, reference_length(scene)))
+    if trace_dir and "log" in ep and job["trial"] == 0:
+        Path(trace_dir).mkdir(parents=True, exist_ok=True)
+        name = job["key"].replace("|", "__").replace(" ", "_").replace("/", "_")
+        trace = {k: ep[k] for k in ("scene", "method", "termination", "steps", "log", "mapping_ratio")}
+        tmp = Path(trace_dir) / (name + ".json.tmp")
+        tmp.write_text(json.dumps(trace))
+        os.replace(tmp, Path(trace_dir) / (name + ".json"))
+    rec = {k: v for k, v in ep.items() if k not in HEAVY}
+    rec.update(_base(job))
+    rec["method_kind"] = job["method"]["method"]
+    rec["wall_s"] = wall
+    rec["error"] = None
+    return rec
+
+
 def run_job(job: dict, trace_dir: str | None = None) -> dict:
     """One episode; never raises (an exception becomes an ``error`` record)."""
     t0 = time.perf_counter()
-    base = {"key": job["key"], "split": job["split"], "scene_index": job["scene_index"], "trial": job["trial"],
-            "method": job["method"]["name"], "perturbation": job["perturbation"]["name"], "seed": job["seed"]}
     try:
-        from grlsnam.baselines.astar import reference_length
         from grlsnam.baselines.local import LocalConfig
         from grlsnam.baselines.registry import run_method
-        from grlsnam.metrics import episode_metrics
         from grlsnam.navigator import NavigatorConfig
-        from grlsnam.sensing import SensingNoise
 
-        scene = jitter_start(load_scene_ref(job["scene_ref"]), job["trial"], job["start_jitter"], job["seed"])
-        pert = job["perturbation"]
-        sigma = float(pert.get("noise", 0.0))
-        noise = SensingNoise(position_sigma=sigma, radius_error=sigma, miss_probability=sigma,
-                             false_positive_rate=2 * sigma)
-        dyn = float(pert.get("dynamics", 1.0))
-        if dyn != 1.0:
-            r = scene.robot
-            scene.robot = replace(r, gamma_center=r.gamma_center * dyn, gamma_theta=r.gamma_theta * dyn,
-                                  gamma_scale=r.gamma_scale * dyn, gamma_shape=r.gamma_shape * dyn)
-        nav_cfg = NavigatorConfig(noise=noise, **job["method"]["navigator"])
-        ep = run_method(job["method"]["method"], scene, seed=job["seed"], navigator_config=nav_cfg,
+        scene, noise = _prepare(job)
+        ep = run_method(job["method"]["method"], scene, seed=job["seed"],
+                        navigator_config=NavigatorConfig(noise=noise, **job["method"]["navigator"]),
                         local_config=LocalConfig(noise=noise))
-        ref = reference_length(scene)
-        ep.update(episode_metrics(ep, ref))
-        if trace_dir and "log" in ep and job["trial"] == 0:
-            Path(trace_dir).mkdir(parents=True, exist_ok=True)
-            name = job["key"].replace("|", "__").replace(" ", "_").replace("/", "_")
-            trace = {k: ep[k] for k in ("scene", "method", "termination", "steps", "log", "mapping_ratio")}
-            tmp = Path(trace_dir) / (name + ".json.tmp")
-            tmp.write_text(json.dumps(trace))
-            os.replace(tmp, Path(trace_dir) / (name + ".json"))
-        rec = {k: v for k, v in ep.items() if k not in HEAVY}
-        rec.update(base)
-        rec["method_kind"] = job["method"]["method"]
-        rec["wall_s"] = time.perf_counter() - t0
-        rec["error"] = None
-        return rec
+        return _finish(job, scene, ep, trace_dir, time.perf_counter() - t0)
     except Exception as exc:  # noqa: BLE001 - the suite goes on
-        rec = dict(base)
-        rec.update(success=False, termination="error", error=f"{type(exc).__name__}: {exc}",
-                   traceback=traceback.format_exc(limit=5), wall_s=time.perf_counter() - t0)
-        return rec
+        return _error(job, exc, t0)
+
+
+def run_grlsnam_batch(batch: list[dict], trace_dir: str | None = None) -> list[dict]:
+    """GRL-SNAM jobs of one variant and perturbation as one lockstep navigator batch (the results
+    equal single runs: robots never interact). Falls back to one job at a time on any error."""
+    t0 = time.perf_counter()
+    try:
+        from grlsnam.navigator import NavigatorConfig, navigate
+
+        prepared = [_prepare(j) for j in batch]
+        if len({repr(s.robot) for s, _ in prepared}) > 1:
+            raise ValueError("mixed robot parameters")
+        cfg = NavigatorConfig(noise=prepared[0][1], **batch[0]["method"]["navigator"])
+        eps = navigate([s for s, _ in prepared], cfg, seeds=[j["seed"] for j in batch])
+        wall = (time.perf_counter() - t0) / len(batch)
+        return [_finish(j, s, ep, trace_dir, wall) for j, (s, _), ep in zip(batch, prepared, eps)]
+    except Exception:  # noqa: BLE001
+        return [run_job(j, trace_dir) for j in batch]
+
+
+def plan_tasks(todo: list[dict], batch_size: int) -> list[list[dict]]:
+    """GRL-SNAM jobs grouped (same variant and perturbation) into batches; others one per task."""
+    groups, tasks = {}, []
+    for j in todo:
+        if j["method"]["method"] == "grlsnam" and batch_size > 1:
+            groups.setdefault((j["method"]["name"], j["perturbation"]["name"]), []).append(j)
+        else:
+            tasks.append([j])
+    for g in groups.values():
+        tasks += [g[i:i + batch_size] for i in range(0, len(g), batch_size)]
+    return tasks
+
+
+def run_task(task: list[dict], trace_dir: str | None = None) -> list[dict]:
+    if len(task) > 1:
+        return run_grlsnam_batch(task, trace_dir)
+    return [run_job(task[0], trace_dir)]
 
 
 def read_done(path: Path) -> dict:
@@ -112,7 +167,8 @@ def read_done(path: Path) -> dict:
     return done
 
 
-def run_jobs(jobs: list[dict], out_dir, workers: int = 2, resume: bool = False, progress: bool = True) -> list[dict]:
+def run_jobs(jobs: list[dict], out_dir, workers: int = 2, resume: bool = False, progress: bool = True,
+             batch_size: int = 6) -> list[dict]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "episodes.jsonl"
@@ -135,22 +191,25 @@ def run_jobs(jobs: list[dict], out_dir, workers: int = 2, resume: bool = False, 
             bar.update(1)
             bar.set_postfix_str(f"{rec['method']}: {rec['termination']}")
 
+        tasks = plan_tasks(todo, batch_size)
         if workers <= 1:
-            for j in todo:
-                write(run_job(j, trace_dir))
-        elif todo:
+            for task in tasks:
+                for rec in run_task(task, trace_dir):
+                    write(rec)
+        elif tasks:
             ctx = mp.get_context("spawn")
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-                futs = {pool.submit(run_job, j, trace_dir): j for j in todo}
+                futs = {pool.submit(run_task, task, trace_dir): task for task in tasks}
                 for f in as_completed(futs):
-                    j = futs[f]
                     try:
-                        rec = f.result()
+                        recs = f.result()
                     except Exception as exc:  # a worker died
-                        rec = {"key": j["key"], "split": j["split"], "scene_index": j["scene_index"],
-                               "trial": j["trial"], "method": j["method"]["name"],
-                               "perturbation": j["perturbation"]["name"], "success": False,
-                               "termination": "error", "error": f"worker failed: {exc}"}
-                    write(rec)
+                        recs = []
+                        for j in futs[f]:
+                            rec = _base(j)
+                            rec.update(success=False, termination="error", error=f"worker failed: {exc}")
+                            recs.append(rec)
+                    for rec in recs:
+                        write(rec)
     bar.close()
     return [done[j["key"]] for j in jobs if j["key"] in done]

@@ -99,3 +99,14 @@ def test_every_method_same_fields_and_no_unsensed_reads(method):
 def test_unknown_method_rejected():
     with pytest.raises(GrlsnamInputError, match="--method"):
         run_method("rrt", doorway_scene())
+
+
+def test_frame_distances_known_answers():
+    from grlsnam.baselines.potential_field import frame_distances
+
+    sq = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0]])
+    d, g = frame_distances(sq, np.array([0.5, 0.25]))
+    assert sorted(np.round(d, 6).tolist()) == [0.25, 0.5, 0.75, 1.5]
+    assert np.allclose(np.linalg.norm(g, axis=1), 1.0)
+    d_out, _ = frame_distances(sq, np.array([-0.1, 0.5]))
+    assert d_out.min() == pytest.approx(-0.1)

@@ -39,6 +39,8 @@ class Controller:
 
     name = "abstract"
 
+    stage = None
+
     def reset(self, scene: Scene, body_radius: float):
         self.body = body_radius
 
@@ -67,6 +69,7 @@ def run_local(scene: Scene, controller: Controller, cfg: LocalConfig = LocalConf
         st, changed = stages.update(x, allow_replan=(t % cfg.T_f == 0))
         if changed or t % cfg.T_f == 0:
             wp = stages.waypoint(x, cfg.stage.lookahead)
+        controller.stage = st  # the current stage frame (the potential field repels from its bounds)
         u, info = controller.control(x, v, wp, st.exit, world, dt)
         u = np.asarray(u, dtype=np.float64)
         if not np.all(np.isfinite(u)):

@@ -1,5 +1,5 @@
 """Staged potential field (Khatib): attraction to the stage waypoint, repulsion from sensed
-obstacles and the walls, speed saturation and emergency braking. A local minimum ends as
+obstacles, the walls and the current stage frame's bounds, speed saturation and emergency braking. A local minimum ends as
 ``stuck`` through the shared termination rules, never as an endless loop."""
 
 from __future__ import annotations
@@ -32,9 +32,31 @@ class PotentialField(Controller):
         dd = np.maximum(d[near], 1e-3)
         rep = (self.k_rep * (1.0 / dd - 1.0 / self.d0) / dd**2)[:, None] * g[near]
         u = f + rep.sum(axis=0)
+        if self.stage is not None:  # keep the centre inside the stage frame: its edges repel the centre
+            sd, sg = frame_distances(self.stage.corners, x)
+            fn = sd < self.d0
+            fd = np.clip(sd[fn], 0.05, None)
+            u = u + ((self.k_rep * (1.0 / fd - 1.0 / self.d0) / fd**2)[:, None] * sg[fn]).sum(axis=0)
         braked = False
         for di, gi in zip(d, g):  # emergency braking: no velocity into an obstacle that is too close
             if di < self.brake_distance and u @ gi < 0:
                 u = u - (u @ gi) * gi
                 braked = True
         return u, {"braked": braked, "n_near": int(near.sum())}
+
+
+def frame_distances(corners: np.ndarray, x) -> tuple[np.ndarray, np.ndarray]:
+    """Distances from x to the edges of a convex quadrilateral and the inward unit normals.
+    Outside the frame the distance is negative (the repulsion then pushes back in)."""
+    c = np.asarray(corners, dtype=np.float64)
+    centre = c.mean(axis=0)
+    ds, gs = [], []
+    for i in range(4):
+        a, b = c[i], c[(i + 1) % 4]
+        e = b - a
+        n = np.array([-e[1], e[0]]) / max(np.linalg.norm(e), 1e-12)
+        if (centre - a) @ n < 0:
+            n = -n
+        ds.append((x - a) @ n)
+        gs.append(n)
+    return np.array(ds), np.array(gs)
