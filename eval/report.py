@@ -24,7 +24,7 @@ PAPER_TABLE1 = {
 PAPER_TABLE6 = [("Nominal (0.0, 1.0)", 98.7, 0.82, 0.36, 0.3), ("Mild Noise (0.05, 0.9)", 91.3, 0.79, 0.33, 0.7),
                 ("Severe Noise (0.10, 0.7)", 87.1, 0.72, 0.29, 1.1)]
 
-COLUMNS = ("split", "method", "perturbation", "episodes", "errors", "success_rate", "spl_all", "spl", "detour",
+COLUMNS = ("split", "method", "perturbation", "episodes", "successes", "errors", "success_rate", "spl_all", "spl", "detour",
            "min_clearance", "mean_clearance", "mapping_pct", "smoothness", "ompl_smoothness", "collisions",
            "spl_straight", "steps", "wall_s")
 
@@ -40,6 +40,7 @@ def aggregate(records: list[dict], split: str | None, method: str, perturbation:
     ok = [r for r in rs if r.get("error") is None]
     succ = [r for r in ok if r["success"]]
     row = {"split": split or "all", "method": method, "perturbation": perturbation or "all", "episodes": len(rs),
+           "successes": len(succ),
            "errors": len(rs) - len(ok),
            "success_rate": _mean([float(r["success"]) for r in ok]),
            "spl_all": _mean([r.get("spl", 0.0) for r in ok]),
@@ -110,13 +111,13 @@ def write_tables(records: list[dict], out_dir, suite_name: str, command: str) ->
     L.append("")
 
     L += ["## Table 1 — navigation quality (successful runs, all splits)", "",
-          "| method | SPL ↑ | detour ↓ | min clearance (m) ↑ | mapping ratio (%) ↓ | smoothness (rad/m) ↓ | SPL (straight) | success | episodes |",
+          "| method | SPL ↑ | detour ↓ | min clearance (m) ↑ | mapping ratio (%) ↓ | smoothness (rad/m) ↓ | SPL (straight) | success | successful / episodes |",
           "|---|---|---|---|---|---|---|---|---|"]
     for m in methods:
         a = aggregate(records, None, m, nominal)
         L.append(f"| {m} | {_fmt(a['spl'])} | {_fmt(a['detour'])} | {_fmt(a['min_clearance'], 3)} | "
                  f"{_fmt(a['mapping_pct'], 1)} | {_fmt(a['smoothness'])} | {_fmt(a['spl_straight'])} | "
-                 f"{_fmt(a['success_rate'])} | {a['episodes']} |")
+                 f"{_fmt(a['success_rate'])} | {a['successes']} / {a['episodes']} |")
     L += ["", "**The paper's Table 1 (as printed; not measured here):**", "",
           "| method (paper) | SPL | detour | min clearance (m) | mapping ratio (%) |", "|---|---|---|---|---|"]
     for m, v in PAPER_TABLE1.items():
@@ -124,7 +125,9 @@ def write_tables(records: list[dict], out_dir, suite_name: str, command: str) ->
     L.append("")
 
     # honest reading: which method is best on each column (ours)
-    L += ["## Who wins where (our measurements)", ""]
+    L += ["## Who wins where (our measurements)", "",
+          "Quality columns average only the successful runs, so a method that succeeds rarely is judged on its "
+          "easiest scenes; read them with the success column.", ""]
     aggs = {m: aggregate(records, None, m, nominal) for m in methods}
     for col, better, label in (("success_rate", max, "success rate"), ("spl", max, "SPL (successful runs)"),
                                ("min_clearance", max, "minimum clearance"), ("mapping_pct", min, "mapping ratio"),

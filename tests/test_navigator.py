@@ -197,3 +197,21 @@ def test_twenty_test_id_scenes():
                 c = np.array(e["log"]["center"])
                 near = np.abs(c[:, 0] - g["x"]) < 0.1
                 assert np.min(np.array(e["log"]["scale"])[near]) < 1.0
+
+
+def test_dungeon_raster_scene_uses_the_sensed_raster():
+    from grlsnam.dungeon import load_dungeon
+
+    from .conftest import DATA
+
+    scene = load_dungeon(DATA / "dungeon" / "1.png", resolution=0.05)
+    nav_cfg = NavigatorConfig(t_max=150)
+    from grlsnam.navigator import Navigator
+
+    nav = Navigator([scene], nav_cfg)
+    ep = nav.run()[0]
+    bm = nav.beliefs[0]
+    assert bm.known_raster.grid.sum() > 0, "walls were sensed"
+    assert bm.known_raster.grid.sum() < 0.1 * scene.occupancy.grid.sum(), "only what the windows covered"
+    assert ep["collisions"] == 0 and np.isfinite(ep["min_clearance"]) and ep["mapping_ratio"] < 0.05
+    assert ep["path_length"] > 1.0
