@@ -154,7 +154,8 @@ def write_tables(records: list[dict], out_dir, suite_name: str, command: str) ->
         for row in PAPER_TABLE6:
             L.append("| " + " | ".join(str(v) for v in row) + " |")
         L += ["", "Levels here: (σ, k) = sensing noise σ (position jitter σ m, radius error ±σ, miss "
-              "probability σ, 2σ false positives per query) and damping scale k.", ""]
+              "probability σ, 2σ false positives per query), a velocity perturbation of σ m/s per step, and "
+              "damping scaled by k.", ""]
 
     errs = [r for r in records if r.get("error")]
     if errs:

@@ -107,8 +107,9 @@ def run_job(job: dict, trace_dir: str | None = None) -> dict:
         from grlsnam.navigator import NavigatorConfig
 
         scene, noise = _prepare(job)
+        sigma = float(job["perturbation"].get("noise", 0.0))
         ep = run_method(job["method"]["method"], scene, seed=job["seed"],
-                        navigator_config=NavigatorConfig(noise=noise, **job["method"]["navigator"]),
+                        navigator_config=NavigatorConfig(noise=noise, velocity_noise=sigma, **job["method"]["navigator"]),
                         local_config=LocalConfig(noise=noise))
         return _finish(job, scene, ep, trace_dir, time.perf_counter() - t0)
     except Exception as exc:  # noqa: BLE001 - the suite goes on
@@ -125,7 +126,8 @@ def run_grlsnam_batch(batch: list[dict], trace_dir: str | None = None) -> list[d
         prepared = [_prepare(j) for j in batch]
         if len({repr(s.robot) for s, _ in prepared}) > 1:
             raise ValueError("mixed robot parameters")
-        cfg = NavigatorConfig(noise=prepared[0][1], **batch[0]["method"]["navigator"])
+        sigma = float(batch[0]["perturbation"].get("noise", 0.0))
+        cfg = NavigatorConfig(noise=prepared[0][1], velocity_noise=sigma, **batch[0]["method"]["navigator"])
         eps = navigate([s for s, _ in prepared], cfg, seeds=[j["seed"] for j in batch])
         wall = (time.perf_counter() - t0) / len(batch)
         return [_finish(j, s, ep, trace_dir, wall) for j, (s, _), ep in zip(batch, prepared, eps)]

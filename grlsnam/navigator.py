@@ -57,6 +57,7 @@ class NavigatorConfig:
     sensor: SensorConfig = field(default_factory=SensorConfig)
     stage: StageConfig = field(default_factory=StageConfig)
     noise: SensingNoise = field(default_factory=SensingNoise)
+    velocity_noise: float = 0.0         # robustness: Gaussian velocity perturbation (m/s) after every step
 
     def __post_init__(self):
         for name in ("T_y", "T_f", "T_o", "stuck_window", "max_obstacles", "log_every", "ring_log_every",
@@ -64,6 +65,8 @@ class NavigatorConfig:
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
                 raise GrlsnamInputError(f"navigator.{name}", v, "must be an integer >= 1")
+        if not np.isfinite(self.velocity_noise) or self.velocity_noise < 0:
+            raise GrlsnamInputError("navigator.velocity_noise", self.velocity_noise, "must be finite and >= 0")
         for name in ("goal_tolerance", "dhat", "stuck_distance"):
             v = getattr(self, name)
             if not np.isfinite(v) or v <= 0:
@@ -134,6 +137,7 @@ class Navigator:
         self.frame = frame_policy(model, self.world, cfg.T_f)
         self.shape = shape_policy(model, self.world, cfg.T_o)
         self.beliefs = [BeliefMap(s, cfg.noise, np.random.default_rng([seed, 7])) for s, seed in zip(scenes, self.seeds)]
+        self._vel_rng = [np.random.default_rng([seed, 11]) for seed in self.seeds]
         self.stages = [StageManager(bm, s.goal, robot.rest_radius, robot.r_min, cfg.stage)
                        for bm, s in zip(self.beliefs, scenes)]
         self.adapter = SecantAdapter(B, cfg.adaptation)
@@ -322,6 +326,10 @@ class Navigator:
             st = self.sim.step()
             new_center = st.center.numpy().astype(np.float64)
             p_center = st.p_center.numpy().astype(np.float64)
+            if cfg.velocity_noise > 0:  # dynamics perturbation: a random velocity kick per robot and step
+                kick = np.stack([g.normal(0.0, cfg.velocity_noise, 2) for g in self._vel_rng])
+                p_center = p_center + self.robot.mass_center * kick * active[:, None]
+                st.p_center.assign(p_center)
             clear_sensed = ph.min_clearance(model, self.world, st, out=self._clear_buf[0]).astype(np.float64)
             clear_true = ph.min_clearance(model, self.truth, st, out=self._clear_buf[1]).astype(np.float64)
             numerical = self.sim.numerical.numpy().astype(bool)
