@@ -108,7 +108,12 @@ def _meta_policy(value):
 
     if value in (None, "constant"):
         return ConstantMetaPolicy()
-    raise GrlsnamInputError("--meta-policy", value, "only 'constant' exists until learned meta-policies are trained")
+    if Path(value).exists():
+        from .meta_policy_net import LearnedMetaPolicy, load_checkpoint
+
+        net, _ = load_checkpoint(value)
+        return LearnedMetaPolicy(net, name=Path(value).stem)
+    raise GrlsnamInputError("--meta-policy", value, "neither 'constant' nor an existing checkpoint file")
 
 
 def cmd_navigate(args) -> int:

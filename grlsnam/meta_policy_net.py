@@ -1,0 +1,141 @@
+"""The learned meta-policy g_xi (paper §3.2, E.8): a permutation-invariant set encoder over tokens.
+
+Tokens: one per active obstacle (dx, dy, radius, surface distance, type), one robot token
+(vx, vy, scale, shape RMS), one goal token (dx, dy, distance), each embedded to width d and typed.
+A transformer encoder (self-attention, no positional encoding, key-padding masks for absent
+obstacles) mixes them; heads read
+  beta, lambda, mu  >= 0  (softplus) from the robot token,
+  alpha_i          >= 0  (softplus) from each obstacle token,
+  u_f in [-u_max, u_max] (tanh) from the goal token.
+Permuting the obstacle tokens permutes the alpha_i and changes nothing else (no positions, and
+attention is permutation-equivariant). The authors used 2 layers, 4 heads, width 64.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from . import __version__
+from .errors import GrlsnamInputError
+from .meta_policy import MetaPolicy, Proposal, Tokens
+
+OBSTACLE_FEATURES, ROBOT_FEATURES, GOAL_FEATURES = 5, 4, 3
+CHECKPOINT_FORMAT = "grlsnam-meta-policy/1"
+
+
+@dataclass(frozen=True)
+class MetaPolicyConfig:
+    width: int = 64
+    layers: int = 2
+    heads: int = 4
+    max_obstacles: int = 16
+    u_max: float = 1.5
+    dropout: float = 0.0
+
+
+class SetEncoderMetaPolicy(nn.Module):
+    def __init__(self, config: MetaPolicyConfig = MetaPolicyConfig()):
+        super().__init__()
+        self.config = config
+        d = config.width
+        self.embed_obstacle = nn.Linear(OBSTACLE_FEATURES, d)
+        self.embed_robot = nn.Linear(ROBOT_FEATURES, d)
+        self.embed_goal = nn.Linear(GOAL_FEATURES, d)
+        self.type_embedding = nn.Parameter(torch.zeros(3, d))
+        layer = nn.TransformerEncoderLayer(d, config.heads, dim_feedforward=2 * d, dropout=config.dropout,
+                                           batch_first=True)
+        self.encoder = nn.TransformerEncoder(layer, config.layers, enable_nested_tensor=False)
+        self.head_robot = nn.Linear(d, 3)     # beta, lambda, mu
+        self.head_alpha = nn.Linear(d, 1)
+        self.head_port = nn.Linear(d, 1)
+        with torch.no_grad():  # start near the constant policy of E.2
+            self.head_robot.bias.copy_(torch.log(torch.expm1(torch.tensor([2.0, 1.0, 0.1]))))
+            self.head_alpha.bias.fill_(float(np.log(np.expm1(1.5))))
+            for h in (self.head_robot, self.head_alpha, self.head_port):
+                h.weight.mul_(0.1)
+
+    def forward(self, obstacles: torch.Tensor, mask: torch.Tensor, robot: torch.Tensor, goal: torch.Tensor) -> dict:
+        """obstacles (B, N, 5), mask (B, N) True where a token exists, robot (B, 4), goal (B, 3)."""
+        ob = self.embed_obstacle(obstacles) + self.type_embedding[0]
+        rb = (self.embed_robot(robot) + self.type_embedding[1])[:, None]
+        gl = (self.embed_goal(goal) + self.type_embedding[2])[:, None]
+        x = torch.cat([rb, gl, ob], dim=1)
+        pad = torch.cat([torch.zeros_like(mask[:, :2]), ~mask], dim=1)
+        h = self.encoder(x, src_key_padding_mask=pad)
+        f = nn.functional.softplus
+        r = f(self.head_robot(h[:, 0]))
+        alpha = f(self.head_alpha(h[:, 2:])).squeeze(-1) * mask
+        port = self.config.u_max * torch.tanh(self.head_port(h[:, 1])).squeeze(-1)
+        return {"beta": r[:, 0], "lam": r[:, 1], "mu": r[:, 2], "alpha": alpha, "port": port}
+
+
+def tokens_to_tensors(tokens: list[Tokens], max_obstacles: int, dtype=torch.float32):
+    """Pad a batch of :class:`Tokens` (nearest obstacles first, at most ``max_obstacles``)."""
+    B = len(tokens)
+    ob = torch.zeros(B, max_obstacles, OBSTACLE_FEATURES, dtype=dtype)
+    mask = torch.zeros(B, max_obstacles, dtype=torch.bool)
+    for b, t in enumerate(tokens):
+        o = np.asarray(t.obstacles, dtype=np.float64).reshape(-1, OBSTACLE_FEATURES)[:max_obstacles]
+        ob[b, : len(o)] = torch.as_tensor(o, dtype=dtype)
+        mask[b, : len(o)] = True
+    robot = torch.as_tensor(np.stack([t.robot for t in tokens]), dtype=dtype)
+    goal = torch.as_tensor(np.stack([t.goal for t in tokens]), dtype=dtype)
+    return ob, mask, robot, goal
+
+
+class LearnedMetaPolicy(MetaPolicy):
+    """The navigator's :class:`MetaPolicy` interface around a trained network."""
+
+    def __init__(self, net: SetEncoderMetaPolicy, name: str = "learned"):
+        self.net = net.eval()
+        self.name = name
+
+    def propose(self, tokens: Tokens) -> Proposal:
+        n = len(tokens.obstacles)
+        cap = self.net.config.max_obstacles
+        with torch.no_grad():
+            out = self.net(*tokens_to_tensors([tokens], cap))
+        alpha = out["alpha"][0, : min(n, cap)].numpy().astype(np.float64)
+        if n > cap:  # tokens beyond the cap (the farthest) get the mean proposal
+            alpha = np.concatenate([alpha, np.full(n - cap, float(alpha.mean()) if len(alpha) else 1.5)])
+        return Proposal(float(out["beta"][0]), float(out["lam"][0]), alpha, float(out["mu"][0]), float(out["port"][0]))
+
+
+def save_checkpoint(path, net: SetEncoderMetaPolicy, extra: dict | None = None) -> Path:
+    """Atomic ``torch.save`` of the state dict with its config, format and package version."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    payload = {"format": CHECKPOINT_FORMAT, "version": __version__, "config": asdict(net.config),
+               "state_dict": net.state_dict(), "extra": extra or {}}
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(payload, tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def load_checkpoint(path, expect_config: MetaPolicyConfig | None = None) -> tuple[SetEncoderMetaPolicy, dict]:
+    """Load with ``weights_only=True``; refuse another format, version or (if given) config."""
+    path = Path(path)
+    if not path.exists():
+        raise GrlsnamInputError("checkpoint", str(path), "file not found")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - any unpickling problem is bad input
+        raise GrlsnamInputError("checkpoint", str(path), f"cannot load ({type(exc).__name__})") from None
+    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
+        raise GrlsnamInputError("checkpoint.format", payload.get("format") if isinstance(payload, dict) else None,
+                                f"expected {CHECKPOINT_FORMAT!r}")
+    if payload.get("version") != __version__:
+        raise GrlsnamInputError("checkpoint.version", payload.get("version"), f"this is grlsnam {__version__}")
+    cfg = MetaPolicyConfig(**payload["config"])
+    if expect_config is not None and cfg != expect_config:
+        raise GrlsnamInputError("checkpoint.config", payload["config"], f"expected {asdict(expect_config)}")
+    net = SetEncoderMetaPolicy(cfg)
+    net.load_state_dict(payload["state_dict"])
+    return net, payload.get("extra", {})

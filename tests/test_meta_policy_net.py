@@ -1,0 +1,143 @@
+"""The meta-policy network: constraints, permutation behaviour, masks, checkpoints, and the loss
+gradient with respect to its parameters through the Warp bridge (float64 finite differences)."""
+
+import numpy as np
+import pytest
+import torch
+import warp as wp
+
+from grlsnam import bridge
+from grlsnam import physics as ph
+from grlsnam.errors import GrlsnamInputError
+from grlsnam.meta_policy import Tokens
+from grlsnam.meta_policy_net import (LearnedMetaPolicy, MetaPolicyConfig, SetEncoderMetaPolicy, load_checkpoint,
+                                     save_checkpoint, tokens_to_tensors)
+
+
+def random_tokens(rng, n):
+    return Tokens(np.column_stack([rng.normal(0, 1, (n, 2)), rng.uniform(0.1, 0.5, n), rng.uniform(0, 1, n),
+                                   np.zeros(n)]), rng.normal(0, 0.3, 4), rng.normal(0, 2, 3))
+
+
+def test_outputs_are_constrained_and_start_near_constant_policy():
+    torch.manual_seed(0)
+    net = SetEncoderMetaPolicy(MetaPolicyConfig(width=32, layers=2, heads=4))
+    rng = np.random.default_rng(0)
+    out = net(*tokens_to_tensors([random_tokens(rng, 5), random_tokens(rng, 2)], 8))
+    for k in ("beta", "lam", "mu"):
+        assert torch.all(out[k] >= 0)
+    assert torch.all(out["alpha"] >= 0) and torch.all(out["port"].abs() <= 1.5)
+    assert torch.all(out["alpha"][1, 2:] == 0), "padded tokens get no alpha"
+    assert abs(float(out["beta"].detach().mean()) - 2.0) < 0.5
+    assert abs(float(out["alpha"][0, :5].detach().mean()) - 1.5) < 0.5
+
+
+def test_permuting_obstacles_permutes_alpha_only():
+    torch.manual_seed(1)
+    net = SetEncoderMetaPolicy(MetaPolicyConfig(width=32)).double().eval()
+    rng = np.random.default_rng(1)
+    tok = random_tokens(rng, 6)
+    perm = rng.permutation(6)
+    tok2 = Tokens(tok.obstacles[perm], tok.robot, tok.goal)
+    a = net(*tokens_to_tensors([tok], 8, torch.float64))
+    b = net(*tokens_to_tensors([tok2], 8, torch.float64))
+    assert torch.allclose(a["alpha"][0, :6][perm], b["alpha"][0, :6], atol=1e-12)
+    for k in ("beta", "lam", "mu", "port"):
+        assert torch.allclose(a[k], b[k], atol=1e-12)
+    # padding more slots changes nothing either
+    c = net(*tokens_to_tensors([tok], 12, torch.float64))
+    assert torch.allclose(a["beta"], c["beta"], atol=1e-12) and torch.allclose(a["alpha"][0, :6], c["alpha"][0, :6], atol=1e-12)
+
+
+def test_learned_policy_implements_the_interface():
+    net = SetEncoderMetaPolicy(MetaPolicyConfig(width=16, max_obstacles=4))
+    pol = LearnedMetaPolicy(net)
+    prop = pol.propose(random_tokens(np.random.default_rng(2), 6))
+    assert len(prop.alpha) == 6 and prop.beta >= 0 and np.all(prop.alpha >= 0)
+
+
+def test_checkpoint_roundtrip_and_refusals(tmp_path):
+    net = SetEncoderMetaPolicy(MetaPolicyConfig(width=16))
+    p = save_checkpoint(tmp_path / "m.pt", net, {"seed": 3})
+    net2, extra = load_checkpoint(p)
+    assert extra == {"seed": 3}
+    for (k, v), (k2, v2) in zip(net.state_dict().items(), net2.state_dict().items()):
+        assert k == k2 and torch.equal(v, v2)
+    with pytest.raises(GrlsnamInputError, match="checkpoint.config"):
+        load_checkpoint(p, MetaPolicyConfig(width=32))
+    bad = torch.load(p, weights_only=True)
+    bad["version"] = "0.0.0"
+    torch.save(bad, tmp_path / "old.pt")
+    with pytest.raises(GrlsnamInputError, match="checkpoint.version"):
+        load_checkpoint(tmp_path / "old.pt")
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(GrlsnamInputError, match="checkpoint"):
+        load_checkpoint(tmp_path / "junk.pt")
+
+
+def test_loss_gradient_wrt_network_parameters_through_the_bridge():
+    """eq. 48-style tracking loss of a Warp rollout whose weights come from a tiny network:
+    autograd (network) x tape (physics) against central finite differences in float64."""
+    torch.manual_seed(0)
+    net = SetEncoderMetaPolicy(MetaPolicyConfig(width=8, layers=1, heads=2, max_obstacles=2)).double()
+    model = ph.RingModel(ph.RingParams(), wp.float64)
+    circles = [np.array([[0.7, 0.1, 0.3], [-0.4, 0.6, 0.2]])]
+    world = ph.RingWorld.build(model, circles)
+    engine = bridge.RolloutEngine(model, world, goal=(1.5, 0.3), horizon=3)
+    tok = Tokens(np.column_stack([circles[0][:, :2], circles[0][:, 2], [0.05, 0.1], [0.0, 0.0]]),
+                 np.array([0.0, 0.0, 1.0, 0.0]), np.array([1.5, 0.3, 1.53]))
+    inputs = tokens_to_tensors([tok], 2, torch.float64)
+    z = lambda *s: torch.zeros(*s, dtype=torch.float64)
+    init = dict(center=z(1, 2), theta=z(1), scale=torch.ones(1, dtype=torch.float64), psi=z(1, 20, 2),
+                p_center=torch.tensor([[0.2, 0.0]], dtype=torch.float64), p_theta=z(1), p_scale=z(1), p_psi=z(1, 20, 2))
+    q_ref = torch.tensor([0.2, 0.05], dtype=torch.float64)
+
+    def loss_fn():
+        out = net(*inputs)
+        ctrl = dict(beta=out["beta"], lam=out["lam"], alpha=out["alpha"], mu=out["mu"],
+                    port=torch.stack([out["port"], torch.zeros_like(out["port"])], -1))
+        traj = bridge.warp_rollout(engine, init, ctrl)
+        return ((traj["center"][1:] - q_ref) ** 2).sum() + 0.1 * (traj["p_center"][-1] ** 2).sum() \
+            + 0.01 * ((out["mu"] - 0.2) ** 2).sum()
+
+    params = [p for p in net.parameters() if p.requires_grad]
+    loss = loss_fn()
+    grads = torch.autograd.grad(loss, params)
+    g_ad = torch.cat([g.reshape(-1) for g in grads])
+    rng = np.random.default_rng(0)
+    flat = [(i, j) for i, p in enumerate(params) for j in range(p.numel())]
+    pick = [flat[k] for k in rng.choice(len(flat), 40, replace=False)]
+    eps = 1e-6
+    fd, ad = [], []
+    offsets = np.cumsum([0] + [p.numel() for p in params])
+    with torch.no_grad():
+        for i, j in pick:
+            p = params[i].view(-1)
+            old = p[j].item()
+            p[j] = old + eps
+            up = loss_fn().item()
+            p[j] = old - eps
+            down = loss_fn().item()
+            p[j] = old
+            fd.append((up - down) / (2 * eps))
+            ad.append(g_ad[offsets[i] + j].item())
+    fd, ad = np.array(fd), np.array(ad)
+    assert np.linalg.norm(fd) > 1e-6
+    assert np.linalg.norm(ad - fd) / np.linalg.norm(fd) < 1e-5
+
+
+def test_navigate_cli_accepts_a_checkpoint(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    p = save_checkpoint(tmp_path / "m.pt", SetEncoderMetaPolicy(MetaPolicyConfig(width=16)))
+    r = subprocess.run([sys.executable, "-m", "grlsnam", "navigate", "--generator", "gates", "--seed", "100004",
+                        "--meta-policy", str(p), "--t-max", "60", "--quiet", "--out", str(tmp_path / "nav")],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert json.loads((tmp_path / "nav" / "episode.json").read_text())["meta_policy"] == "m"
+    bad = subprocess.run([sys.executable, "-m", "grlsnam", "navigate", "--generator", "gates", "--seed", "1",
+                          "--meta-policy", str(tmp_path / "none.pt"), "--out", str(tmp_path / "x")],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "--meta-policy" in bad.stderr
