@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import csv
 import datetime
-import json
 import os
 import platform
 from pathlib import Path

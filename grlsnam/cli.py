@@ -118,7 +118,6 @@ def _meta_policy(value):
 
 def cmd_navigate(args) -> int:
     import os
-    from dataclasses import replace
 
     from .navigator import NavigatorConfig, navigate
     from .render_nav import rollout_figure, rollout_gif, trace_figure

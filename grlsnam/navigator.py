@@ -14,7 +14,7 @@ Finished episodes are masked out (``active = 0``: their state is frozen in the k
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import warp as wp
@@ -144,11 +144,8 @@ class Navigator:
         self.alpha_of = [dict() for _ in range(B)]
         self.slot_ids = [[] for _ in range(B)]
         self.active_ids = [[] for _ in range(B)]
-        self.beta = np.full(B, self.meta.propose(build_tokens(np.zeros(2), np.zeros(2), 1.0, 0.0, np.zeros(2),
-                                                               np.zeros((0, 3)))).beta)
-        self.lam = np.ones(B)
-        self.mu = np.full(B, 0.1)
-        self.port = np.zeros(B)
+        # beta, lambda, mu, port: set from the meta-policy at every stage start (the first at t = 0)
+        self.beta, self.lam, self.mu, self.port = np.zeros(B), np.zeros(B), np.zeros(B), np.zeros(B)
         self.window = np.zeros((B, 3))   # centre x, y and half-size
         self._clear_buf = [wp.zeros(B, dtype=model.dtype), wp.zeros(B, dtype=model.dtype)]
         self._truth_np = np.zeros((B, 1, 3)) - np.array([0.0, 0.0, 1.0])
@@ -234,11 +231,11 @@ class Navigator:
         end_step = np.zeros(B, dtype=int)
         logs = [dict(t=[], center=[], theta=[], scale=[], stage=[], window=[], beta=[], lam=[], mu=[], port=[],
                      alpha_mean=[], y=[], residual=[], clearance_sensed=[], clearance_true=[], speed=[],
-                     f_goal=[], f_barrier=[], hamiltonian=[], n_known=[], n_active=[]) for _ in range(B)]
+                     f_goal=[], f_barrier=[], hamiltonian=[], n_known=[], n_active=[], frame_speed=[])
+                for _ in range(B)]
         rings = [[] for _ in range(B)]
         history = np.zeros((cfg.stuck_window + 1, B, 2))
         frame_v = np.zeros((B, 2))
-        last_clear_true = np.full(B, np.inf)
         heading = np.zeros((B, 2))
         bar = tqdm(total=self.t_max, desc="navigate", unit="step", disable=not progress)
         t = 0
@@ -428,6 +425,7 @@ class Navigator:
                     L["clearance_sensed"].append(float(clear_sensed[b]))
                     L["clearance_true"].append(float(clear_true[b]))
                     L["speed"].append(float(speed[b]))
+                    L["frame_speed"].append(float(np.linalg.norm(frame_v[b])))  # QoI_f of the last frame query
                     L["f_goal"].append(float(np.linalg.norm(fg)))
                     L["f_barrier"].append(float(np.linalg.norm(fsc[b] - fg)))
                     L["hamiltonian"].append(float(energy[b]) if energy is not None else None)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import types
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
@@ -184,7 +184,7 @@ class RingState:
         kw = dict(requires_grad=requires_grad)
         return cls(
             wp.zeros(batch, dtype=V, **kw), wp.zeros(batch, dtype=T, **kw),
-            wp.ones(batch, dtype=T, **kw) if not requires_grad else wp.array(np.ones(batch), dtype=T, **kw),
+            wp.ones(batch, dtype=T, **kw),
             wp.zeros((batch, n), dtype=V, **kw), wp.zeros(batch, dtype=V, **kw),
             wp.zeros(batch, dtype=T, **kw), wp.zeros(batch, dtype=T, **kw),
             wp.zeros((batch, n), dtype=V, **kw),

@@ -13,7 +13,7 @@ relative radius error, miss probability per obstacle and query, false positives 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree

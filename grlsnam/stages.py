@@ -13,7 +13,7 @@ exit is the goal. It reads nothing but the :class:`~grlsnam.sensing.BeliefMap`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

@@ -81,7 +81,6 @@ def test_dwa_does_not_freeze_with_goal_behind_obstacle():
 @pytest.mark.parametrize("method", METHODS)
 def test_every_method_same_fields_and_no_unsensed_reads(method):
     scene = doorway_scene(gap=1.0)
-    extra = np.vstack([scene.obstacles, [[4.2, 2.3, 0.08]]])  # in a corner nobody visits
     ep = run_method(method, scene)
     for key in ("scene", "method", "success", "termination", "steps", "path_length", "min_clearance",
                 "mean_clearance", "mapping_ratio", "collisions", "smoothness", "spl_straight", "trajectory"):

@@ -1,7 +1,6 @@
 """Symplectic Euler dynamics: dissipation, bounds, robustness, determinism, the squeeze demo."""
 
 import numpy as np
-import pytest
 import warp as wp
 
 from grlsnam import physics as ph

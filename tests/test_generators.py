@@ -5,7 +5,7 @@ import pytest
 
 from grlsnam.errors import GrlsnamInputError
 from grlsnam.families import FAMILIES, family_scenes
-from grlsnam.generators import GatesConfig, generate
+from grlsnam.generators import generate
 from grlsnam.grid_path import feasible_path, segment_clear
 
 GENS = ["gates", "clutter", "sine-corridor"]
@@ -28,7 +28,6 @@ def test_solvable_at_min_scale_and_not_trivial(name, seed):
 
 
 def test_gates_have_a_gap_between_min_and_rest_diameter():
-    cfg = GatesConfig()
     for seed in range(6):
         gates = generate("gates", seed).meta["gates"]
         gaps = [g["gap"] for g in gates]

@@ -6,7 +6,6 @@ import sys
 
 import numpy as np
 import pytest
-import warp as wp
 
 from grlsnam.adaptation import AdaptationConfig, SecantAdapter
 from grlsnam.demo import doorway_scene

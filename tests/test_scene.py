@@ -1,7 +1,6 @@
 """Scenes: JSON format, validation errors naming the field, signed distances, dungeon maps."""
 
 import json
-import shutil
 
 import numpy as np
 import pytest

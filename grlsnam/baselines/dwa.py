@@ -41,7 +41,6 @@ class DWAController(Controller):
 
     def _clearance(self, world, x, pts, reach):
         """Min clearance of the disc along each rollout (S, M, 2) to the sensed circles, raster and walls."""
-        from .sensed_world import wall_distances
 
         bm = world.belief
         flat = pts.reshape(-1, 2)
@@ -66,7 +65,7 @@ class DWAController(Controller):
         ws = np.linspace(max(-self.w_max, self.w - self.a_w * dt), min(self.w_max, self.w + self.a_w * dt), self.n_w)
         to_wp = waypoint - x
         want = np.arctan2(to_wp[1], to_wp[0])
-        best, best_cost = None, np.inf
+        best = None
         any_forward = False
         # every sample's rollout at once: (n_v * n_w, n_steps, 2) points against the sensed obstacles
         V, W = np.meshgrid(vs, ws, indexing="ij")

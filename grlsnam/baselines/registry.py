@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..errors import GrlsnamInputError
 from ..scene import Scene
-from .astar import AStarConfig, run_astar
+from .astar import run_astar
 from .cbf import CBFController
 from .dwa import DWAController
 from .local import LocalConfig, run_local
