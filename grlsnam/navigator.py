@@ -267,7 +267,7 @@ class Navigator:
                         wc = center[b] + heading[b] * y[b, 1]
                         self.window[b] = [wc[0], wc[1], half]
                         v0 = self.beliefs[b].version
-                        self.beliefs[b].sense(wc, half)
+                        self.beliefs[b].sense(wc, half, robot=(center[b], extent[b]))
                         if self.scenes[b].occupancy is not None and self.beliefs[b].version != v0:
                             g, o, res = _raster_with_walls(self.scenes[b], self.beliefs[b].known_raster.grid)
                             sdf = grid_sdf(g, res)

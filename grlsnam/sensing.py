@@ -73,34 +73,57 @@ class BeliefMap:
         self._sensed_true = np.zeros(len(self.true_circles), dtype=bool)
         self.version = 0  # bumps whenever the known map changes
         self.additions: list[np.ndarray] = []  # (n, 3) circles per change: new circles, or new cells as discs
+        self._row_of_true: dict[int, int] = {}
+        self._obs_sum = np.zeros((0, 3))
+        self._obs_n = np.zeros(0)
 
     # ------------------------------------------------------------------ sensing
-    def sense(self, center: np.ndarray, half: float) -> dict:
-        """Sense one window; returns ΔE: ``{"circles": (n, 3) new circles, "cells": n_new_cells}``."""
+    def _noisy(self, circles: np.ndarray) -> np.ndarray:
+        det = circles.copy()
+        if self.noise.position_sigma > 0:
+            det[:, :2] += self.rng.normal(0, self.noise.position_sigma, (len(det), 2))
+        if self.noise.radius_error > 0:
+            det[:, 2] *= 1 + self.rng.uniform(-self.noise.radius_error, self.noise.radius_error, len(det))
+            det[:, 2] = np.maximum(det[:, 2], 0.02)
+        return det
+
+    def sense(self, center: np.ndarray, half: float, robot=None) -> dict:
+        """Sense one window; returns ΔE: ``{"circles": (n, 3) new circles, "cells": n_new_cells}``.
+
+        With noise, an obstacle seen again is re-measured and its estimate becomes the running mean
+        of its observations (the map refines as the robot keeps looking). ``robot = (centre,
+        radius)``: false positives never fall on the robot's own footprint."""
         self._cover(center, half)
         new = np.zeros((0, 3))
         if len(self.true_circles):
-            hit = circle_overlaps_window(self.true_circles[:, :2], self.true_circles[:, 2], center, half)
-            hit &= ~self._sensed_true
+            in_view = circle_overlaps_window(self.true_circles[:, :2], self.true_circles[:, 2], center, half)
+            if (self.noise.position_sigma > 0 or self.noise.radius_error > 0) and np.any(in_view & self._sensed_true):
+                self._refine(np.nonzero(in_view & self._sensed_true)[0])
+            hit = in_view & ~self._sensed_true
             idx = np.nonzero(hit)[0]
             if self.noise.miss_probability > 0 and len(idx):
                 idx = idx[self.rng.uniform(size=len(idx)) >= self.noise.miss_probability]
             if len(idx):
-                det = self.true_circles[idx].copy()
-                if self.noise.position_sigma > 0:
-                    det[:, :2] += self.rng.normal(0, self.noise.position_sigma, (len(idx), 2))
-                if self.noise.radius_error > 0:
-                    det[:, 2] *= 1 + self.rng.uniform(-self.noise.radius_error, self.noise.radius_error, len(idx))
-                    det[:, 2] = np.maximum(det[:, 2], 0.02)
+                det = self._noisy(self.true_circles[idx])
                 self._sensed_true[idx] = True
+                for i, row in zip(idx, range(len(self.known), len(self.known) + len(idx))):
+                    self._row_of_true[int(i)] = row
                 self.known_ids += idx.tolist()
+                self._obs_sum = np.vstack([self._obs_sum, det])
+                self._obs_n = np.concatenate([self._obs_n, np.ones(len(det))])
                 new = det
         if self.noise.false_positive_rate > 0:
             k = self.rng.poisson(self.noise.false_positive_rate)
             if k:
                 fp = np.column_stack([center + self.rng.uniform(-half, half, (k, 2)), self.rng.uniform(0.05, 0.15, k)])
-                self.known_ids += [-1] * k
-                new = np.vstack([new, fp])
+                if robot is not None:
+                    rc, rr = robot
+                    fp = fp[np.linalg.norm(fp[:, :2] - np.asarray(rc), axis=1) > rr + fp[:, 2] + 0.05]
+                if len(fp):
+                    self.known_ids += [-1] * len(fp)
+                    self._obs_sum = np.vstack([self._obs_sum, fp])
+                    self._obs_n = np.concatenate([self._obs_n, np.ones(len(fp))])
+                    new = np.vstack([new, fp])
         if len(new):
             self.known = np.vstack([self.known, new])
             self.tree = cKDTree(self.known[:, :2])
@@ -110,6 +133,19 @@ class BeliefMap:
         if self.raster is not None:
             cells = self._sense_raster(center, half)
         return {"circles": new, "cells": cells}
+
+    def _refine(self, true_idx: np.ndarray):
+        """Re-measure already known obstacles (noise on) and average the observations."""
+        if self.noise.miss_probability > 0:
+            true_idx = true_idx[self.rng.uniform(size=len(true_idx)) >= self.noise.miss_probability]
+        if not len(true_idx):
+            return
+        rows = np.array([self._row_of_true[int(i)] for i in true_idx])
+        self._obs_sum[rows] += self._noisy(self.true_circles[true_idx])
+        self._obs_n[rows] += 1
+        self.known[rows] = self._obs_sum[rows] / self._obs_n[rows, None]
+        self.tree = cKDTree(self.known[:, :2])
+        self.version += 1
 
     def _window_slice(self, occ_origin, res, shape, center, half):
         lo = np.floor((center - half - occ_origin) / res).astype(int)

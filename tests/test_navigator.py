@@ -214,3 +214,19 @@ def test_dungeon_raster_scene_uses_the_sensed_raster():
     assert bm.known_raster.grid.sum() < 0.1 * scene.occupancy.grid.sum(), "only what the windows covered"
     assert ep["collisions"] == 0 and np.isfinite(ep["min_clearance"]) and ep["mapping_ratio"] < 0.05
     assert ep["path_length"] > 1.0
+
+
+def test_noisy_estimates_refine_and_false_positives_avoid_the_robot():
+    scene = Scene("s", [0, 0, 4, 4], [0.5, 0.5], [3.5, 3.5], np.array([[2.0, 2.0, 0.3]]))
+    bm = BeliefMap(scene, SensingNoise(position_sigma=0.1), np.random.default_rng(0))
+    bm.sense(np.array([2.0, 2.0]), 0.8)
+    first = np.linalg.norm(bm.known[0, :2] - [2.0, 2.0])
+    for _ in range(200):
+        bm.sense(np.array([2.0, 2.0]), 0.8)
+    assert len(bm.known) == 1 and np.linalg.norm(bm.known[0, :2] - [2.0, 2.0]) < max(0.02, first)
+    fp = BeliefMap(scene, SensingNoise(false_positive_rate=5.0), np.random.default_rng(1))
+    for _ in range(20):
+        fp.sense(np.array([1.0, 1.0]), 0.8, robot=(np.array([1.0, 1.0]), 0.35))
+    spurious = fp.known[np.array(fp.known_ids) == -1]
+    assert len(spurious) > 20
+    assert np.all(np.linalg.norm(spurious[:, :2] - [1.0, 1.0], axis=1) > 0.35 + spurious[:, 2])

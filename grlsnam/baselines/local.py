@@ -65,7 +65,7 @@ def run_local(scene: Scene, controller: Controller, cfg: LocalConfig = LocalConf
     termination, steps = "timeout", t_max
     for t in range(t_max):
         if t % cfg.T_y == 0:
-            belief.sense(x, body + cfg.window_margin)
+            belief.sense(x, body + cfg.window_margin, robot=(x, body))
         st, changed = stages.update(x, allow_replan=(t % cfg.T_f == 0))
         if changed or t % cfg.T_f == 0:
             wp = stages.waypoint(x, cfg.stage.lookahead)
