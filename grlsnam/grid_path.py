@@ -12,7 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
-from scipy.sparse import coo_matrix
+import functools
+
+from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from .scene import Occupancy, Scene
@@ -70,6 +72,40 @@ def grid_graph(free: np.ndarray, cost: np.ndarray | None = None):
     return coo_matrix((vals, (rows, cols)), shape=(h * w, h * w)).tocsr()
 
 
+BLOCKED = 1e12  # weight of an edge that touches a blocked cell (never relaxed below it)
+
+
+@functools.lru_cache(maxsize=16)
+def _grid_edges(h: int, w: int):
+    """Every candidate 8-connected edge of an h x w grid once, in CSR order, with the two cells a
+    diagonal passes between (for the no-corner-cutting rule; themselves for straight edges)."""
+    idx = np.arange(h * w).reshape(h, w)
+    parts = []
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        ys, y2 = slice(0, h - dy), slice(dy, h)
+        xa, xb = (slice(0, w - dx), slice(dx, w)) if dx >= 0 else (slice(-dx, w), slice(0, w + dx))
+        a, b = idx[ys, xa].ravel(), idx[y2, xb].ravel()
+        c1, c2 = (idx[ys, xb].ravel(), idx[y2, xa].ravel()) if (dx and dy) else (a, b)
+        parts.append((a, b, c1, c2, np.full(a.size, SQRT2 if (dx and dy) else 1.0)))
+    a, b, c1, c2, step = (np.concatenate([p[k] for p in parts]) for k in range(5))
+    order = np.lexsort((b, a))
+    a, b, c1, c2, step = a[order], b[order], c1[order], c2[order], step[order]
+    indptr = np.searchsorted(a, np.arange(h * w + 1)).astype(np.int32)
+    return a, b.astype(np.int32), c1, c2, step, indptr
+
+
+def grid_graph_fast(free: np.ndarray, cost: np.ndarray | None = None):
+    """The same graph as :func:`grid_graph` on a cached CSR structure: edges touching a blocked
+    cell get the weight BLOCKED instead of being removed (no per-call sparse conversion)."""
+    h, w = free.shape
+    a, b, c1, c2, step, indptr = _grid_edges(h, w)
+    ff = free.ravel()
+    ok = ff[a] & ff[b] & ff[c1] & ff[c2]
+    cc = np.ones(h * w) if cost is None else np.asarray(cost, dtype=np.float64).ravel()
+    data = np.where(ok, step * 0.5 * (cc[a] + cc[b]), BLOCKED)
+    return csr_matrix((data, b, indptr), shape=(h * w, h * w))
+
+
 def world_to_cell(occ: Occupancy, p) -> tuple[int, int]:
     ix, iy = np.floor((np.asarray(p, dtype=np.float64) - occ.origin) / occ.resolution).astype(int)
     h, w = occ.grid.shape
@@ -89,14 +125,15 @@ def shortest_path(occ: Occupancy, start, goal, free: np.ndarray | None = None,
     if not (free[s[1], s[0]] and free[g[1], g[0]]):
         return None
     h, w = free.shape
-    graph = grid_graph(free, cost)
+    graph = grid_graph_fast(free, cost)
     si, gi = s[1] * w + s[0], g[1] * w + g[0]
     # explore only up to a generous multiple of the straight-line cost first (most plans end
     # there); if the goal lies beyond it, search the whole grid
     bound = 4.0 * float(np.hypot(s[0] - g[0], s[1] - g[1])) * (1.0 if cost is None else float(np.median(cost))) + 50.0
+    bound = min(bound, 0.5 * BLOCKED)
     dist, pred = dijkstra(graph, directed=False, indices=si, return_predecessors=True, limit=bound)
     if not np.isfinite(dist[gi]):
-        dist, pred = dijkstra(graph, directed=False, indices=si, return_predecessors=True)
+        dist, pred = dijkstra(graph, directed=False, indices=si, return_predecessors=True, limit=0.5 * BLOCKED)
     if not np.isfinite(dist[gi]):
         return None
     chain = [gi]

@@ -377,15 +377,16 @@ class Navigator:
             t += 1
             history = np.roll(history, 1, axis=0)
             history[0] = new_center
+            moved = np.linalg.norm(history[0] - history[cfg.stuck_window], axis=1)
             for b in np.nonzero(active)[0]:
                 reason = None
                 if numerical[b]:
                     reason = "numerical"
                 elif clear_true[b] < 0 or center_inside[b]:
                     reason = "collision"  # a boundary sample inside, or the ring wrapped around an obstacle
-                elif np.linalg.norm(new_center[b] - self.scenes[b].goal) < cfg.goal_tolerance:
+                elif dist[b] < cfg.goal_tolerance:
                     reason = "success"
-                elif t > cfg.stuck_window and np.linalg.norm(history[0, b] - history[cfg.stuck_window, b]) < cfg.stuck_distance:
+                elif t > cfg.stuck_window and moved[b] < cfg.stuck_distance:
                     reason = "stuck"
                 elif t >= self.t_max:
                     reason = "timeout"
@@ -399,15 +400,16 @@ class Navigator:
                 outline = ph.batch_ring_samples(model, st)
             fsc = self.sim.scratch.f_center.numpy()
             theta_now = st.theta.numpy()
+            e_goal = goals - center
+            r_goal = np.maximum(np.linalg.norm(e_goal, axis=1), 1e-12)
+            hub = self.robot.goal_huber
+            f_goal = self.beta[:, None] * e_goal * np.where((hub <= 0) | (r_goal <= hub), 2.0, 2.0 * hub / r_goal)[:, None]
             for b in range(B):
                 if not active[b]:
                     continue
                 if log_now or done[b]:
                     L = logs[b]
-                    e = goals[b] - center[b]
-                    r = max(float(np.linalg.norm(e)), 1e-12)
-                    hub = self.robot.goal_huber
-                    fg = self.beta[b] * e * (2.0 if hub <= 0 or r <= hub else 2.0 * hub / r)
+                    fg = f_goal[b]
                     L["t"].append(t)
                     L["center"].append(new_center[b].tolist())
                     L["theta"].append(float(theta_now[b]))

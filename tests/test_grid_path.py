@@ -48,3 +48,18 @@ def test_clearance_map_counts_walls():
     c = clearance_map(occ(g, 0.1))
     assert c[4, 4] == pytest.approx(0.45)  # 5 cells to the border wall, minus half a cell
     assert c[0, 0] == pytest.approx(0.05)
+
+
+def test_cached_graph_equals_explicit_graph():
+    from scipy.sparse.csgraph import dijkstra
+
+    from grlsnam.grid_path import BLOCKED, grid_graph, grid_graph_fast
+
+    rng = np.random.default_rng(0)
+    free = rng.uniform(size=(23, 31)) > 0.3
+    free[0, 0] = free[0, 1] = free[1, 0] = free[1, 1] = True
+    cost = 1.0 + rng.uniform(size=free.shape)
+    d1 = dijkstra(grid_graph(free, cost), directed=False, indices=0)
+    d2 = dijkstra(grid_graph_fast(free, cost), directed=False, indices=0, limit=0.5 * BLOCKED)
+    assert np.isfinite(d1).sum() > 100
+    assert np.allclose(np.where(np.isfinite(d1), d1, -1), np.where(np.isfinite(d2), d2, -1))
