@@ -14,3 +14,12 @@ def test_bench_reports_fields(tmp_path):
     for key in ("warp_step_s", "warp_step_recorded_s", "torch_step_s", "warp_rollout_fwd_bwd_s",
                 "torch_rollout_fwd_bwd_s", "warp_backward_over_forward"):
         assert row[key] > 0, key
+
+
+def test_navigator_bench_reports_split(tmp_path):
+    from eval import bench_navigator
+
+    rows = bench_navigator.run(batches=(1, 2), steps=20, out=str(tmp_path / "n.json"))
+    assert [r["batch"] for r in rows] == [1, 2] and all(r["env_steps_per_s"] > 0 for r in rows)
+    assert set(rows[0]["time_fraction"]) == {"sensing", "stages", "policies", "physics", "adaptation", "bookkeeping"}
+    assert 0.5 < sum(rows[0]["time_fraction"].values()) <= 1.01

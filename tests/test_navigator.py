@@ -170,7 +170,7 @@ def test_sensor_energy_gradient_matches_finite_differences():
 def test_navigate_cli(tmp_path):
     out = tmp_path / "nav"
     r = subprocess.run([sys.executable, "-m", "grlsnam", "navigate", "--generator", "gates", "--seed", "100004",
-                        "--out", str(out), "--quiet", "--t-max", "200"], capture_output=True, text=True)
+                        "--out", str(out), "--quiet", "--t-max", "200", "--animate"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     ep = json.loads((out / "episode.json").read_text())
     for k in ("success", "termination", "steps", "path_length", "min_clearance", "mean_clearance",
@@ -178,6 +178,7 @@ def test_navigate_cli(tmp_path):
         assert k in ep
     assert ep["termination"] in ("success", "collision", "timeout", "stuck", "numerical")
     assert (out / "rollout.png").stat().st_size > 10_000 and (out / "trace.png").stat().st_size > 10_000
+    assert (out / "rollout.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
     bad = subprocess.run([sys.executable, "-m", "grlsnam", "navigate", "--generator", "gates", "--out", str(out / "x")],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "--seed" in bad.stderr and not (out / "x").exists()
