@@ -19,6 +19,8 @@ TORCH_DTYPES = {wp.float32: torch.float32, wp.float64: torch.float64}
 STATE_INPUTS = ("center", "theta", "scale", "psi", "p_center", "p_theta", "p_scale", "p_psi")
 CONTROL_INPUTS = ("beta", "lam", "alpha", "mu", "port")
 OUTPUTS = ("center", "theta", "scale", "psi", "p_center")
+# per step t < T: the soft-clearance sum S_t of state t (d_soft = -ln(S)/kappa, Appendix C.2)
+STEP_OUTPUTS = ("soft_sum",)
 
 
 class RolloutEngine:
@@ -42,7 +44,8 @@ def _to_np(t: torch.Tensor) -> np.ndarray:
 
 
 class WarpRollout(torch.autograd.Function):
-    """(engine, *initial state, *controls) -> (center, theta, scale, psi, p_center) over T+1 steps."""
+    """(engine, *initial state, *controls) -> (center, theta, scale, psi, p_center) over T+1 steps,
+    and the per-step soft-clearance sums (T steps)."""
 
     @staticmethod
     def forward(ctx, engine: RolloutEngine, *tensors):
@@ -62,6 +65,9 @@ class WarpRollout(torch.autograd.Function):
         for name in OUTPUTS:
             arr = np.stack([getattr(st, name).numpy() for st in roll.states])
             outs.append(torch.from_numpy(arr).to(dtype=engine.torch_dtype, device=ctx.device))
+        for name in STEP_OUTPUTS:
+            arr = np.stack([getattr(sc, name).numpy() for sc in roll.scratch])
+            outs.append(torch.from_numpy(arr).to(dtype=engine.torch_dtype, device=ctx.device))
         return tuple(outs)
 
     @staticmethod
@@ -69,7 +75,14 @@ class WarpRollout(torch.autograd.Function):
         roll: ph.RingRollout = ctx.roll
         roll.tape.zero()
         seeds, direct = {}, {}
-        for name, g in zip(OUTPUTS, grads):
+        for name, g in zip(STEP_OUTPUTS, grads[len(OUTPUTS):]):
+            if g is None:
+                continue
+            g = _to_np(g)
+            for t, sc in enumerate(roll.scratch):
+                arr = getattr(sc, name)
+                seeds[arr] = wp.array(g[t], dtype=arr.dtype)
+        for name, g in zip(OUTPUTS, grads[: len(OUTPUTS)]):
             if g is None:
                 continue
             g = _to_np(g)
@@ -94,6 +107,6 @@ class WarpRollout(torch.autograd.Function):
 
 def warp_rollout(engine: RolloutEngine, initial: dict, controls: dict):
     """Functional form: ``initial`` maps STATE_INPUTS to tensors, ``controls`` maps CONTROL_INPUTS;
-    returns a dict of trajectories (T+1, B, ...) keyed by OUTPUTS."""
+    returns a dict of trajectories (T+1, B, ...) keyed by OUTPUTS, and ``soft_sum`` (T, B)."""
     args = [initial[k] for k in STATE_INPUTS] + [controls[k] for k in CONTROL_INPUTS]
-    return dict(zip(OUTPUTS, WarpRollout.apply(engine, *args)))
+    return dict(zip(OUTPUTS + STEP_OUTPUTS, WarpRollout.apply(engine, *args)))

@@ -7,6 +7,7 @@
     grlsnam navigate (--scene F.json | --generator NAME --seed N | --dungeon F.png) --out DIR [--method NAME]
     grlsnam field (--scene F.json | --generator NAME --seed N | --dungeon F.png) --out F.png
     grlsnam eval [--suite default|FILE] [--scenes A.json ...] [--methods a,b] [--trials N] [--out DIR] [--resume] [--json]
+    grlsnam train --config training/configs/default.json [--out DIR] [--resume]
     grlsnam gradcheck [--json]                            tape gradients vs finite differences
     grlsnam bench kernels [--batches ...] [--out F.json]  Warp vs torch kernel timings
     grlsnam bench navigator [--batches 1 16 128]          navigator env-steps per second
@@ -172,6 +173,17 @@ def cmd_bench_navigator(args) -> int:
     return 0
 
 
+def cmd_train(args) -> int:
+    from training.train import load_config, train
+
+    cfg = load_config(args.config)
+    out = args.out or "results/train"
+    summary = train(cfg, out, resume=args.resume, progress=not args.quiet)
+    print(json.dumps(summary, indent=1))
+    print(f"wrote {Path(out) / 'meta_policy.pt'} (use: grlsnam navigate --meta-policy {Path(out) / 'meta_policy.pt'})")
+    return 0
+
+
 def cmd_eval(args) -> int:
     from eval.evaluate import main_eval
 
@@ -283,6 +295,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="skip the episodes already in episodes.jsonl")
     p.add_argument("--json", action="store_true", help="print the summary rows as JSON")
     p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("train", help="train the meta-policy g_xi (Algorithm 2) with gradients from Warp rollouts")
+    p.add_argument("--config", default="training/configs/default.json")
+    p.add_argument("--out", help="output folder (default results/train)")
+    p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("gradcheck", help="tape gradients against finite differences (float64)")
     p.add_argument("--json", action="store_true")

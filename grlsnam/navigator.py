@@ -224,7 +224,9 @@ class Navigator:
         return inside
 
     # ------------------------------------------------------------------ one episode batch
-    def run(self, progress: bool = False) -> list[dict]:
+    def run(self, progress: bool = False, on_step=None) -> list[dict]:
+        """Run to termination. ``on_step(t, navigator, active)``, if given, is called after every
+        step's integration and adaptation (the training dataset records states and weights there)."""
         cfg, B, model = self.cfg, self.B, self.model
         done = np.zeros(B, dtype=bool)
         termination = [None] * B
@@ -436,6 +438,8 @@ class Navigator:
                 if (t - 1) % cfg.ring_log_every == 0 or done[b]:
                     rings[b].append({"t": t, "points": outline[b].tolist()})
             tm["bookkeeping"] += time.perf_counter() - t0
+            if on_step is not None:
+                on_step(t, self, active)
             bar.update(1)
         bar.close()
         for b in range(B):
