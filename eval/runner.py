@@ -98,6 +98,18 @@ def _finish(job, scene, ep, trace_dir, wall):
     return rec
 
 
+def _meta_policy(job):
+    path = job["method"].get("meta_policy")
+    if not path:
+        return None
+    from pathlib import Path as _P
+
+    from grlsnam.meta_policy_net import LearnedMetaPolicy, load_checkpoint
+
+    net, _ = load_checkpoint(path)
+    return LearnedMetaPolicy(net, name=_P(path).stem)
+
+
 def run_job(job: dict, trace_dir: str | None = None) -> dict:
     """One episode; never raises (an exception becomes an ``error`` record)."""
     t0 = time.perf_counter()
@@ -110,7 +122,7 @@ def run_job(job: dict, trace_dir: str | None = None) -> dict:
         sigma = float(job["perturbation"].get("noise", 0.0))
         ep = run_method(job["method"]["method"], scene, seed=job["seed"],
                         navigator_config=NavigatorConfig(noise=noise, velocity_noise=sigma, **job["method"]["navigator"]),
-                        local_config=LocalConfig(noise=noise))
+                        local_config=LocalConfig(noise=noise), meta_policy=_meta_policy(job))
         return _finish(job, scene, ep, trace_dir, time.perf_counter() - t0)
     except Exception as exc:  # noqa: BLE001 - the suite goes on
         return _error(job, exc, t0)
@@ -128,7 +140,7 @@ def run_grlsnam_batch(batch: list[dict], trace_dir: str | None = None) -> list[d
             raise ValueError("mixed robot parameters")
         sigma = float(batch[0]["perturbation"].get("noise", 0.0))
         cfg = NavigatorConfig(noise=prepared[0][1], velocity_noise=sigma, **batch[0]["method"]["navigator"])
-        eps = navigate([s for s, _ in prepared], cfg, seeds=[j["seed"] for j in batch])
+        eps = navigate([s for s, _ in prepared], cfg, _meta_policy(batch[0]), seeds=[j["seed"] for j in batch])
         wall = (time.perf_counter() - t0) / len(batch)
         return [_finish(j, s, ep, trace_dir, wall) for j, (s, _), ep in zip(batch, prepared, eps)]
     except Exception:  # noqa: BLE001

@@ -33,11 +33,11 @@ class Suite:
     description: str = ""
 
 
-def _method_entry(m, i):
+def _method_entry(m, i, base: Path | None = None):
     if isinstance(m, str):
         if m not in METHODS:
             raise GrlsnamInputError(f"methods[{i}]", m, f"unknown method; choose from {list(METHODS)}")
-        return {"name": m, "method": m, "navigator": {}}
+        return {"name": m, "method": m, "navigator": {}, "meta_policy": None}
     if not isinstance(m, dict) or "name" not in m or "method" not in m:
         raise GrlsnamInputError(f"methods[{i}]", m, "must be a method name or {name, method, navigator}")
     if m["method"] not in METHODS:
@@ -46,7 +46,13 @@ def _method_entry(m, i):
     bad = sorted(set(nav) - NAV_SWITCHES)
     if bad:
         raise GrlsnamInputError(f"methods[{i}].navigator.{bad[0]}", nav[bad[0]], f"unknown switch; choose from {sorted(NAV_SWITCHES)}")
-    return {"name": str(m["name"]), "method": m["method"], "navigator": dict(nav)}
+    mp = m.get("meta_policy")
+    if mp is not None:
+        p = Path(mp) if Path(mp).is_absolute() or base is None else (base / mp).resolve()
+        if not p.exists():
+            raise GrlsnamInputError(f"methods[{i}].meta_policy", mp, "checkpoint not found")
+        mp = str(p)
+    return {"name": str(m["name"]), "method": m["method"], "navigator": dict(nav), "meta_policy": mp}
 
 
 def suite_from_dict(d: dict, base: Path) -> Suite:
@@ -82,7 +88,7 @@ def suite_from_dict(d: dict, base: Path) -> Suite:
             splits.append({"name": s["name"], "scenes": paths})
         else:
             raise GrlsnamInputError(f"splits[{i}]", s, "needs 'family', 'dungeon' or 'scenes'")
-    methods = [_method_entry(m, i) for i, m in enumerate(d["methods"])]
+    methods = [_method_entry(m, i, base) for i, m in enumerate(d["methods"])]
     trials = d.get("trials", 1)
     if not isinstance(trials, int) or trials < 1:
         raise GrlsnamInputError("trials", trials, "must be an integer >= 1")

@@ -455,6 +455,8 @@ class Navigator:
             scene, "grlsnam", traj, log["clearance_true"], termination, steps, self.robot.dt, bm.mapping_ratio(),
             meta_policy=self.meta.name, seed=int(self.seeds[b]),
             min_scale=float(np.min(log["scale"])) if log["scale"] else 1.0,
+            # steps in the barrier's continuation regime (true clearance below d_c = barrier_dc * d_hat)
+            barrier_violations=int(np.sum(np.asarray(log["clearance_true"]) < self.robot.barrier_dc * self.robot.dhat)),
             stages=len(self.stages[b].history), replans=self.stages[b].replans,
             known_obstacles=int(len(bm.known)), sensed_true_obstacles=bm.sensed_true_obstacles().tolist(),
             config={"adapt": self.cfg.adapt, "port": self.cfg.port, "deform": self.cfg.deform,

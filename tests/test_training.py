@@ -69,3 +69,28 @@ def test_bad_config_and_cli(tmp_path):
     r = subprocess.run([sys.executable, "-m", "grlsnam", "train", "--config", str(bad), "--out", str(tmp_path / "o")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "steps" in r.stderr and not (tmp_path / "o").exists()
+
+
+def test_short_rollout_table_and_shipped_checkpoint():
+    import warp as wp
+
+    from grlsnam import physics as ph
+    from grlsnam.meta_policy import ConstantMetaPolicy
+    from grlsnam.meta_policy_net import LearnedMetaPolicy, load_checkpoint
+    from training.tables import short_rollout_table
+
+    samples = ds.build(ds.DatasetConfig(n_scenes=1, stride=60, generators=("gates",)))["samples"][:4]
+    row = short_rollout_table(ConstantMetaPolicy(), samples, ph.RingModel(ph.RingParams(), wp.float64))
+    assert row["samples"] == len(samples) and 0 <= row["success_pct"] <= 100 and row["state_error"] >= 0
+    from pathlib import Path
+
+    import grlsnam
+
+    ckpt = Path(grlsnam.__file__).parent / "checkpoints" / "meta_policy_default.pt"
+    assert ckpt.stat().st_size < 5_000_000
+    from grlsnam.meta_policy import Tokens
+
+    net, extra = load_checkpoint(ckpt)
+    assert extra["step"] == 600
+    prop = LearnedMetaPolicy(net).propose(Tokens(np.zeros((0, 5)), np.zeros(4), np.array([1.0, 0.0, 1.0])))
+    assert prop.beta > 0 and prop.mu >= 0

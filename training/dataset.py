@@ -21,7 +21,7 @@ import torch
 from grlsnam import __version__
 from grlsnam.families import family_scenes
 from grlsnam.meta_policy import build_tokens
-from grlsnam.navigator import NavigatorConfig, navigate, Navigator
+from grlsnam.navigator import NavigatorConfig, Navigator
 
 FORMAT = "grlsnam-dataset/1"
 STATE_KEYS = ("center", "theta", "scale", "psi", "p_center", "p_theta", "p_scale", "p_psi")
