@@ -179,6 +179,12 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
     writer = csv.DictWriter(fh, fieldnames=["step", "loss", "q", "v", "mu", "multi", "val_loss"])
     if mode == "w":
         writer.writeheader()
+    try:  # TensorBoard if installed (optional)
+        from torch.utils.tensorboard import SummaryWriter
+
+        tb = SummaryWriter(str(out / "tensorboard"))
+    except Exception:  # noqa: BLE001 - not installed: the CSV log is the record
+        tb = None
     t0 = time.perf_counter()
     bar = tqdm(range(start, config["steps"]), desc="train", unit="step", disable=not progress, initial=start,
                total=config["steps"])
@@ -195,6 +201,10 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
             row["val_loss"] = validate(net, vsamples, config, model)
         writer.writerow(row)
         fh.flush()
+        if tb is not None:
+            for k, v in row.items():
+                if k != "step" and v != "":
+                    tb.add_scalar(f"train/{k}", float(v), step)
         bar.set_postfix(loss=f"{parts['loss']:.4f}")
         last = row
         if (step + 1) % config["checkpoint_every"] == 0 or step + 1 == config["steps"]:
@@ -208,6 +218,8 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
             save_checkpoint(out / "meta_policy.pt", copy.deepcopy(net).float(),
                             {"step": step + 1, "seed": config["seed"], "wall_s": time.perf_counter() - t0})
     fh.close()
+    if tb is not None:
+        tb.close()
     return {"steps": config["steps"], "last": last, "wall_s": time.perf_counter() - t0,
             "samples": len(samples), "validation_samples": len(vsamples)}
 
