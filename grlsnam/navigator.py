@@ -273,9 +273,10 @@ class Navigator:
                         if self.scenes[b].occupancy is not None and self.beliefs[b].version != v0:
                             g, o, res = _raster_with_walls(self.scenes[b], self.beliefs[b].known_raster.grid)
                             sdf = grid_sdf(g, res)
-                            full = self.world.sdf.numpy()
-                            full[b, : sdf.shape[0], : sdf.shape[1]] = sdf
-                            self.world.sdf.assign(full)
+                            slot = self.world.sdf[b]  # robot b's raster only, not the whole stack
+                            grid = slot.numpy()
+                            grid[: sdf.shape[0], : sdf.shape[1]] = sdf
+                            slot.assign(grid)
                     phys.append(self._refresh_physics_obstacles(b, center[b], extent[b]))
                     truth.append(self._truth_circles(b, center[b], extent[b] + 2.0))
                 self._write_world(phys, self.world)

@@ -130,6 +130,15 @@ def save(dataset: dict, out_dir) -> Path:
     return out
 
 
+def load_or_build(out_dir, config: dict, progress: bool = False) -> dict:
+    """The dataset saved in ``out_dir``, built (from ``DatasetConfig(**config)``) and saved first if absent."""
+    if (Path(out_dir) / "manifest.json").exists():
+        return load(out_dir)
+    data = build(DatasetConfig(**config), progress=progress)
+    save(data, out_dir)
+    return data
+
+
 def load(out_dir) -> dict:
     out = Path(out_dir)
     manifest = json.loads((out / "manifest.json").read_text())

@@ -98,9 +98,8 @@ def main(argv=None):
         jobs.append((cfg, str(out / f"fric{w_fric}_multi{w_multi}")))
     # one shared dataset: build once, copy into each variant folder
     shared = out / "shared"
-    if not (shared / "dataset" / "manifest.json").exists():
-        ds.save(ds.build(ds.DatasetConfig(**base["dataset"])), shared / "dataset")
-        ds.save(ds.build(ds.DatasetConfig(**base["validation"])), shared / "validation")
+    ds.load_or_build(shared / "dataset", base["dataset"])
+    ds.load_or_build(shared / "validation", base["validation"])
     for _, d in jobs:
         for sub in ("dataset", "validation"):
             dst = Path(d) / sub

@@ -34,6 +34,7 @@ from grlsnam.meta_policy_net import MetaPolicyConfig, SetEncoderMetaPolicy, save
 from . import dataset as ds
 
 FORMAT = "grlsnam-train/1"
+LOG_FIELDS = ["step", "loss", "q", "v", "mu", "multi", "val_loss"]
 DTYPE = torch.float64
 
 
@@ -136,18 +137,8 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(config["seed"])
     data_dir = out / "dataset"
-    if (data_dir / "manifest.json").exists():
-        data = ds.load(data_dir)
-    else:
-        data = ds.build(ds.DatasetConfig(**config["dataset"]), progress=progress)
-        ds.save(data, data_dir)
-    val_dir = out / "validation"
-    if (val_dir / "manifest.json").exists():
-        val = ds.load(val_dir)
-    else:
-        val = ds.build(ds.DatasetConfig(**config["validation"]), progress=progress)
-        ds.save(val, val_dir)
-    samples, vsamples = data["samples"], val["samples"]
+    samples = ds.load_or_build(data_dir, config["dataset"], progress)["samples"]
+    vsamples = ds.load_or_build(out / "validation", config["validation"], progress)["samples"]
     if not samples:
         raise GrlsnamInputError("dataset", str(data_dir), "no samples (no successful navigator run)")
     net_cfg = MetaPolicyConfig(**config["network"])
@@ -167,18 +158,14 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
         start = int(payload["step"])
     by_T = _batches_by_T(samples)
     log_path = out / "train_log.csv"
-    mode = "a" if (resume and start > 0 and log_path.exists()) else "w"
-    if mode == "a":  # drop log rows past the checkpoint so the resumed log is the straight one
-        rows = list(csv.DictReader(open(log_path)))
-        with open(log_path, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=["step", "loss", "q", "v", "mu", "multi", "val_loss"])
-            w.writeheader()
-            w.writerows([r for r in rows if int(r["step"]) < start])
-        mode = "a"
-    fh = open(log_path, mode, newline="")
-    writer = csv.DictWriter(fh, fieldnames=["step", "loss", "q", "v", "mu", "multi", "val_loss"])
-    if mode == "w":
-        writer.writeheader()
+    kept = []
+    if resume and start > 0 and log_path.exists():  # keep the rows before the checkpoint: the resumed log is the straight one
+        with open(log_path, newline="") as old:
+            kept = [r for r in csv.DictReader(old) if int(r["step"]) < start]
+    fh = open(log_path, "w", newline="")
+    writer = csv.DictWriter(fh, fieldnames=LOG_FIELDS)
+    writer.writeheader()
+    writer.writerows(kept)
     try:  # TensorBoard if installed (optional)
         from torch.utils.tensorboard import SummaryWriter
 
