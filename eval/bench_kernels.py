@@ -1,6 +1,6 @@
 """Kernel benchmark: one batched ring step and a 6-step forward+backward, Warp against torch.
 
-    python -m eval.bench_kernels [--batches 1 16 256 1024] [--out results/bench/kernels.json]
+    python -m eval.bench_kernels [--batches 1 16 64 256 1024] [--out results/bench/kernels.json]
     grlsnam bench kernels ...
 
 For each batch size B (K = 64 samples, N = 16 circles per robot, float32) it times
@@ -10,7 +10,8 @@ For each batch size B (K = 64 samples, N = 16 circles per robot, float32) it tim
   from a CPU graph captured with ``wp.ScopedCapture``.
 ``recorded`` is the same step through :class:`grlsnam.physics.RingSimulator` (launches
 recorded once with ``record_cmd``). Times are the best of repeated runs (seconds). Ratios: torch / Warp (>1 means Warp is faster)
-and backward / forward.
+and backward / forward. All functions of one batch size take turns within every repetition
+(:func:`interleaved_best`), so a drift in the machine's speed hits Warp and torch alike.
 """
 
 from __future__ import annotations
@@ -33,16 +34,21 @@ from .torch_ring import TorchRing, torch_obstacles
 HORIZON = 6
 
 
-def _median_time(fn, repeats: int) -> float:
-    """Best of ``repeats`` runs after a warm-up (the minimum is the least noisy estimate on a
-    shared machine; the name stays for the JSON's history)."""
-    fn()  # warm-up
-    ts = []
+def interleaved_best(fns: dict, repeats: int, block: int = 3) -> dict:
+    """Best time of each function over ``repeats`` rounds, the functions taking turns within
+    every round (``block`` calls each, the first one a warm-up that is not timed: torch's
+    worker threads keep spinning for a while after a call and slow whatever runs next). On a
+    shared machine whose speed drifts, Warp and torch then see the same conditions, and the
+    minimum is the least noisy estimate of each."""
+    best = {k: np.inf for k in fns}
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return float(np.min(ts))
+        for k, fn in fns.items():
+            fn()
+            for _ in range(block - 1):
+                t0 = time.perf_counter()
+                fn()
+                best[k] = min(best[k], time.perf_counter() - t0)
+    return {k: float(v) for k, v in best.items()}
 
 
 def bench_world(model: ph.RingModel, batch: int, n_obs: int, seed: int = 0):
@@ -74,10 +80,8 @@ def bench_batch(batch: int, n_obs: int = 16, repeats: int = 5, capture: bool = T
         ph.launch_step(model, world, state, ctrl, scratch, out, numerical)
         wp.synchronize()
 
-    t_warp_step = _median_time(warp_step, repeats)
     sim = ph.RingSimulator(model, world, ctrl)
     sim.state.assign(**init)
-    t_warp_step_recorded = _median_time(lambda: (sim.step(), wp.synchronize()), repeats)
 
     # --- Warp: 6-step forward + backward
     roll = ph.RingRollout(model, world, ctrl, HORIZON, requires_grad=True)
@@ -103,22 +107,22 @@ def bench_batch(batch: int, n_obs: int = 16, repeats: int = 5, capture: bool = T
         warp_forward()
         warp_backward()
 
-    t_warp_fwd = _median_time(lambda: (warp_forward(), wp.synchronize()), repeats)
-    t_warp_fb = _median_time(warp_fwd_bwd, repeats)
+    warp_fwd_bwd()
     grad_check = roll.initial.center.grad.numpy().copy()
 
-    t_capture = None
+    graph = None
     if capture:
         try:
             with wp.ScopedCapture() as cap:
                 warp_fwd_bwd()
             graph = cap.graph
-            t_capture = _median_time(lambda: (wp.capture_launch(graph), wp.synchronize()), repeats)
+            wp.capture_launch(graph)
+            wp.synchronize()
             if not np.allclose(roll.initial.center.grad.numpy(), grad_check, rtol=1e-4, atol=1e-6):
-                t_capture = None  # a replay that changes the answer does not count
+                graph = None  # a replay that changes the answer does not count
         except Exception as exc:  # noqa: BLE001 - report, don't fail the benchmark
             print(f"  (ScopedCapture unavailable: {exc})")
-            t_capture = None
+            graph = None
 
     # --- torch
     tr = TorchRing(model, dtype=torch.float32)
@@ -160,9 +164,16 @@ def bench_batch(batch: int, n_obs: int = 16, repeats: int = 5, capture: bool = T
         for _ in range(HORIZON):
             st = tr.step(st, obs, alpha, goal, beta, lam, mu, port, create_graph=True)
 
-    t_torch_step = _median_time(torch_step, repeats)
-    t_torch_fwd = _median_time(torch_fwd, max(2, repeats // 2))
-    t_torch_fb = _median_time(torch_fwd_bwd, max(2, repeats // 2))
+    fns = {"warp_step": warp_step, "warp_recorded": lambda: (sim.step(), wp.synchronize()),
+           "torch_step": torch_step,
+           "warp_fwd": lambda: (warp_forward(), wp.synchronize()), "warp_fb": warp_fwd_bwd,
+           "torch_fwd": torch_fwd, "torch_fb": torch_fwd_bwd}
+    if graph is not None:
+        fns["warp_captured"] = lambda: (wp.capture_launch(graph), wp.synchronize())
+    best = interleaved_best(fns, repeats)
+    t_warp_step, t_warp_step_recorded, t_torch_step = best["warp_step"], best["warp_recorded"], best["torch_step"]
+    t_warp_fwd, t_warp_fb, t_torch_fwd, t_torch_fb = best["warp_fwd"], best["warp_fb"], best["torch_fwd"], best["torch_fb"]
+    t_capture = best.get("warp_captured")
     return {
         "batch": batch, "samples": model.params.n_samples, "obstacles": n_obs,
         "warp_step_s": t_warp_step, "warp_step_recorded_s": t_warp_step_recorded, "torch_step_s": t_torch_step,
@@ -192,7 +203,7 @@ def format_rows(rows) -> str:
     return "\n".join(lines)
 
 
-def run(batches=(1, 16, 256, 1024), out: str | None = "results/bench/kernels.json", repeats: int = 5) -> list:
+def run(batches=(1, 16, 64, 256, 1024), out: str | None = "results/bench/kernels.json", repeats: int = 5) -> list:
     rows = []
     for b in batches:
         rows.append(bench_batch(b, repeats=repeats))
@@ -201,7 +212,8 @@ def run(batches=(1, 16, 256, 1024), out: str | None = "results/bench/kernels.jso
         path = Path(out)
         path.parent.mkdir(parents=True, exist_ok=True)
         meta = {"warp": wp.__version__, "torch": torch.__version__, "torch_threads": torch.get_num_threads(),
-                "cpu_count": os.cpu_count(), "dtype": "float32", "horizon": HORIZON}
+                "cpu_count": os.cpu_count(), "dtype": "float32", "horizon": HORIZON,
+                "timing": f"interleaved best of {repeats}"}
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
         os.replace(tmp, path)
@@ -210,7 +222,7 @@ def run(batches=(1, 16, 256, 1024), out: str | None = "results/bench/kernels.jso
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--batches", type=int, nargs="+", default=[1, 16, 256, 1024])
+    ap.add_argument("--batches", type=int, nargs="+", default=[1, 16, 64, 256, 1024])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--out", default="results/bench/kernels.json")
     args = ap.parse_args(argv)

@@ -33,7 +33,6 @@ def force_field(scene: Scene, center=None, half: float = 1.5, n: int = 21, beta:
     for b_w, a_w in ((beta, 0.0), (0.0, alpha), (beta, alpha)):
         ctrl = ph.RingControls.constant(model, len(pts), world.n_max, goal=goal, beta=b_w, alpha=a_w, lam=0.0)
         scratch = ph.StepScratch.zeros(model, len(pts))
-        ph.launch_sums(model, world, st, ctrl, scratch, energy_terms=False)
         ph.launch_forces(model, world, st, ctrl, scratch)
         out.append(scratch.f_center.numpy().astype(np.float64).reshape(n, n, 2))
     d, _ = scene.signed_distance(pts) if (len(scene.obstacles) or scene.occupancy is not None) else (np.full(len(pts), np.inf), None)

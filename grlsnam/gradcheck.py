@@ -154,7 +154,6 @@ def check_forces_are_minus_gradient(with_raster: bool = False) -> CheckResult:
     st = check_state(model, world.batch)
     ctrl = ph.RingControls.constant(model, world.batch, world.n_max, goal=CHECK_GOALS)
     scratch = ph.StepScratch.zeros(model, world.batch)
-    ph.launch_sums(model, world, st, ctrl, scratch)
     ph.launch_forces(model, world, st, ctrl, scratch)
     ad = [-f.numpy().copy() for f in scratch.forces]
     col = wt.POTENTIAL
@@ -182,14 +181,12 @@ def check_force_jacobian(with_raster: bool = False) -> CheckResult:
 
     def evaluate() -> float:
         scratch.zero()
-        ph.launch_sums(model, world, st, ctrl, scratch)
         ph.launch_forces(model, world, st, ctrl, scratch)
         return float(sum(np.sum(p * f.numpy()) for p, f in zip(proj, scratch.forces)))
 
     tape = wp.Tape()
     scratch.zero()
     with tape:
-        ph.launch_sums(model, world, st, ctrl, scratch)
         ph.launch_forces(model, world, st, ctrl, scratch)
     tape.backward(grads={f: wp.array(p, dtype=f.dtype) for f, p in zip(scratch.forces, proj)})
     ad = [a.grad.numpy().copy() for a in inputs]

@@ -22,7 +22,7 @@ import warp_kernels  # noqa: F401  (initialises Warp)
 from warp_kernels import types as wt
 from warp_kernels.bspline import bspline_basis_kernel, ring_geometry_kernel
 from warp_kernels.distance import min_clearance_kernel, raster_distance_kernel
-from warp_kernels.generalized_force import generalized_force_kernel
+from warp_kernels.generalized_force import contact_force_kernel, generalized_force_kernel
 from warp_kernels.integrator import symplectic_euler_kernel
 from warp_kernels.ipc_barrier import ipc_barrier_kernel
 from warp_kernels.ring_energy import ring_energy_kernel, ring_sums_kernel
@@ -136,6 +136,7 @@ class RingModel:
         k = self.kernels = types.SimpleNamespace()
         k.sums = wt.concrete(ring_sums_kernel, self.dtype)
         k.energy = wt.concrete(ring_energy_kernel, self.dtype)
+        k.contact = wt.concrete(contact_force_kernel, self.dtype)
         k.forces = wt.concrete(generalized_force_kernel, self.dtype)
         k.euler = wt.concrete(symplectic_euler_kernel, self.dtype)
         k.geometry = wt.concrete(ring_geometry_kernel, self.dtype)
@@ -306,50 +307,59 @@ class RingWorld:
 
 @dataclass
 class StepScratch:
-    """Per-step accumulators (one set per step inside a recorded rollout)."""
+    """Per-step buffers (one set per step inside a recorded rollout): the energy sums, the
+    per-sample forces of the contact pass and the generalized forces."""
 
     area: wp.array
     soft_sum: wp.array
     u_barrier: wp.array
     e_smooth: wp.array
     e_stretch: wp.array
-    f_center: wp.array
-    f_theta: wp.array
-    f_scale: wp.array
-    f_psi: wp.array
+    samples: list       # (B, K) vec2: rel, tangent, f_direct, f_tangent, g_area, g_soft, g_a1, g_a2
+    forces: list        # generalized forces (F_o, tau, F_s, F_psi)
 
     @classmethod
     def zeros(cls, model: RingModel, batch: int, requires_grad: bool = False) -> "StepScratch":
-        T, V, n = model.dtype, model.vec, model.params.n_ctrl
+        T, V, n, k = model.dtype, model.vec, model.params.n_ctrl, model.params.n_samples
         kw = dict(requires_grad=requires_grad)
-        return cls(*(wp.zeros(batch, dtype=T, **kw) for _ in range(5)), wp.zeros(batch, dtype=V, **kw),
-                   wp.zeros(batch, dtype=T, **kw), wp.zeros(batch, dtype=T, **kw),
-                   wp.zeros((batch, n), dtype=V, **kw))
+        return cls(*(wp.zeros(batch, dtype=T, **kw) for _ in range(5)),
+                   [wp.zeros((batch, k), dtype=V, **kw) for _ in range(8)],
+                   [wp.zeros(batch, dtype=V, **kw), wp.zeros(batch, dtype=T, **kw),
+                    wp.zeros(batch, dtype=T, **kw), wp.zeros((batch, n), dtype=V, **kw)])
 
     @property
     def sums(self):
         return [self.area, self.soft_sum, self.u_barrier, self.e_smooth, self.e_stretch]
 
     @property
-    def forces(self):
-        return [self.f_center, self.f_theta, self.f_scale, self.f_psi]
+    def f_center(self) -> wp.array:
+        return self.forces[0]
 
     def zero(self):
-        for a in self.sums + self.forces:
+        """Zero the accumulated buffers (the per-sample forces and F_o, tau, F_s are overwritten)."""
+        for a in self.sums:
             a.zero_()
+        self.forces[3].zero_()
 
 
-def _sums_args(model, world, state, controls, scratch, energy_terms):
+def _sums_args(model, world, state, controls, scratch):
     return dict(kernel=model.kernels.sums, dim=(world.batch, model.params.n_samples),
                 inputs=[model.model, *model.geometry_args, state.center, state.theta, state.scale, state.psi,
                         *world.contact_args(controls)],
-                outputs=scratch.sums + [int(energy_terms)])
+                outputs=scratch.sums)
+
+
+def _contact_args(model, world, state, controls, scratch):
+    return dict(kernel=model.kernels.contact, dim=(world.batch, model.params.n_samples),
+                inputs=[model.model, *model.geometry_args, *state.arrays, *world.contact_args(controls), controls.lam],
+                outputs=[scratch.area, scratch.soft_sum, *scratch.samples])
 
 
 def _forces_args(model, world, state, controls, scratch):
-    return dict(kernel=model.kernels.forces, dim=(world.batch, model.params.n_samples),
-                inputs=[model.model, *model.geometry_args, *state.arrays, *world.contact_args(controls),
-                        controls.goal, controls.beta, controls.lam, scratch.area, scratch.soft_sum],
+    return dict(kernel=model.kernels.forces, dim=world.batch,
+                inputs=[model.model, model.weights, model.dweights, model.ddweights, model.first,
+                        state.center, state.theta, state.scale, state.psi, controls.goal, controls.beta,
+                        controls.lam, scratch.area, scratch.soft_sum, *scratch.samples],
                 outputs=scratch.forces)
 
 
@@ -359,29 +369,35 @@ def _euler_args(model, world, state, controls, scratch, out, numerical):
                 outputs=[*out.arrays, numerical])
 
 
-def launch_sums(model: RingModel, world: RingWorld, state: RingState, controls: RingControls, scratch: StepScratch,
-                energy_terms: bool = True):
-    """Per-sample sums of one state (area, soft clearance; with ``energy_terms`` also barrier, smooth, stretch)."""
-    wp.launch(**_sums_args(model, world, state, controls, scratch, energy_terms))
+def _step_launches(model, world, state, controls, scratch, out, numerical):
+    """The three launches of one step: contact pass, generalized forces, symplectic Euler."""
+    return [_contact_args(model, world, state, controls, scratch), _forces_args(model, world, state, controls, scratch),
+            _euler_args(model, world, state, controls, scratch, out, numerical)]
+
+
+def launch_sums(model: RingModel, world: RingWorld, state: RingState, controls: RingControls, scratch: StepScratch):
+    """Per-sample energy sums of one state (area, soft clearance, barrier, smoothness, stretch)."""
+    wp.launch(**_sums_args(model, world, state, controls, scratch))
 
 
 def launch_forces(model: RingModel, world: RingWorld, state: RingState, controls: RingControls, scratch: StepScratch):
-    """Generalized forces of one state (eqs. 42-44); needs :func:`launch_sums` first."""
+    """Generalized forces of one state (eqs. 42-44) into ``scratch.forces`` (and A, S into
+    ``scratch.area``, ``scratch.soft_sum``); ``scratch`` must be zeroed."""
+    wp.launch(**_contact_args(model, world, state, controls, scratch))
     wp.launch(**_forces_args(model, world, state, controls, scratch))
 
 
 def launch_step(model: RingModel, world: RingWorld, state: RingState, controls: RingControls,
                 scratch: StepScratch, out: RingState, numerical: wp.array):
     """One symplectic Euler step ``state -> out`` (3 launches); ``scratch`` must be zeroed."""
-    launch_sums(model, world, state, controls, scratch, energy_terms=False)
-    launch_forces(model, world, state, controls, scratch)
-    wp.launch(**_euler_args(model, world, state, controls, scratch, out, numerical))
+    for args in _step_launches(model, world, state, controls, scratch, out, numerical):
+        wp.launch(**args)
 
 
 def launch_energy(model: RingModel, world: RingWorld, state: RingState, controls: RingControls,
                   scratch: StepScratch, energies: wp.array):
     """Energy report (B, N_ENERGY) of a state; ``scratch`` must be zeroed."""
-    launch_sums(model, world, state, controls, scratch, energy_terms=True)
+    launch_sums(model, world, state, controls, scratch)
     wp.launch(model.kernels.energy, dim=world.batch,
               inputs=[model.model, *state.arrays, controls.goal, controls.beta, controls.lam, *scratch.sums],
               outputs=[energies])
@@ -449,11 +465,8 @@ class RingSimulator:
         self._cmds = []
         for src, dst in ((0, 1), (1, 0)):
             a, b = self._states[src], self._states[dst]
-            self._cmds.append([
-                wp.launch(**_sums_args(model, world, a, controls, self.scratch, False), record_cmd=True),
-                wp.launch(**_forces_args(model, world, a, controls, self.scratch), record_cmd=True),
-                wp.launch(**_euler_args(model, world, a, controls, self.scratch, b, self.numerical), record_cmd=True),
-            ])
+            self._cmds.append([wp.launch(**args, record_cmd=True) for args in
+                               _step_launches(model, world, a, controls, self.scratch, b, self.numerical)])
 
     @property
     def state(self) -> RingState:

@@ -101,6 +101,26 @@ def rotate_transpose(theta: Any, v: Any):
 
 
 @wp.func
+def rotate_cs(c: Any, s: Any, v: Any):
+    """R v for R given by c = cos(theta), s = sin(theta) (a kernel computes them once)."""
+    return wp.vector(c * v[0] - s * v[1], s * v[0] + c * v[1])
+
+
+@wp.func
+def rotate_cs_transpose(c: Any, s: Any, v: Any):
+    """R^T v for c = cos(theta), s = sin(theta)."""
+    return wp.vector(c * v[0] + s * v[1], -s * v[0] + c * v[1])
+
+
+@wp.func
+def wrap_index(i: int, n: int):
+    """i mod n for 0 <= i < 2n (a compare instead of an integer division)."""
+    if i >= n:
+        return i - n
+    return i
+
+
+@wp.func
 def perp(v: Any):
     """J v with J = [[0, -1], [1, 0]] (eq. 44)."""
     return wp.vector(-v[1], v[0])
@@ -128,12 +148,30 @@ def body_curve(
     a1 = a
     a2 = a
     for m in range(4):
-        i = (first[j] + m) % n
+        i = wrap_index(first[j] + m, n)
         p = rest[i] + psi[b, i]
         a += p * weights[j, m]
         a1 += p * dweights[j, m]
         a2 += p * ddweights[j, m]
     return a, a1, a2
+
+
+@wp.func
+def body_point(
+    rest: wp.array(dtype=Any),
+    psi: wp.array2d(dtype=Any),
+    b: int,
+    j: int,
+    weights: wp.array2d(dtype=Any),
+    first: wp.array(dtype=wp.int32),
+):
+    """Body-frame curve point A_j alone (what the shoelace neighbours need)."""
+    n = rest.shape[0]
+    a = rest[0] - rest[0]
+    for m in range(4):
+        i = wrap_index(first[j] + m, n)
+        a += (rest[i] + psi[b, i]) * weights[j, m]
+    return a
 
 
 @wp.kernel

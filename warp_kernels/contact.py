@@ -9,8 +9,8 @@ from typing import Any
 
 import warp as wp
 
-from .bulk import soft_clearance_term, soft_clearance_term_and_grad
-from .distance import circle_distance, circle_signed_distance, raster_distance
+from .bulk import soft_clearance_term_and_grad
+from .distance import circle_distance, raster_distance
 from .ipc_barrier import ipc_barrier_and_grad
 from .types import BARRIER_DC, DHAT, SOFT_DCAP, SOFT_DCLIP, SOFT_KAPPA
 
@@ -45,16 +45,20 @@ def contact_sums(
     soft_grad = x - x
     friction = x - x
     for k in range(obs_count[b]):
-        d, nrm = circle_distance(x, obs_center[b, k], obs_radius[b, k])
-        if d < reach:
-            bv, bg = ipc_barrier_and_grad(d, dhat, dc)
-            sv, sg = soft_clearance_term_and_grad(d, kappa, dclip, dcap)
-            db = alpha[b, k] * bg
-            energy += alpha[b, k] * bv
-            grad += nrm * db
-            soft += sv
-            soft_grad += nrm * sg
-            friction += (v - nrm * wp.dot(v, nrm)) * wp.abs(db)
+        diff = x - obs_center[b, k]
+        lim = obs_radius[b, k] + reach
+        if wp.dot(diff, diff) < lim * lim:  # skip far pairs before the square root
+            d, nrm = circle_distance(x, obs_center[b, k], obs_radius[b, k])
+            if d < dhat:
+                bv, bg = ipc_barrier_and_grad(d, dhat, dc)
+                db = alpha[b, k] * bg
+                energy += alpha[b, k] * bv
+                grad += nrm * db
+                friction += (v - nrm * wp.dot(v, nrm)) * wp.abs(db)
+            if d < dcap:
+                sv, sg = soft_clearance_term_and_grad(d, kappa, dclip, dcap)
+                soft += sv
+                soft_grad += nrm * sg
     rid = raster_id[b]
     if rid >= 0:
         dr, gr = raster_distance(sdf, rid, raster_origin[rid], raster_res[rid], x)
@@ -68,32 +72,3 @@ def contact_sums(
         nr = wp.normalize(gr)
         friction += (v - nr * wp.dot(v, nr)) * wp.abs(dbr)
     return energy, grad, soft, soft_grad, friction
-
-
-@wp.func
-def soft_clearance_sum(
-    x: Any,
-    b: int,
-    model: wp.array(dtype=Any),
-    obs_center: wp.array2d(dtype=Any),
-    obs_radius: wp.array2d(dtype=Any),
-    obs_count: wp.array(dtype=wp.int32),
-    sdf: wp.array3d(dtype=Any),
-    raster_id: wp.array(dtype=wp.int32),
-    raster_origin: wp.array(dtype=Any),
-    raster_res: wp.array(dtype=Any),
-):
-    """S_j = sum_k exp(-kappa max(d_jk, -d_clip)) alone (what a dynamics step needs of the sums)."""
-    kappa = model[SOFT_KAPPA]
-    dclip = model[SOFT_DCLIP]
-    dcap = model[SOFT_DCAP]
-    soft = kappa - kappa
-    for k in range(obs_count[b]):
-        d = circle_signed_distance(x, obs_center[b, k], obs_radius[b, k])
-        if d < dcap:
-            soft += soft_clearance_term(d, kappa, dclip, dcap)
-    rid = raster_id[b]
-    if rid >= 0:
-        dr, gr = raster_distance(sdf, rid, raster_origin[rid], raster_res[rid], x)
-        soft += soft_clearance_term(dr, kappa, dclip, dcap)
-    return soft

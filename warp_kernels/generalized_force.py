@@ -6,13 +6,20 @@ fT_j = -dU/dX'_j (the barrier's length weight l_j). They map to the coordinates 
   dX_j/do = I,  dX_j/dtheta = J (X_j - o),  dX_j/ds = (X_j - o)/s,  dX_j/dpsi_i = s R B_ji
 (and the same with X'_j, dB_ji for fT_j); the body-frame shape energies map to psi directly.
 Damping, FPE friction mu and the port are added by the integrator.
+
+One pass over the sample-obstacle pairs (``contact_force_kernel``, one thread per sample) writes
+each sample's world-frame forces and the totals A and S; the bulk force
+-lambda k (A - A_target(d_soft)) [dA/dX_j - A_target'(d_soft) dd_soft/dX_j] needs those totals
+(d_soft = -ln S / kappa), so the sample pass stores dA/dX_j and dS_j/dX_j, and
+``generalized_force_kernel`` (one thread per robot) adds the bulk force with its per-robot
+coefficients and maps every sample's force to the coordinates once.
 """
 
 from typing import Any
 
 import warp as wp
 
-from .bspline import body_curve, perp, rotate, rotate_transpose
+from .bspline import body_curve, body_point, cross2, perp, rotate_cs, rotate_cs_transpose, wrap_index
 from .bulk import area_target, area_target_grad, shoelace_area_grad, soft_clearance
 from .contact import contact_sums
 from .goal import goal_energy_grad
@@ -21,9 +28,12 @@ from .shape_energy import smoothness_density_grad, stretch_density_grad
 from . import types as t
 from .types import overload_all
 
+FORCE_CODES = ["aV", "aT", "aT", "a2V"]
+SAMPLE_CODES = ["a2V"] * 8   # rel, tangent, f_direct, f_tangent, g_area, g_soft, g_a1, g_a2
+
 
 @wp.kernel
-def generalized_force_kernel(
+def contact_force_kernel(
     model: wp.array(dtype=Any),
     rest: wp.array(dtype=Any),
     weights: wp.array2d(dtype=Any),
@@ -49,45 +59,45 @@ def generalized_force_kernel(
     raster_id: wp.array(dtype=wp.int32),
     raster_origin: wp.array(dtype=Any),
     raster_res: wp.array(dtype=Any),
-    goal: wp.array(dtype=Any),
-    beta: wp.array(dtype=Any),
     lam: wp.array(dtype=Any),
     area: wp.array(dtype=Any),
     soft_sum: wp.array(dtype=Any),
-    f_center: wp.array(dtype=Any),
-    f_theta: wp.array(dtype=Any),
-    f_scale: wp.array(dtype=Any),
-    f_psi: wp.array2d(dtype=Any),
+    rel_out: wp.array2d(dtype=Any),
+    tangent_out: wp.array2d(dtype=Any),
+    f_direct: wp.array2d(dtype=Any),
+    f_tangent: wp.array2d(dtype=Any),
+    g_area: wp.array2d(dtype=Any),
+    g_soft: wp.array2d(dtype=Any),
+    g_a1: wp.array2d(dtype=Any),
+    g_a2: wp.array2d(dtype=Any),
 ):
-    """Accumulate the conservative and friction generalized forces (F_o, tau, F_s, F_psi) of one step.
-
-    Thread j also adds the per-robot terms: the goal force -beta dE_goal/do (j = 0) and the
-    target-shape force on control point i = j (j < n_ctrl).
-    """
+    """Sample j: X_j - o, X'_j, the barrier + friction force on X_j and on X'_j (Algorithm 1
+    lines 4-10), dA/dX_j, dS_j/dX_j and the shape-energy gradients w.r.t. A'_j, A''_j; adds its
+    share of the area A and of S (accumulated; zero them first)."""
     b, j = wp.tid()
     n_samples = weights.shape[0]
     n = rest.shape[0]
     s = scale[b]
-    th = theta[b]
-    one = type(s)(1.0)
-    w = one / type(s)(n_samples)
+    c = wp.cos(theta[b])
+    sn = wp.sin(theta[b])
+    w = type(s)(1.0) / type(s)(n_samples)
     a, a1, a2 = body_curve(rest, psi, b, j, weights, dweights, ddweights, first)
-    ap, ap1, ap2 = body_curve(rest, psi, b, (j + n_samples - 1) % n_samples, weights, dweights, ddweights, first)
-    an, an1, an2 = body_curve(rest, psi, b, (j + 1) % n_samples, weights, dweights, ddweights, first)
-    rel = rotate(th, a) * s
+    ap = body_point(rest, psi, b, wrap_index(j + n_samples - 1, n_samples), weights, first)
+    an = body_point(rest, psi, b, wrap_index(j + 1, n_samples), weights, first)
+    rel = rotate_cs(c, sn, a) * s
     x = center[b] + rel
-    xt = rotate(th, a1) * s
+    xt = rotate_cs(c, sn, a1) * s
     length = wp.length(xt)
 
     # velocity of the sample (for friction)
     psidot = a - a
     for m in range(4):
-        psidot += p_psi[b, (first[j] + m) % n] * weights[j, m]
+        psidot += p_psi[b, wrap_index(first[j] + m, n)] * weights[j, m]
     v = (
         p_center[b] / model[t.M_O]
         + perp(rel) * (p_theta[b] / model[t.INERTIA])
         + rel * (p_scale[b] / (model[t.M_S] * s))
-        + rotate(th, psidot) * (s / model[t.M_PSI])
+        + rotate_cs(c, sn, psidot) * (s / model[t.M_PSI])
     )
 
     energy, grad, soft, soft_grad, friction = contact_sums(
@@ -95,44 +105,103 @@ def generalized_force_kernel(
         sdf, raster_id, raster_origin, raster_res,
     )
 
-    # bulk energy lambda k/2 (A - A_target(d_soft))^2 through area and soft clearance
+    # totals for the bulk energy: shoelace area and soft-clearance sum (with its floor term)
+    wp.atomic_add(area, b, type(s)(0.5) * s * s * cross2(a, an))
+    wp.atomic_add(soft_sum, b, soft)
+    if j == 0:
+        wp.atomic_add(soft_sum, b, wp.exp(-model[t.SOFT_KAPPA] * model[t.SOFT_DCAP]))
+
+    # body-frame shape energies lambda (k_smooth E_smooth + k_stretch E_stretch)
+    g1, g2 = smoothness_density_grad(a1, a2, kappa_ref[j])
+    gs = stretch_density_grad(a1, l_ref[j])
+
+    rel_out[b, j] = rel
+    tangent_out[b, j] = xt
+    # barrier (through X_j and its length weight l_j = |X'_j|) and contact friction
+    f_direct[b, j] = -grad * (w * length) - friction * (model[t.CONTACT_MU] * w * length)
+    f_tangent[b, j] = -wp.normalize(xt) * (w * energy)
+    g_area[b, j] = shoelace_area_grad(rotate_cs(c, sn, ap) * s, rotate_cs(c, sn, an) * s)
+    g_soft[b, j] = soft_grad
+    g_a1[b, j] = (g1 * model[t.K_SMOOTH] + gs * model[t.K_STRETCH]) * (w * lam[b])
+    g_a2[b, j] = g2 * (model[t.K_SMOOTH] * w * lam[b])
+
+
+overload_all(
+    contact_force_kernel,
+    ["aT"] + GEOMETRY_CODES + STATE_CODES + MOMENTUM_CODES + WORLD_CODES + ["aT", "aT", "aT"] + SAMPLE_CODES,
+)
+
+
+@wp.kernel
+def generalized_force_kernel(
+    model: wp.array(dtype=Any),
+    weights: wp.array2d(dtype=Any),
+    dweights: wp.array2d(dtype=Any),
+    ddweights: wp.array2d(dtype=Any),
+    first: wp.array(dtype=wp.int32),
+    center: wp.array(dtype=Any),
+    theta: wp.array(dtype=Any),
+    scale: wp.array(dtype=Any),
+    psi: wp.array2d(dtype=Any),
+    goal: wp.array(dtype=Any),
+    beta: wp.array(dtype=Any),
+    lam: wp.array(dtype=Any),
+    area: wp.array(dtype=Any),
+    soft_sum: wp.array(dtype=Any),
+    rel: wp.array2d(dtype=Any),
+    tangent: wp.array2d(dtype=Any),
+    f_direct: wp.array2d(dtype=Any),
+    f_tangent: wp.array2d(dtype=Any),
+    g_area: wp.array2d(dtype=Any),
+    g_soft: wp.array2d(dtype=Any),
+    g_a1: wp.array2d(dtype=Any),
+    g_a2: wp.array2d(dtype=Any),
+    f_center: wp.array(dtype=Any),
+    f_theta: wp.array(dtype=Any),
+    f_scale: wp.array(dtype=Any),
+    f_psi: wp.array2d(dtype=Any),
+):
+    """Generalized forces (F_o, tau, F_s, F_psi) of one robot by virtual work (eqs. 42-44): per
+    sample f_j = f_direct_j - lambda k (A - A_target) [dA/dX_j + A_target' dS_j/dX_j / (kappa S)],
+    plus the goal force -beta dE_goal/do and the target-shape force. ``f_psi`` must be zeroed."""
+    b = wp.tid()
+    n_samples = weights.shape[0]
+    n = psi.shape[1]
+    s = scale[b]
+    c = wp.cos(theta[b])
+    sn = wp.sin(theta[b])
     kappa = model[t.SOFT_KAPPA]
     total = soft_sum[b]
     dsoft = soft_clearance(total, kappa)
     target = area_target(dsoft, model[t.AREA_ALPHA], model[t.AREA_BETA], model[t.A_REF])
     dtarget = area_target_grad(dsoft, model[t.AREA_ALPHA], model[t.AREA_BETA], model[t.A_REF])
     coeff = lam[b] * model[t.K_BULK] * (area[b] - target)
-    ddsoft_dx = soft_grad * (-one / (kappa * total))
-    grad_x = grad * (w * length) + (
-        shoelace_area_grad(rotate(th, ap) * s, rotate(th, an) * s) - ddsoft_dx * dtarget
-    ) * coeff
-    grad_t = wp.normalize(xt) * (w * energy)
-
-    force = -grad_x - friction * (model[t.CONTACT_MU] * w * length)
-    force_t = -grad_t
-
-    wp.atomic_add(f_center, b, force)
-    if j == 0:
-        wp.atomic_add(f_center, b, -goal_energy_grad(center[b] - goal[b], model[t.GOAL_HUBER]) * beta[b])
-    wp.atomic_add(f_theta, b, wp.dot(force, perp(rel)) + wp.dot(force_t, perp(xt)))
-    wp.atomic_add(f_scale, b, (wp.dot(force, rel) + wp.dot(force_t, xt)) / s)
-
-    # body-frame shape energies lambda (k_smooth E_smooth + k_stretch E_stretch)
-    g1, g2 = smoothness_density_grad(a1, a2, kappa_ref[j])
-    gs = stretch_density_grad(a1, l_ref[j])
-    g_a1 = (g1 * model[t.K_SMOOTH] + gs * model[t.K_STRETCH]) * (w * lam[b])
-    g_a2 = g2 * (model[t.K_SMOOTH] * w * lam[b])
-    fb = rotate_transpose(th, force) * s
-    fbt = rotate_transpose(th, force_t) * s
-    for m in range(4):
-        i = (first[j] + m) % n
-        contribution = fb * weights[j, m] + (fbt - g_a1) * dweights[j, m] - g_a2 * ddweights[j, m]
-        wp.atomic_add(f_psi, b, i, contribution)
-    if j < n:
-        wp.atomic_add(f_psi, b, j, psi[b, j] * (-type(s)(2.0) * lam[b] * model[t.K_TARGET] / type(s)(n)))
+    ca = -coeff
+    cs = -coeff * dtarget / (kappa * total)
+    fo = -goal_energy_grad(center[b] - goal[b], model[t.GOAL_HUBER]) * beta[b]
+    fth = s - s
+    fs = s - s
+    for j in range(n_samples):
+        f = f_direct[b, j] + g_area[b, j] * ca + g_soft[b, j] * cs
+        ft = f_tangent[b, j]
+        r = rel[b, j]
+        xt = tangent[b, j]
+        fo += f
+        fth += wp.dot(f, perp(r)) + wp.dot(ft, perp(xt))
+        fs += (wp.dot(f, r) + wp.dot(ft, xt)) / s
+        fb = rotate_cs_transpose(c, sn, f) * s
+        fbt = rotate_cs_transpose(c, sn, ft) * s
+        for m in range(4):
+            contribution = fb * weights[j, m] + (fbt - g_a1[b, j]) * dweights[j, m] - g_a2[b, j] * ddweights[j, m]
+            wp.atomic_add(f_psi, b, wrap_index(first[j] + m, n), contribution)
+    for i in range(n):
+        wp.atomic_add(f_psi, b, i, psi[b, i] * (-type(s)(2.0) * lam[b] * model[t.K_TARGET] / type(s)(n)))
+    f_center[b] = fo
+    f_theta[b] = fth
+    f_scale[b] = fs
 
 
 overload_all(
     generalized_force_kernel,
-    ["aT"] + GEOMETRY_CODES + STATE_CODES + MOMENTUM_CODES + WORLD_CODES + ["aV", "aT", "aT", "aT", "aT", "aV", "aT", "aT", "a2V"],
+    ["aT", "a2T", "a2T", "a2T", "ai"] + STATE_CODES + ["aV", "aT", "aT", "aT", "aT"] + SAMPLE_CODES + FORCE_CODES,
 )

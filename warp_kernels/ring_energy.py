@@ -12,7 +12,7 @@ import warp as wp
 from .bspline import body_curve, cross2, rotate
 from .bulk import area_target, soft_clearance
 from .goal import goal_energy
-from .contact import contact_sums, soft_clearance_sum
+from .contact import contact_sums
 from .shape_energy import smoothness_density, stretch_density
 from . import types as t
 from .types import overload_all
@@ -51,10 +51,9 @@ def ring_sums_kernel(
     u_barrier: wp.array(dtype=Any),
     e_smooth: wp.array(dtype=Any),
     e_stretch: wp.array(dtype=Any),
-    energy_terms: wp.int32,
 ):
-    """Accumulate area, soft-clearance sum S and, if ``energy_terms``, U_barrier, E_smooth and
-    E_stretch per robot (a dynamics step needs only the area and S)."""
+    """Accumulate area, soft-clearance sum S, U_barrier, E_smooth and E_stretch per robot (the
+    energy report; a dynamics step gets A and S from the force pass)."""
     b, j = wp.tid()
     n_samples = weights.shape[0]
     w = type(scale[b])(1.0) / type(scale[b])(n_samples)
@@ -66,11 +65,6 @@ def ring_sums_kernel(
     wp.atomic_add(area, b, type(s)(0.5) * s * s * cross2(a, an))
     if j == 0:
         wp.atomic_add(soft_sum, b, wp.exp(-model[t.SOFT_KAPPA] * model[t.SOFT_DCAP]))
-    if energy_terms == 0:
-        soft_only = soft_clearance_sum(x, b, model, obs_center, obs_radius, obs_count, sdf, raster_id,
-                                       raster_origin, raster_res)
-        wp.atomic_add(soft_sum, b, soft_only)
-        return
     energy, grad, soft, soft_grad, friction = contact_sums(
         x, x - x, b, model, obs_center, obs_radius, obs_count, alpha, alpha_raster,
         sdf, raster_id, raster_origin, raster_res,
@@ -83,7 +77,7 @@ def ring_sums_kernel(
 
 overload_all(
     ring_sums_kernel,
-    ["aT"] + GEOMETRY_CODES + STATE_CODES + WORLD_CODES + ["aT"] * 5 + ["i"],
+    ["aT"] + GEOMETRY_CODES + STATE_CODES + WORLD_CODES + ["aT"] * 5,
 )
 
 
