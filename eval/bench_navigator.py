@@ -4,7 +4,8 @@
     grlsnam bench navigator ...
 
 B episodes of ``test-id`` gates/clutter scenes advance in lockstep for ``steps`` steps
-(episodes that finish early stay masked). env-steps/s = B * steps / wall time. The split is the
+(episodes that finish early stay masked). env-steps/s = B * steps / wall time; a short warm-up
+run comes first so that loading modules is nobody's cost. The split is the
 navigator's own timing of sensing, stages, policies (frame + shape rollouts), physics and
 adaptation.
 """
@@ -33,6 +34,7 @@ def bench(batch: int, steps: int) -> dict:
 
 
 def run(batches=(1, 16, 128), steps: int = 150, out: str | None = "results/bench/navigator.json") -> list:
+    bench(1, 20)  # warm-up: module loads and first calls would otherwise be charged to the first batch
     rows = []
     for b in batches:
         r = bench(b, steps)

@@ -58,21 +58,50 @@ class AdaptationConfig:
     max_active: int = 8
 
 
+def pad_ids(alpha_ids, alpha_vals, batch: int, m: int):
+    """Per-robot id / value lists -> (B, m) arrays, ids padded with -1 (values with 0)."""
+    if isinstance(alpha_ids, np.ndarray):
+        return alpha_ids[:, :m].astype(np.int64), np.asarray(alpha_vals, dtype=np.float64)[:, :m]
+    ids = np.full((batch, m), -1, dtype=np.int64)
+    vals = np.zeros((batch, m))
+    for b, (i, v) in enumerate(zip(alpha_ids, alpha_vals)):
+        k = min(len(i), m)
+        ids[b, :k] = np.asarray(i[:k], dtype=np.int64)
+        vals[b, :k] = np.asarray(v[:k], dtype=np.float64)
+    return ids, vals
+
+
 class SecantAdapter:
-    """Per-robot secant Jacobians with EMA, batched least squares, projected updates and port."""
+    """Per-robot secant Jacobians with EMA, batched least squares, projected updates and port.
+
+    Everything is a (B, ...) array: the columns of the base weights (beta, lambda, mu) in
+    ``J_base`` (B, 3, 3), the alpha columns in ``J_alpha`` (B, n_ids, 3) indexed by obstacle id
+    (grown on demand, new ids start from the prior), and the previous zeta as base values plus the
+    (id, alpha) pairs of the previous active set.
+    """
 
     def __init__(self, batch: int, config: AdaptationConfig = AdaptationConfig()):
         self.cfg = config
         self.batch = batch
         m = config.max_active
         self.J_base = np.repeat(PRIOR_BASE[None], batch, 0)             # (B, 3, 3)
-        self.J_alpha = [dict() for _ in range(batch)]                     # obstacle id -> (3,)
+        self.J_alpha = np.repeat(np.repeat(PRIOR_ALPHA[None, None], 64, 1), batch, 0)   # (B, n_ids, 3)
         self.P = np.repeat(np.array([[0.0], [0.0], [-config.kappa_v]])[None], batch, 0)  # (B, 3, 1)
         self.prev_y = np.full((batch, 3), np.nan)
-        self.prev_zeta = [None] * batch   # dict of name/id -> value
+        self.prev_valid = np.zeros(batch, dtype=bool)   # robot has a previous zeta
+        self.prev_base = np.zeros((batch, 3))           # previous beta, lambda, mu
+        self.prev_ids = np.full((batch, m), -1, dtype=np.int64)
+        self.prev_vals = np.zeros((batch, m))
         self.prev_u = np.zeros(batch)
         self.prev_dist = np.full(batch, np.nan)
         self.m = m
+
+    def _grow(self, max_id: int):
+        n = self.J_alpha.shape[1]
+        if max_id < n:
+            return
+        extra = max(n, max_id + 1 - n)
+        self.J_alpha = np.concatenate([self.J_alpha, np.broadcast_to(PRIOR_ALPHA, (self.batch, extra, 3))], axis=1)
 
     def targets(self, clr, dist, speed, m_target=None):
         """dy_des = y* - y with the one-sided clearance and progress-shortfall targets.
@@ -91,60 +120,65 @@ class SecantAdapter:
         dy[:, 2] = -want + speed
         return dy
 
-    def step(self, active_mask, clr, dist, speed, beta, lam, mu, alpha_ids: list, alpha_vals: list, m_target=None):
+    def step(self, active_mask, clr, dist, speed, beta, lam, mu, alpha_ids, alpha_vals, m_target=None):
         """One adaptation step for the robots in ``active_mask``.
 
-        ``alpha_ids[b]`` / ``alpha_vals[b]``: ids and current alpha of robot b's active set I_t.
-        Returns new (beta, lam, mu, alpha_vals, port, residual) arrays / lists.
+        ``alpha_ids`` / ``alpha_vals``: ids and current alpha of each robot's active set I_t, as
+        (B, M) arrays (ids padded with -1) or per-robot lists. Returns new (beta, lam, mu, alpha
+        (B, M), port, residual, dy_des) arrays; inactive robots keep their values.
         """
         c = self.cfg
         B, M = self.batch, self.m
+        active_mask = np.asarray(active_mask, dtype=bool)
+        ids, vals = pad_ids(alpha_ids, alpha_vals, B, M)
+        valid = (ids >= 0) & active_mask[:, None]
+        if ids.size:
+            self._grow(int(ids.max()))
         y = np.column_stack([-clr, dist, -speed])
         dy_des = self.targets(clr, dist, speed, m_target)
+        base = np.column_stack([beta, lam, mu]).astype(np.float64)
+
+        # secant update of the columns whose parameter moved (eqs. 75-76): base always, an alpha
+        # when its obstacle was in the previous active set too
+        match = (ids[:, :, None] == self.prev_ids[:, None, :]) & valid[:, :, None]
+        has_prev = match.any(axis=2)
+        prev_alpha = np.sum(match * self.prev_vals[:, None, :], axis=2)
+        dz_base = base - self.prev_base
+        dz_alpha = np.where(has_prev, vals - prev_alpha, 0.0)
+        nz = np.sum(dz_base ** 2, axis=1) + np.sum(dz_alpha ** 2, axis=1)
+        upd = active_mask & self.prev_valid & np.all(np.isfinite(self.prev_y), axis=1) & (nz > 1e-12)
+        if upd.any():
+            dyv = np.where(upd[:, None], y - self.prev_y, 0.0)
+            scale = 1.0 / (nz + c.eps)
+            col = dyv[:, :, None] * (dz_base * scale[:, None])[:, None, :]           # (B, 3, 3)
+            self.J_base = np.where(upd[:, None, None], c.rho * self.J_base + (1 - c.rho) * col, self.J_base)
+            sel = has_prev & upd[:, None]
+            if sel.any():
+                bb, ss = np.nonzero(sel)
+                ii = ids[bb, ss]
+                acol = dyv[bb] * (dz_alpha[bb, ss] * scale[bb])[:, None]
+                self.J_alpha[bb, ii] = c.rho * self.J_alpha[bb, ii] + (1 - c.rho) * acol
+        self.prev_valid |= active_mask
+        self.prev_base = np.where(active_mask[:, None], base, self.prev_base)
+        self.prev_ids = np.where(active_mask[:, None], np.where(valid, ids, -1), self.prev_ids)
+        self.prev_vals = np.where(active_mask[:, None], vals, self.prev_vals)
+
+        # J (B, 3, 3 + M): columns beta, lambda, alpha slots, mu; zeta, step sizes and boxes alike
         P = 3 + M
         J = np.zeros((B, 3, P))
+        J[:, :, 0], J[:, :, 1], J[:, :, 2 + M] = self.J_base[:, :, 0], self.J_base[:, :, 1], self.J_base[:, :, 2]
+        J[:, :, 2:2 + M] = np.where(valid[:, None, :],
+                                    np.take_along_axis(self.J_alpha, np.maximum(ids, 0)[:, :, None], axis=1)
+                                    .transpose(0, 2, 1), 0.0)
         zeta = np.zeros((B, P))
+        zeta[:, 0], zeta[:, 1], zeta[:, 2 + M] = base[:, 0], base[:, 1], base[:, 2]
+        zeta[:, 2:2 + M] = np.where(valid, vals, 0.0)
         mask = np.zeros((B, P), dtype=bool)
-        kappa = np.zeros((B, P))
-        lo = np.zeros((B, P))
-        hi = np.zeros((B, P))
-        for b in range(B):
-            if not active_mask[b]:
-                continue
-            ids = list(alpha_ids[b])[:M]
-            vals = np.asarray(alpha_vals[b], dtype=np.float64)[:M]
-            cur = {"beta": beta[b], "lam": lam[b], "mu": mu[b], **{("a", i): v for i, v in zip(ids, vals)}}
-            prev = self.prev_zeta[b]
-            if prev is not None and np.all(np.isfinite(self.prev_y[b])):
-                keys = [k for k in cur if k in prev]
-                dz = np.array([cur[k] - prev[k] for k in keys])
-                nz = float(dz @ dz)
-                if nz > 1e-12:
-                    dyv = y[b] - self.prev_y[b]
-                    for k, d in zip(keys, dz):
-                        col = dyv * d / (nz + c.eps)
-                        if k == "beta":
-                            self.J_base[b, :, 0] = c.rho * self.J_base[b, :, 0] + (1 - c.rho) * col
-                        elif k == "lam":
-                            self.J_base[b, :, 1] = c.rho * self.J_base[b, :, 1] + (1 - c.rho) * col
-                        elif k == "mu":
-                            self.J_base[b, :, 2] = c.rho * self.J_base[b, :, 2] + (1 - c.rho) * col
-                        else:
-                            old = self.J_alpha[b].get(k[1], PRIOR_ALPHA)
-                            self.J_alpha[b][k[1]] = c.rho * old + (1 - c.rho) * col
-            self.prev_zeta[b] = cur
-            J[b, :, 0], J[b, :, 1], J[b, :, 2 + M] = self.J_base[b, :, 0], self.J_base[b, :, 1], self.J_base[b, :, 2]
-            zeta[b, 0], zeta[b, 1], zeta[b, 2 + M] = beta[b], lam[b], mu[b]
-            mask[b, [0, 1, 2 + M]] = True
-            kappa[b, [0, 1, 2 + M]] = [c.kappa_beta, c.kappa_lambda, c.kappa_mu]
-            lo[b, [0, 1, 2 + M]] = [c.beta_box[0], c.lambda_box[0], c.mu_box[0]]
-            hi[b, [0, 1, 2 + M]] = [c.beta_box[1], c.lambda_box[1], c.mu_box[1]]
-            for s, (i, v) in enumerate(zip(ids, vals)):
-                J[b, :, 2 + s] = self.J_alpha[b].setdefault(i, PRIOR_ALPHA.copy())
-                zeta[b, 2 + s] = v
-                mask[b, 2 + s] = True
-                kappa[b, 2 + s] = c.kappa_alpha
-                lo[b, 2 + s], hi[b, 2 + s] = c.alpha_box
+        mask[:, [0, 1, 2 + M]] = active_mask[:, None]
+        mask[:, 2:2 + M] = valid
+        kappa = np.array([c.kappa_beta, c.kappa_lambda] + [c.kappa_alpha] * M + [c.kappa_mu])
+        lo = np.array([c.beta_box[0], c.lambda_box[0]] + [c.alpha_box[0]] * M + [c.mu_box[0]])
+        hi = np.array([c.beta_box[1], c.lambda_box[1]] + [c.alpha_box[1]] * M + [c.mu_box[1]])
         # batched Tikhonov least squares (masked columns are zero and stay zero)
         J = J * mask[:, None, :]
         A = np.einsum("bij,bik->bjk", J, J) + c.lambda_zeta * np.eye(P)[None]
@@ -167,11 +201,9 @@ class SecantAdapter:
         self.prev_u = np.where(active_mask, u, self.prev_u)
         self.prev_y = np.where(active_mask[:, None], y, self.prev_y)
         self.prev_dist = np.where(active_mask, dist, self.prev_dist)
-        out_alpha = [new[b, 2:2 + min(len(alpha_ids[b]), M)] if active_mask[b]
-                     else np.asarray(alpha_vals[b], dtype=np.float64) for b in range(B)]
-        keep = ~np.asarray(active_mask, dtype=bool)
+        out_alpha = np.where(active_mask[:, None], new[:, 2:2 + M], vals)
+        keep = ~active_mask
         beta_new = np.where(keep, beta, new[:, 0])
         lam_new = np.where(keep, lam, new[:, 1])
         mu_new = np.where(keep, mu, new[:, 2 + M])
         return beta_new, lam_new, mu_new, out_alpha, u, residual, dy_des
-

@@ -96,6 +96,54 @@ def _raster_with_walls(scene: Scene, cells: np.ndarray | None):
     return g, o, occ.resolution
 
 
+LOG_INT_FIELDS = ("t", "stage", "n_known", "n_active")
+LOG_OPTIONAL_FIELDS = ("alpha_mean", "hamiltonian")   # None where there is no value (NaN / not computed)
+
+
+class StepLog:
+    """The per-step log of B episodes, kept as one (B, ...) row per field and step (the Python
+    loop runs over fields, not robots); :meth:`episode` cuts out one robot's log as plain lists."""
+
+    FIELDS = ("t", "center", "theta", "scale", "stage", "window", "beta", "lam", "mu", "port", "alpha_mean", "y",
+              "residual", "clearance_sensed", "clearance_true", "speed", "f_goal", "f_barrier", "hamiltonian",
+              "n_known", "n_active", "frame_speed")
+
+    def __init__(self, batch: int):
+        self.batch = batch
+        self.masks = []
+        self.rows = {k: [] for k in self.FIELDS}
+        self._stacked = None
+
+    def append(self, mask, **values):
+        """One step's values ((B, ...) arrays, a scalar for all, or None) for the robots in ``mask``."""
+        self.masks.append(np.array(mask, dtype=bool))
+        for k in self.FIELDS:
+            v = values[k]
+            if v is None:
+                v = np.full(self.batch, np.nan)
+            elif np.isscalar(v):
+                v = np.full(self.batch, v)
+            self.rows[k].append(np.array(v, dtype=np.float64))
+
+    def episode(self, b: int) -> dict:
+        if not self.masks:
+            return {k: [] for k in self.FIELDS}
+        if self._stacked is None or len(self._stacked["_mask"]) != len(self.masks):
+            self._stacked = {k: np.stack(v) for k, v in self.rows.items()}
+            self._stacked["_mask"] = np.stack(self.masks)
+        keep = self._stacked["_mask"][:, b]
+        out = {}
+        for k in self.FIELDS:
+            col = self._stacked[k][keep, b]
+            if k in LOG_INT_FIELDS:
+                out[k] = col.astype(np.int64).tolist()
+            elif k in LOG_OPTIONAL_FIELDS:
+                out[k] = [float(x) if np.isfinite(x) else None for x in col]
+            else:
+                out[k] = col.tolist()
+        return out
+
+
 class Navigator:
     """B episodes of Algorithm 3 in lockstep. Every scene must use the same robot parameters."""
 
@@ -141,9 +189,14 @@ class Navigator:
         self.stages = [StageManager(bm, s.goal, robot.rest_radius, robot.r_min, cfg.stage)
                        for bm, s in zip(self.beliefs, scenes)]
         self.adapter = SecantAdapter(B, cfg.adaptation)
-        self.alpha_of = [dict() for _ in range(B)]
-        self.slot_ids = [[] for _ in range(B)]
-        self.active_ids = [[] for _ in range(B)]
+        # alpha of every known obstacle (NaN until the meta-policy proposes it), by obstacle id
+        self.alpha_val = np.full((B, 64), np.nan)
+        # physics slots: obstacle ids (-1 = empty) and circles; the active set I_t (ids, -1 padded)
+        self.slot_ids = np.full((B, N), -1, dtype=np.int64)
+        self.slot_circles = np.zeros((B, N, 3))
+        self.active_ids = np.full((B, cfg.adaptation.max_active), -1, dtype=np.int64)
+        self.stage_index = np.zeros(B, dtype=np.int64)
+        self.n_known = np.zeros(B, dtype=np.int64)
         # beta, lambda, mu, port: set from the meta-policy at every stage start (the first at t = 0)
         self.beta, self.lam, self.mu, self.port = np.zeros(B), np.zeros(B), np.zeros(B), np.zeros(B)
         self.window = np.zeros((B, 3))   # centre x, y and half-size
@@ -171,16 +224,32 @@ class Navigator:
         if len(ids) > self.cfg.max_obstacles:
             d = np.linalg.norm(bm.known[ids, :2] - center, axis=1) - bm.known[ids, 2]
             ids = ids[np.argsort(d)[: self.cfg.max_obstacles]]
-        self.slot_ids[b] = [int(i) for i in ids]
-        new = [i for i in self.slot_ids[b] if i not in self.alpha_of[b]]
-        if new:
+        ids = np.asarray(ids, dtype=np.int64)
+        self.slot_ids[b] = -1
+        self.slot_ids[b, : len(ids)] = ids
+        self.slot_circles[b] = 0.0
+        circles = bm.known[ids] if len(ids) else np.zeros((0, 3))
+        self.slot_circles[b, : len(ids)] = circles
+        if len(bm.known) > self.alpha_val.shape[1]:
+            grow = max(self.alpha_val.shape[1], len(bm.known) - self.alpha_val.shape[1])
+            self.alpha_val = np.concatenate([self.alpha_val, np.full((self.B, grow), np.nan)], axis=1)
+        new = ids[np.isnan(self.alpha_val[b, ids])]
+        if len(new):
             st = self.sim.state
             tok = build_tokens(center, st.p_center.numpy()[b] / self.robot.mass_center, float(st.scale.numpy()[b]),
                                0.0, self.controls.goal.numpy()[b], bm.known[new])
             prop = self.meta.propose(tok)
-            for i, a in zip(new, prop.alpha):
-                self.alpha_of[b][i] = float(a)
-        return bm.known[ids] if len(ids) else np.zeros((0, 3))
+            self.alpha_val[b, new] = np.asarray(prop.alpha, dtype=np.float64)[: len(new)]
+        return circles
+
+    def slot_list(self, b: int) -> list:
+        """Obstacle ids in robot b's physics slots."""
+        ids = self.slot_ids[b]
+        return ids[ids >= 0].tolist()
+
+    def alpha_of(self, b: int, ids) -> np.ndarray:
+        """Current alpha of robot b's obstacles ``ids``."""
+        return self.alpha_val[b, np.asarray(ids, dtype=np.int64)]
 
     def _write_world(self, circles_per_robot, world: ph.RingWorld):
         N = self.cfg.max_obstacles
@@ -197,10 +266,8 @@ class Navigator:
         return padded  # (B, N, 3); padding has radius -1 (never "inside")
 
     def _write_alpha(self):
-        a = np.full((self.B, self.cfg.max_obstacles), 1.5)
-        for b in range(self.B):
-            for k, i in enumerate(self.slot_ids[b]):
-                a[b, k] = self.alpha_of[b][i]
+        ids = self.slot_ids
+        a = np.where(ids >= 0, np.take_along_axis(self.alpha_val, np.maximum(ids, 0), axis=1), 1.5)
         self.controls.alpha.assign(a)
 
     def _truth_circles(self, b, center, radius):
@@ -231,10 +298,7 @@ class Navigator:
         done = np.zeros(B, dtype=bool)
         termination = [None] * B
         end_step = np.zeros(B, dtype=int)
-        logs = [dict(t=[], center=[], theta=[], scale=[], stage=[], window=[], beta=[], lam=[], mu=[], port=[],
-                     alpha_mean=[], y=[], residual=[], clearance_sensed=[], clearance_true=[], speed=[],
-                     f_goal=[], f_barrier=[], hamiltonian=[], n_known=[], n_active=[], frame_speed=[])
-                for _ in range(B)]
+        log = StepLog(B)
         rings = [[] for _ in range(B)]
         history = np.zeros((cfg.stuck_window + 1, B, 2))
         frame_v = np.zeros((B, 2))
@@ -281,6 +345,7 @@ class Navigator:
                     truth.append(self._truth_circles(b, center[b], extent[b] + 2.0))
                 self._write_world(phys, self.world)
                 self._truth_np = self._write_world(truth, self.truth)
+                self.n_known = np.array([len(bm.known) for bm in self.beliefs], dtype=np.int64)
                 self._write_alpha()
             tm["sensing"] += time.perf_counter() - t0
 
@@ -292,9 +357,11 @@ class Navigator:
                 stage, changed = self.stages[b].update(center[b], allow_replan=(t % cfg.T_f == 0))
                 if changed or t % cfg.T_f == 0:  # the waypoint moves 0.6 m ahead; refresh it every T_f
                     goals[b] = self.stages[b].waypoint(center[b], cfg.stage.lookahead)
+                self.stage_index[b] = stage.index
                 if stage.index != prev:
+                    slots = self.slot_list(b)
                     tok = build_tokens(center[b], st.p_center.numpy()[b] / self.robot.mass_center, scale[b], 0.0,
-                                       stage.exit, self.beliefs[b].known[self.slot_ids[b]] if self.slot_ids[b] else np.zeros((0, 3)))
+                                       stage.exit, self.beliefs[b].known[slots] if slots else np.zeros((0, 3)))
                     prop = self.meta.propose(tok)
                     self.beta[b], self.lam[b], self.mu[b], self.port[b] = prop.beta, prop.lam, prop.mu, prop.port
             self.controls.goal.assign(goals)
@@ -344,20 +411,18 @@ class Navigator:
             residual = np.zeros((B, 3))
             dy = np.zeros((B, 3))
             if cfg.adapt:
-                ids, vals = [], []
-                for b in range(B):
-                    slots = self.slot_ids[b]
-                    if slots:
-                        kc = self.beliefs[b].known[slots]
-                        d = np.linalg.norm(kc[:, :2] - new_center[b], axis=1) - kc[:, 2]
-                        order = np.argsort(d)
-                        ext = self._ring_extent(new_scale[b])
-                        cand = [slots[i] for i in order if d[i] - ext <= cfg.dhat]
-                    else:
-                        cand = []
-                    self.active_ids[b] = cand[: cfg.adaptation.max_active]
-                    ids.append(self.active_ids[b])
-                    vals.append([self.alpha_of[b][i] for i in self.active_ids[b]])
+                # active set I_t: slot obstacles within d_hat of the ring, nearest first
+                sc = self.slot_circles
+                gap = (np.linalg.norm(sc[:, :, :2] - new_center[:, None, :], axis=2) - sc[:, :, 2]
+                       - self._ring_extent(new_scale)[:, None])
+                gap = np.where((self.slot_ids >= 0) & (gap <= cfg.dhat), gap, np.inf)
+                order = np.argsort(gap, axis=1, kind="stable")[:, : cfg.adaptation.max_active]
+                near = np.isfinite(np.take_along_axis(gap, order, axis=1))
+                ids = np.where(near, np.take_along_axis(self.slot_ids, order, axis=1), -1)
+                if ids.shape[1] < cfg.adaptation.max_active:
+                    ids = np.pad(ids, ((0, 0), (0, cfg.adaptation.max_active - ids.shape[1])), constant_values=-1)
+                self.active_ids = ids
+                vals = np.where(ids >= 0, np.take_along_axis(self.alpha_val, np.maximum(ids, 0), axis=1), 0.0)
                 r_small = self.robot.s_min * self.extent0
                 m_target = np.array([max(cfg.adaptation.m_floor, self.stages[b].free_clearance(new_center[b]) - r_small)
                                      for b in range(B)])
@@ -367,10 +432,8 @@ class Navigator:
                     np.where(active, mu, self.mu)
                 if cfg.port:
                     self.port = np.where(active, u, self.port)
-                for b in range(B):
-                    if active[b]:
-                        for i, a in zip(ids[b], alpha_new[b]):
-                            self.alpha_of[b][i] = float(a)
+                bb, ss = np.nonzero((ids >= 0) & active[:, None])
+                self.alpha_val[bb, ids[bb, ss]] = alpha_new[bb, ss]
                 self._write_alpha()
             tm["adaptation"] += time.perf_counter() - t0
 
@@ -381,63 +444,40 @@ class Navigator:
             history = np.roll(history, 1, axis=0)
             history[0] = new_center
             moved = np.linalg.norm(history[0] - history[cfg.stuck_window], axis=1)
-            for b in np.nonzero(active)[0]:
-                reason = None
-                if numerical[b]:
-                    reason = "numerical"
-                elif clear_true[b] < 0 or center_inside[b]:
-                    reason = "collision"  # a boundary sample inside, or the ring wrapped around an obstacle
-                elif dist[b] < cfg.goal_tolerance:
-                    reason = "success"
-                elif t > cfg.stuck_window and moved[b] < cfg.stuck_distance:
-                    reason = "stuck"
-                elif t >= self.t_max:
-                    reason = "timeout"
-                if reason:
-                    done[b] = True
-                    termination[b] = reason
-                    end_step[b] = t
+            reasons = np.select(
+                [numerical, (clear_true < 0) | center_inside, dist < cfg.goal_tolerance,
+                 (t > cfg.stuck_window) & (moved < cfg.stuck_distance), np.full(B, t >= self.t_max)],
+                ["numerical", "collision", "success", "stuck", "timeout"], default="")
+            ending = active & (reasons != "")
+            for b in np.nonzero(ending)[0]:
+                termination[b] = str(reasons[b])
+                end_step[b] = t
+            done |= ending
             log_now = (t - 1) % cfg.log_every == 0
             energy = ph.energies(model, self.world, st, self.controls)["hamiltonian"] if (t - 1) % cfg.energy_log_every == 0 else None
-            if (t - 1) % cfg.ring_log_every == 0 or done.any():
+            ring_now = (t - 1) % cfg.ring_log_every == 0
+            if ring_now or ending.any():
                 outline = ph.batch_ring_samples(model, st)
-            fsc = self.sim.scratch.f_center.numpy()
-            theta_now = st.theta.numpy()
-            e_goal = goals - center
-            r_goal = np.maximum(np.linalg.norm(e_goal, axis=1), 1e-12)
-            hub = self.robot.goal_huber
-            f_goal = self.beta[:, None] * e_goal * np.where((hub <= 0) | (r_goal <= hub), 2.0, 2.0 * hub / r_goal)[:, None]
-            for b in range(B):
-                if not active[b]:
-                    continue
-                if log_now or done[b]:
-                    L = logs[b]
-                    fg = f_goal[b]
-                    L["t"].append(t)
-                    L["center"].append(new_center[b].tolist())
-                    L["theta"].append(float(theta_now[b]))
-                    L["scale"].append(float(new_scale[b]))
-                    L["stage"].append(int(self.stages[b].stage.index))
-                    L["window"].append(self.window[b].tolist())
-                    L["beta"].append(float(self.beta[b]))
-                    L["lam"].append(float(self.lam[b]))
-                    L["mu"].append(float(self.mu[b]))
-                    L["port"].append(float(self.port[b]))
-                    act = [self.alpha_of[b][i] for i in self.active_ids[b]]
-                    L["alpha_mean"].append(float(np.mean(act)) if act else None)
-                    L["y"].append([-float(clr[b]), float(dist[b]), -float(speed[b])])
-                    L["residual"].append(residual[b].tolist())
-                    L["clearance_sensed"].append(float(clear_sensed[b]))
-                    L["clearance_true"].append(float(clear_true[b]))
-                    L["speed"].append(float(speed[b]))
-                    L["frame_speed"].append(float(np.linalg.norm(frame_v[b])))  # QoI_f of the last frame query
-                    L["f_goal"].append(float(np.linalg.norm(fg)))
-                    L["f_barrier"].append(float(np.linalg.norm(fsc[b] - fg)))
-                    L["hamiltonian"].append(float(energy[b]) if energy is not None else None)
-                    L["n_known"].append(int(len(self.beliefs[b].known)))
-                    L["n_active"].append(len(self.active_ids[b]))
-                if (t - 1) % cfg.ring_log_every == 0 or done[b]:
+                for b in np.nonzero(active & (ring_now | ending))[0]:
                     rings[b].append({"t": t, "points": outline[b].tolist()})
+            record = active & (log_now | ending)
+            if record.any():
+                e_goal = goals - center
+                r_goal = np.maximum(np.linalg.norm(e_goal, axis=1), 1e-12)
+                hub = self.robot.goal_huber
+                f_goal = self.beta[:, None] * e_goal * np.where((hub <= 0) | (r_goal <= hub), 2.0, 2.0 * hub / r_goal)[:, None]
+                act = self.active_ids >= 0
+                n_act = act.sum(axis=1)
+                act_vals = np.take_along_axis(self.alpha_val, np.maximum(self.active_ids, 0), axis=1)
+                alpha_mean = np.where(n_act > 0, np.sum(np.where(act, act_vals, 0.0), axis=1) / np.maximum(n_act, 1), np.nan)
+                log.append(record, t=t, center=new_center, theta=st.theta.numpy(), scale=new_scale,
+                           stage=self.stage_index, window=self.window, beta=self.beta, lam=self.lam, mu=self.mu,
+                           port=self.port, alpha_mean=alpha_mean, y=np.column_stack([-clr, dist, -speed]),
+                           residual=residual, clearance_sensed=clear_sensed, clearance_true=clear_true, speed=speed,
+                           f_goal=np.linalg.norm(f_goal, axis=1),
+                           f_barrier=np.linalg.norm(self.sim.scratch.f_center.numpy() - f_goal, axis=1),
+                           hamiltonian=energy, n_known=self.n_known, n_active=n_act,
+                           frame_speed=np.linalg.norm(frame_v, axis=1))  # QoI_f of the last frame query
             tm["bookkeeping"] += time.perf_counter() - t0
             if on_step is not None:
                 on_step(t, self, active)
@@ -446,7 +486,7 @@ class Navigator:
         for b in range(B):
             if termination[b] is None:
                 termination[b], end_step[b] = "timeout", t
-        return [self._episode(b, termination[b], int(end_step[b]), logs[b], rings[b]) for b in range(B)]
+        return [self._episode(b, termination[b], int(end_step[b]), log.episode(b), rings[b]) for b in range(B)]
 
     def _episode(self, b, termination, steps, log, rings) -> dict:
         scene = self.scenes[b]

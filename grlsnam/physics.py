@@ -429,10 +429,7 @@ class RingRollout:
 
     def run(self):
         for s in self.scratch:
-            s.zero()
-        for st in self.states[1:]:
-            for a in st.arrays:
-                a.zero_()
+            s.zero()  # the states need no zeroing: every step writes all of its output state
         self.numerical.zero_()
         if self.tape is not None:
             self.tape.reset()

@@ -6,13 +6,14 @@ with a cost that prefers roomy passages (1 + w (r_rest/c - 1)_+^2). The stage fr
 L x W rectangle (default 2.6 x 2.0 m) from the stage start along the path's heading; the exit is
 the path point at arc length L - overlap/2 (so it lies in the overlap with the next frame),
 and the frame is oriented from the stage start towards it. The stage advances when the robot is within ``advance`` of the
-exit; it re-plans when newly sensed obstacles lie near the planned path (within r_rest + margin +
-W/2: they can block the exit or change the passage cost; additions farther away change nothing). The last stage's
-exit is the goal. It reads nothing but the :class:`~grlsnam.sensing.BeliefMap`.
+exit; it re-plans when newly sensed obstacles lie near the planned path (within r_rest + margin
+plus a cell diagonal: only there can they block the path or change its cost; an addition farther
+away leaves the plan optimal). The last stage's exit is the goal. It reads nothing but the :class:`~grlsnam.sensing.BeliefMap`.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -169,7 +170,11 @@ class StageManager:
         if not adds:
             return False
         new = np.vstack(adds)
-        reach = self.rest_radius + self.cfg.margin + 0.5 * self.cfg.width
+        # a cell's passage cost and feasibility depend on its clearance only below r_rest (the
+        # cost is 1 from there on, and both feasibility thresholds are smaller): additions farther
+        # than that from every path cell (plus a cell diagonal for the raster) leave the path's
+        # cost unchanged and can only make other paths dearer, so the plan stays optimal
+        reach = self.rest_radius + self.cfg.margin + np.sqrt(2.0) * self.cfg.resolution
         d = np.linalg.norm(st.path[None, :, :] - new[:, None, :2], axis=2).min(axis=1) - new[:, 2]
         return bool(np.any(d < reach))
 
@@ -179,7 +184,8 @@ class StageManager:
             return np.inf
         occ = self._occ
         h, w = self._clear.shape
-        ix, iy = np.clip(np.floor((np.asarray(position) - occ.origin) / occ.resolution).astype(int), 0, [w - 1, h - 1])
+        ix = min(max(int(math.floor((float(position[0]) - occ.origin[0]) / occ.resolution)), 0), w - 1)
+        iy = min(max(int(math.floor((float(position[1]) - occ.origin[1]) / occ.resolution)), 0), h - 1)
         return float(self._clear[iy, ix])
 
     def _start(self, index: int, position: np.ndarray) -> Stage:

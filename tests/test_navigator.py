@@ -231,3 +231,32 @@ def test_noisy_estimates_refine_and_false_positives_avoid_the_robot():
     spurious = fp.known[np.array(fp.known_ids) == -1]
     assert len(spurious) > 20
     assert np.all(np.linalg.norm(spurious[:, :2] - [1.0, 1.0], axis=1) > 0.35 + spurious[:, 2])
+
+
+def test_vectorised_secant_adapter_matches_the_per_robot_loop():
+    """The batched adapter reproduces the per-robot loop reference step by step: active sets that
+    change (ids enter and leave), robots that finish, and new obstacle ids beyond the initial table."""
+    from tests.secant_reference import LoopSecantAdapter
+
+    rng = np.random.default_rng(5)
+    B, cfg = 6, AdaptationConfig()
+    fast, ref = SecantAdapter(B, cfg), LoopSecantAdapter(B, cfg)
+    beta, lam, mu = np.full(B, 2.0), np.ones(B), np.full(B, 0.1)
+    alpha = {}
+    active = np.ones(B, dtype=bool)
+    for t in range(40):
+        if t == 25:
+            active[[1, 4]] = False
+        ids = [sorted(rng.choice(200, size=rng.integers(0, 9), replace=False).tolist()) if t % 3 else
+               list(range(b, b + 3)) for b in range(B)]
+        vals = [[alpha.setdefault((b, i), 1.5) for i in ids[b]] for b in range(B)]
+        clr, dist, speed = rng.uniform(0.0, 0.4, B), rng.uniform(0.5, 3.0, B), rng.uniform(0.0, 0.6, B)
+        out_f = fast.step(active, clr, dist, speed, beta, lam, mu, ids, vals)
+        out_r = ref.step(active, clr, dist, speed, beta, lam, mu, ids, vals)
+        for k in (0, 1, 2, 4, 5, 6):
+            np.testing.assert_allclose(out_f[k], out_r[k], rtol=1e-7, atol=1e-9)
+        for b in range(B):
+            np.testing.assert_allclose(out_f[3][b][: len(ids[b])], out_r[3][b], rtol=1e-7, atol=1e-9)
+            for i, a in zip(ids[b], out_f[3][b]):
+                alpha[(b, i)] = float(a)
+        beta, lam, mu = out_f[0], out_f[1], out_f[2]

@@ -46,12 +46,12 @@ class _Recorder:
         st = nav.sim.state.numpy()
         goals = nav.controls.goal.numpy()
         for b in np.nonzero(active)[0]:
-            ids = nav.slot_ids[b]
+            ids = nav.slot_list(b)
             circles = nav.beliefs[b].known[ids] if ids else np.zeros((0, 3))
             self.frames[b].append({
                 "state": {k: st[k][b].astype(np.float64) for k in STATE_KEYS},
                 "beta": float(nav.beta[b]), "lam": float(nav.lam[b]), "mu": float(nav.mu[b]),
-                "port": float(nav.port[b]), "alpha": np.array([nav.alpha_of[b][i] for i in ids]),
+                "port": float(nav.port[b]), "alpha": nav.alpha_of(b, ids),
                 "ids": list(ids), "circles": circles.copy(), "goal": goals[b].astype(np.float64),
             })
 

@@ -1,0 +1,125 @@
+"""Reference implementation of the secant adaptation (paper eqs. 73-87) as a plain per-robot loop."""
+
+import numpy as np
+
+from grlsnam.adaptation import PRIOR_ALPHA, PRIOR_BASE, AdaptationConfig
+
+
+class LoopSecantAdapter:
+    """The first, per-robot-loop implementation (dicts keyed by obstacle id), kept as the test's
+    reference for the vectorised :class:`grlsnam.adaptation.SecantAdapter`."""
+
+    def __init__(self, batch: int, config: AdaptationConfig = AdaptationConfig()):
+        self.cfg = config
+        self.batch = batch
+        m = config.max_active
+        self.J_base = np.repeat(PRIOR_BASE[None], batch, 0)             # (B, 3, 3)
+        self.J_alpha = [dict() for _ in range(batch)]                     # obstacle id -> (3,)
+        self.P = np.repeat(np.array([[0.0], [0.0], [-config.kappa_v]])[None], batch, 0)  # (B, 3, 1)
+        self.prev_y = np.full((batch, 3), np.nan)
+        self.prev_zeta = [None] * batch   # dict of name/id -> value
+        self.prev_u = np.zeros(batch)
+        self.prev_dist = np.full(batch, np.nan)
+        self.m = m
+
+    def targets(self, clr, dist, speed, m_target=None):
+        """dy_des = y* - y with the one-sided clearance and progress-shortfall targets.
+
+        ``m_target`` (per robot, <= m_safe) caps the clearance target at what the sensed passage
+        allows: inside a gap narrower than the ring plus 2 m_safe the full margin is unattainable.
+        """
+        c = self.cfg
+        dy = np.zeros((len(clr), 3))
+        m = np.full(len(clr), c.m_safe) if m_target is None else np.minimum(m_target, c.m_safe)
+        dy[:, 0] = np.minimum(clr - m, 0.0)
+        progress = np.where(np.isfinite(self.prev_dist), self.prev_dist - dist, c.eps_prog)
+        dy[:, 1] = -np.maximum(c.eps_prog - progress, 0.0)
+        want = np.where(clr >= m, np.maximum(speed, c.v_min), speed)
+        want = np.minimum(want, c.v_max)
+        dy[:, 2] = -want + speed
+        return dy
+
+    def step(self, active_mask, clr, dist, speed, beta, lam, mu, alpha_ids: list, alpha_vals: list, m_target=None):
+        """One adaptation step for the robots in ``active_mask``.
+
+        ``alpha_ids[b]`` / ``alpha_vals[b]``: ids and current alpha of robot b's active set I_t.
+        Returns new (beta, lam, mu, alpha_vals, port, residual) arrays / lists.
+        """
+        c = self.cfg
+        B, M = self.batch, self.m
+        y = np.column_stack([-clr, dist, -speed])
+        dy_des = self.targets(clr, dist, speed, m_target)
+        P = 3 + M
+        J = np.zeros((B, 3, P))
+        zeta = np.zeros((B, P))
+        mask = np.zeros((B, P), dtype=bool)
+        kappa = np.zeros((B, P))
+        lo = np.zeros((B, P))
+        hi = np.zeros((B, P))
+        for b in range(B):
+            if not active_mask[b]:
+                continue
+            ids = list(alpha_ids[b])[:M]
+            vals = np.asarray(alpha_vals[b], dtype=np.float64)[:M]
+            cur = {"beta": beta[b], "lam": lam[b], "mu": mu[b], **{("a", i): v for i, v in zip(ids, vals)}}
+            prev = self.prev_zeta[b]
+            if prev is not None and np.all(np.isfinite(self.prev_y[b])):
+                keys = [k for k in cur if k in prev]
+                dz = np.array([cur[k] - prev[k] for k in keys])
+                nz = float(dz @ dz)
+                if nz > 1e-12:
+                    dyv = y[b] - self.prev_y[b]
+                    for k, d in zip(keys, dz):
+                        col = dyv * d / (nz + c.eps)
+                        if k == "beta":
+                            self.J_base[b, :, 0] = c.rho * self.J_base[b, :, 0] + (1 - c.rho) * col
+                        elif k == "lam":
+                            self.J_base[b, :, 1] = c.rho * self.J_base[b, :, 1] + (1 - c.rho) * col
+                        elif k == "mu":
+                            self.J_base[b, :, 2] = c.rho * self.J_base[b, :, 2] + (1 - c.rho) * col
+                        else:
+                            old = self.J_alpha[b].get(k[1], PRIOR_ALPHA)
+                            self.J_alpha[b][k[1]] = c.rho * old + (1 - c.rho) * col
+            self.prev_zeta[b] = cur
+            J[b, :, 0], J[b, :, 1], J[b, :, 2 + M] = self.J_base[b, :, 0], self.J_base[b, :, 1], self.J_base[b, :, 2]
+            zeta[b, 0], zeta[b, 1], zeta[b, 2 + M] = beta[b], lam[b], mu[b]
+            mask[b, [0, 1, 2 + M]] = True
+            kappa[b, [0, 1, 2 + M]] = [c.kappa_beta, c.kappa_lambda, c.kappa_mu]
+            lo[b, [0, 1, 2 + M]] = [c.beta_box[0], c.lambda_box[0], c.mu_box[0]]
+            hi[b, [0, 1, 2 + M]] = [c.beta_box[1], c.lambda_box[1], c.mu_box[1]]
+            for s, (i, v) in enumerate(zip(ids, vals)):
+                J[b, :, 2 + s] = self.J_alpha[b].setdefault(i, PRIOR_ALPHA.copy())
+                zeta[b, 2 + s] = v
+                mask[b, 2 + s] = True
+                kappa[b, 2 + s] = c.kappa_alpha
+                lo[b, 2 + s], hi[b, 2 + s] = c.alpha_box
+        # batched Tikhonov least squares (masked columns are zero and stay zero)
+        J = J * mask[:, None, :]
+        A = np.einsum("bij,bik->bjk", J, J) + c.lambda_zeta * np.eye(P)[None]
+        rhs = np.einsum("bij,bi->bj", J, dy_des)
+        dz = np.linalg.solve(A, rhs[..., None])[..., 0] * mask
+        new = np.where(mask, np.clip(zeta + kappa * dz, lo, hi), zeta)
+        residual = dy_des - np.einsum("bij,bj->bi", J, dz)
+        # port correction
+        Pm = self.P
+        u = np.einsum("bij,bi->bj", Pm, residual)[:, 0] / (np.einsum("bij,bij->b", Pm, Pm) + c.lambda_u)
+        u = np.clip(u, -c.u_max, c.u_max)
+        if c.secant_port:
+            du = u - self.prev_u
+            ok = (np.abs(du) > 1e-9) & np.all(np.isfinite(self.prev_y), axis=1) & active_mask
+            tilde = (y - np.where(np.isfinite(self.prev_y), self.prev_y, y)) * (du / (du * du + c.eps))[:, None]
+            self.P[ok, :, 0] = c.rho_port * self.P[ok, :, 0] + (1 - c.rho_port) * tilde[ok]
+            # keep the speed sensitivity's sign physical (a push along the exit direction speeds up)
+            self.P[:, 2, 0] = np.minimum(self.P[:, 2, 0], -0.2 * c.kappa_v)
+        u = np.where(active_mask, u, 0.0)
+        self.prev_u = np.where(active_mask, u, self.prev_u)
+        self.prev_y = np.where(active_mask[:, None], y, self.prev_y)
+        self.prev_dist = np.where(active_mask, dist, self.prev_dist)
+        out_alpha = [new[b, 2:2 + min(len(alpha_ids[b]), M)] if active_mask[b]
+                     else np.asarray(alpha_vals[b], dtype=np.float64) for b in range(B)]
+        keep = ~np.asarray(active_mask, dtype=bool)
+        beta_new = np.where(keep, beta, new[:, 0])
+        lam_new = np.where(keep, lam, new[:, 1])
+        mu_new = np.where(keep, mu, new[:, 2 + M])
+        return beta_new, lam_new, mu_new, out_alpha, u, residual, dy_des
+
