@@ -93,14 +93,6 @@ def rotate(theta: Any, v: Any):
 
 
 @wp.func
-def rotate_transpose(theta: Any, v: Any):
-    """R(theta)^T v."""
-    c = wp.cos(theta)
-    s = wp.sin(theta)
-    return wp.vector(c * v[0] + s * v[1], -s * v[0] + c * v[1])
-
-
-@wp.func
 def rotate_cs(c: Any, s: Any, v: Any):
     """R v for R given by c = cos(theta), s = sin(theta) (a kernel computes them once)."""
     return wp.vector(c * v[0] - s * v[1], s * v[0] + c * v[1])

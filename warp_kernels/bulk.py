@@ -13,24 +13,9 @@ import warp as wp
 
 
 @wp.func
-def soft_clearance_term(d: Any, kappa: Any, dclip: Any, dcap: Any):
-    """[exp(-kappa max(d, -d_clip)) - exp(-kappa d_cap)]_+ : one pair's contribution to S."""
-    if d >= dcap:
-        return type(d)(0.0)
-    return wp.exp(-kappa * wp.max(d, -dclip)) - wp.exp(-kappa * dcap)
-
-
-@wp.func
-def soft_clearance_term_grad(d: Any, kappa: Any, dclip: Any, dcap: Any):
-    """d/dd of :func:`soft_clearance_term`."""
-    if d > -dclip and d < dcap:
-        return -kappa * wp.exp(-kappa * d)
-    return type(d)(0.0)
-
-
-@wp.func
 def soft_clearance_term_and_grad(d: Any, kappa: Any, dclip: Any, dcap: Any):
-    """(term, d term / dd) sharing one exponential."""
+    """One pair's contribution to S, [exp(-kappa max(d, -d_clip)) - exp(-kappa d_cap)]_+, and its
+    derivative in d, sharing one exponential."""
     zero = type(d)(0.0)
     if d >= dcap:
         return zero, zero

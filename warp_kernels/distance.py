@@ -24,12 +24,6 @@ def circle_distance(x: Any, c: Any, r: Any):
 
 
 @wp.func
-def circle_signed_distance(x: Any, c: Any, r: Any):
-    """Signed distance alone (no gradient)."""
-    return wp.length(x - c) - r
-
-
-@wp.func
 def raster_distance(sdf: wp.array3d(dtype=Any), rid: int, origin: Any, res: Any, x: Any):
     """Bilinearly interpolated SDF of raster ``rid`` at x, and its gradient.
 
