@@ -265,10 +265,12 @@ class Navigator:
         padded = np.concatenate([c, np.where(np.arange(N)[None, :] < n[:, None], r, -1.0)[..., None]], axis=2)
         return padded  # (B, N, 3); padding has radius -1 (never "inside")
 
+    def _alpha_at(self, ids: np.ndarray, fill: float) -> np.ndarray:
+        """alpha of each robot's obstacle ids (B, M), ``fill`` where the id is -1."""
+        return np.where(ids >= 0, np.take_along_axis(self.alpha_val, np.maximum(ids, 0), axis=1), fill)
+
     def _write_alpha(self):
-        ids = self.slot_ids
-        a = np.where(ids >= 0, np.take_along_axis(self.alpha_val, np.maximum(ids, 0), axis=1), 1.5)
-        self.controls.alpha.assign(a)
+        self.controls.alpha.assign(self._alpha_at(self.slot_ids, 1.5))
 
     def _truth_circles(self, b, center, radius):
         circ = self.scenes[b].obstacles
@@ -422,7 +424,7 @@ class Navigator:
                 if ids.shape[1] < cfg.adaptation.max_active:
                     ids = np.pad(ids, ((0, 0), (0, cfg.adaptation.max_active - ids.shape[1])), constant_values=-1)
                 self.active_ids = ids
-                vals = np.where(ids >= 0, np.take_along_axis(self.alpha_val, np.maximum(ids, 0), axis=1), 0.0)
+                vals = self._alpha_at(ids, 0.0)
                 r_small = self.robot.s_min * self.extent0
                 m_target = np.array([max(cfg.adaptation.m_floor, self.stages[b].free_clearance(new_center[b]) - r_small)
                                      for b in range(B)])
@@ -468,8 +470,8 @@ class Navigator:
                 f_goal = self.beta[:, None] * e_goal * np.where((hub <= 0) | (r_goal <= hub), 2.0, 2.0 * hub / r_goal)[:, None]
                 act = self.active_ids >= 0
                 n_act = act.sum(axis=1)
-                act_vals = np.take_along_axis(self.alpha_val, np.maximum(self.active_ids, 0), axis=1)
-                alpha_mean = np.where(n_act > 0, np.sum(np.where(act, act_vals, 0.0), axis=1) / np.maximum(n_act, 1), np.nan)
+                alpha_mean = np.where(n_act > 0, np.sum(self._alpha_at(self.active_ids, 0.0), axis=1) / np.maximum(n_act, 1),
+                                      np.nan)
                 log.append(record, t=t, center=new_center, theta=st.theta.numpy(), scale=new_scale,
                            stage=self.stage_index, window=self.window, beta=self.beta, lam=self.lam, mu=self.mu,
                            port=self.port, alpha_mean=alpha_mean, y=np.column_stack([-clr, dist, -speed]),
