@@ -9,7 +9,9 @@ For each batch size B (K = 64 samples, N = 16 circles per robot, float32) it tim
   torch: ``create_graph=True`` and ``loss.backward()``), and the same Warp rollout replayed
   from a CPU graph captured with ``wp.ScopedCapture``.
 ``recorded`` is the same step through :class:`grlsnam.physics.RingSimulator` (launches
-recorded once with ``record_cmd``). Times are the best of repeated runs (seconds). Ratios: torch / Warp (>1 means Warp is faster)
+recorded once with ``record_cmd``), and for the rollout the same tape replayed through
+:class:`grlsnam.recorded_tape.RecordedTape` (forward and adjoint launches recorded once; the
+benchmark checks that it gives the tape's gradient bit for bit). Times are the best of repeated runs (seconds). Ratios: torch / Warp (>1 means Warp is faster)
 and backward / forward. All functions of one batch size take turns within every repetition
 (:func:`interleaved_best`), so a drift in the machine's speed hits Warp and torch alike.
 """
@@ -52,12 +54,18 @@ def interleaved_best(fns: dict, repeats: int, block: int = 3) -> dict:
 
 
 def bench_world(model: ph.RingModel, batch: int, n_obs: int, seed: int = 0):
+    """N circles around each robot, their surfaces 0.25-1.1 m outside the resting ring at the
+    origin (the rings start within ~0.15 m of it): most pairs within the barrier's d_hat and the
+    soft clearance's cap, none penetrating at the start (a rollout from inside an obstacle times
+    the barrier's continuation and blows up)."""
     rng = np.random.default_rng(seed)
+    extent = model.params.rest_radius * model.params.shrink
     circles = []
     for _ in range(batch):
         ang = rng.uniform(0, 2 * np.pi, n_obs)
-        dist = rng.uniform(0.55, 1.6, n_obs)
-        circles.append(np.column_stack([dist * np.cos(ang), dist * np.sin(ang), rng.uniform(0.1, 0.3, n_obs)]))
+        r = rng.uniform(0.1, 0.3, n_obs)
+        dist = extent + r + rng.uniform(0.25, 1.1, n_obs)
+        circles.append(np.column_stack([dist * np.cos(ang), dist * np.sin(ang), r]))
     return ph.RingWorld.build(model, circles)
 
 
@@ -109,6 +117,21 @@ def bench_batch(batch: int, n_obs: int = 16, repeats: int = 5, capture: bool = T
 
     warp_fwd_bwd()
     grad_check = roll.initial.center.grad.numpy().copy()
+    if not (np.all(np.isfinite(grad_check)) and np.isfinite(loss.numpy()[0])):
+        raise RuntimeError(f"B={batch}: the benchmark rollout is not finite (loss {loss.numpy()[0]})")
+
+    # the same taped rollout replayed from launches recorded once (forward and adjoint)
+    rec = roll.recorded(zero_first=[loss])
+
+    def warp_recorded_fwd_bwd():
+        rec.forward()
+        rec.zero()
+        rec.backward(loss)
+        wp.synchronize()
+
+    warp_recorded_fwd_bwd()
+    if not np.array_equal(roll.initial.center.grad.numpy(), grad_check):
+        raise RuntimeError("recorded tape replay changed the gradient")
 
     graph = None
     if capture:
@@ -167,6 +190,7 @@ def bench_batch(batch: int, n_obs: int = 16, repeats: int = 5, capture: bool = T
     fns = {"warp_step": warp_step, "warp_recorded": lambda: (sim.step(), wp.synchronize()),
            "torch_step": torch_step,
            "warp_fwd": lambda: (warp_forward(), wp.synchronize()), "warp_fb": warp_fwd_bwd,
+           "warp_rec_fb": warp_recorded_fwd_bwd,
            "torch_fwd": torch_fwd, "torch_fb": torch_fwd_bwd}
     if graph is not None:
         fns["warp_captured"] = lambda: (wp.capture_launch(graph), wp.synchronize())
@@ -182,6 +206,8 @@ def bench_batch(batch: int, n_obs: int = 16, repeats: int = 5, capture: bool = T
         "warp_rollout_fwd_s": t_warp_fwd, "warp_rollout_fwd_bwd_s": t_warp_fb,
         "warp_backward_over_forward": (t_warp_fb - t_warp_fwd) / t_warp_fwd,
         "warp_rollout_captured_fwd_bwd_s": t_capture,
+        "warp_rollout_recorded_fwd_bwd_s": best["warp_rec_fb"],
+        "recorded_rollout_speedup_torch_over_warp": t_torch_fb / best["warp_rec_fb"],
         "torch_rollout_fwd_s": t_torch_fwd, "torch_rollout_fwd_bwd_s": t_torch_fb,
         "torch_backward_over_forward": (t_torch_fb - t_torch_fwd) / t_torch_fwd,
         "rollout_speedup_torch_over_warp": t_torch_fb / t_warp_fb,
@@ -189,16 +215,18 @@ def bench_batch(batch: int, n_obs: int = 16, repeats: int = 5, capture: bool = T
 
 
 def format_rows(rows) -> str:
-    head = (f"{'B':>5s} {'warp step':>10s} {'recorded':>10s} {'torch step':>10s} {'x':>6s} | {'warp 6fb':>9s} {'captured':>9s} "
-            f"{'torch 6fb':>9s} {'x':>6s} | {'bwd/fwd warp':>12s} {'torch':>6s}")
+    head = (f"{'B':>5s} {'warp step':>10s} {'recorded':>10s} {'torch step':>10s} {'x':>6s} | {'warp 6fb':>9s} {'recorded':>9s} "
+            f"{'captured':>9s} {'torch 6fb':>9s} {'x':>6s} {'x rec':>6s} | {'bwd/fwd warp':>12s} {'torch':>6s}")
     lines = [head]
     for r in rows:
         cap = r["warp_rollout_captured_fwd_bwd_s"]
         lines.append(
             f"{r['batch']:5d} {r['warp_step_s'] * 1e3:8.3f}ms {r['warp_step_recorded_s'] * 1e3:8.3f}ms "
             f"{r['torch_step_s'] * 1e3:8.3f}ms {r['step_speedup_torch_over_warp']:6.1f} | {r['warp_rollout_fwd_bwd_s'] * 1e3:7.2f}ms "
+            f"{r['warp_rollout_recorded_fwd_bwd_s'] * 1e3:7.2f}ms "
             f"{(cap * 1e3 if cap else float('nan')):7.2f}ms {r['torch_rollout_fwd_bwd_s'] * 1e3:7.2f}ms "
-            f"{r['rollout_speedup_torch_over_warp']:6.1f} | {r['warp_backward_over_forward']:12.2f} "
+            f"{r['rollout_speedup_torch_over_warp']:6.1f} {r['recorded_rollout_speedup_torch_over_warp']:6.1f} | "
+            f"{r['warp_backward_over_forward']:12.2f} "
             f"{r['torch_backward_over_forward']:6.2f}")
     return "\n".join(lines)
 

@@ -45,6 +45,16 @@ def clearance_map(occ: Occupancy, bounds_are_walls: bool = True) -> np.ndarray:
     return d[1:-1, 1:-1] if bounds_are_walls else d
 
 
+DIRECTIONS = ((0, 1), (1, 0), (1, 1), (1, -1))  # dy >= 0: each undirected edge once
+
+
+def _direction_slices(h: int, w: int, dy: int, dx: int):
+    """Row and column slices of the two cells (a, b) of every edge of direction (dy, dx)."""
+    ys, y2 = slice(0, h - dy), slice(dy, h)
+    xa, xb = (slice(0, w - dx), slice(dx, w)) if dx >= 0 else (slice(-dx, w), slice(0, w + dx))
+    return ys, y2, xa, xb
+
+
 def grid_graph(free: np.ndarray, cost: np.ndarray | None = None):
     """Sparse 8-connected graph of free cells, each undirected edge stored once (use it with
     ``directed=False``). Edge weight = step length (cells) times the mean of the two cells'
@@ -53,9 +63,8 @@ def grid_graph(free: np.ndarray, cost: np.ndarray | None = None):
     idx = np.arange(h * w).reshape(h, w)
     rows, cols, vals = [], [], []
     c = np.ones((h, w)) if cost is None else cost
-    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):  # dy >= 0: each undirected edge once
-        ys, y2 = slice(0, h - dy), slice(dy, h)
-        xa, xb = (slice(0, w - dx), slice(dx, w)) if dx >= 0 else (slice(-dx, w), slice(0, w + dx))
+    for dy, dx in DIRECTIONS:
+        ys, y2, xa, xb = _direction_slices(h, w, dy, dx)
         ok = free[ys, xa] & free[y2, xb]
         if dx != 0 and dy != 0:  # no corner cutting
             ok &= free[ys, xb] & free[y2, xa]
@@ -76,34 +85,40 @@ BLOCKED = 1e12  # weight of an edge that touches a blocked cell (never relaxed b
 
 
 @functools.lru_cache(maxsize=16)
-def _grid_edges(h: int, w: int):
-    """Every candidate 8-connected edge of an h x w grid once, in CSR order, with the two cells a
-    diagonal passes between (for the no-corner-cutting rule; themselves for straight edges)."""
+def _grid_layout(h: int, w: int):
+    """Every candidate 8-connected edge of an h x w grid once: the permutation from the
+    direction-major order (the four directions' edges one after another, row-major within each)
+    into CSR order, with the CSR column indices and row pointers."""
     idx = np.arange(h * w).reshape(h, w)
-    parts = []
-    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        ys, y2 = slice(0, h - dy), slice(dy, h)
-        xa, xb = (slice(0, w - dx), slice(dx, w)) if dx >= 0 else (slice(-dx, w), slice(0, w + dx))
-        a, b = idx[ys, xa].ravel(), idx[y2, xb].ravel()
-        c1, c2 = (idx[ys, xb].ravel(), idx[y2, xa].ravel()) if (dx and dy) else (a, b)
-        parts.append((a, b, c1, c2, np.full(a.size, SQRT2 if (dx and dy) else 1.0)))
-    a, b, c1, c2, step = (np.concatenate([p[k] for p in parts]) for k in range(5))
+    a, b = [], []
+    for dy, dx in DIRECTIONS:
+        ys, y2, xa, xb = _direction_slices(h, w, dy, dx)
+        a.append(idx[ys, xa].ravel())
+        b.append(idx[y2, xb].ravel())
+    a, b = np.concatenate(a), np.concatenate(b)
     order = np.lexsort((b, a))
-    a, b, c1, c2, step = a[order], b[order], c1[order], c2[order], step[order]
-    indptr = np.searchsorted(a, np.arange(h * w + 1)).astype(np.int32)
-    return a, b.astype(np.int32), c1, c2, step, indptr
+    indptr = np.searchsorted(a[order], np.arange(h * w + 1)).astype(np.int32)
+    return order, b[order].astype(np.int32), indptr
 
 
 def grid_graph_fast(free: np.ndarray, cost: np.ndarray | None = None):
     """The same graph as :func:`grid_graph` on a cached CSR structure: edges touching a blocked
-    cell get the weight BLOCKED instead of being removed (no per-call sparse conversion)."""
+    cell get the weight BLOCKED instead of being removed. The weights are computed on whole
+    slices per direction and put into CSR order by one cached permutation (no per-call sparse
+    conversion, no per-edge gathers)."""
     h, w = free.shape
-    a, b, c1, c2, step, indptr = _grid_edges(h, w)
-    ff = free.ravel()
-    ok = ff[a] & ff[b] & ff[c1] & ff[c2]
-    cc = np.ones(h * w) if cost is None else np.asarray(cost, dtype=np.float64).ravel()
-    data = np.where(ok, step * 0.5 * (cc[a] + cc[b]), BLOCKED)
-    return csr_matrix((data, b, indptr), shape=(h * w, h * w))
+    order, cols, indptr = _grid_layout(h, w)
+    c = np.ones((h, w)) if cost is None else np.asarray(cost, dtype=np.float64)
+    parts = []
+    for dy, dx in DIRECTIONS:
+        ys, y2, xa, xb = _direction_slices(h, w, dy, dx)
+        ok = free[ys, xa] & free[y2, xb]
+        if dx and dy:  # no corner cutting
+            ok &= free[ys, xb] & free[y2, xa]
+        wgt = (c[ys, xa] + c[y2, xb]) * (0.5 * SQRT2 if (dx and dy) else 0.5)
+        wgt[~ok] = BLOCKED
+        parts.append(wgt.ravel())
+    return csr_matrix((np.concatenate(parts)[order], cols, indptr), shape=(h * w, h * w))
 
 
 def world_to_cell(occ: Occupancy, p) -> tuple[int, int]:

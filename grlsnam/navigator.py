@@ -305,6 +305,7 @@ class Navigator:
         history = np.zeros((cfg.stuck_window + 1, B, 2))
         frame_v = np.zeros((B, 2))
         heading = np.zeros((B, 2))
+        clear_sensed = None
         bar = tqdm(total=self.t_max, desc="navigate", unit="step", disable=not progress)
         t = 0
         tm = self.timing
@@ -386,7 +387,10 @@ class Navigator:
                 fr = self.frame.query(PolicyQuery(terms, st, cfg.T_f), clearance=False)
                 frame_v = fr.qoi["velocities"]
             if t % cfg.T_o == 0:
-                sh = self.shape.query(PolicyQuery(terms, st, cfg.T_o), clearance=True)
+                # z_0 is the state the last step ended in: its sensed clearance is known unless
+                # sensing changed the world since
+                reuse = clear_sensed if (t > 0 and t % cfg.T_y != 0) else None
+                sh = self.shape.query(PolicyQuery(terms, st, cfg.T_o), clearance=True, start_clearance=reuse)
                 shape_clear = sh.qoi["clearance"].min(axis=0)
             tm["policies"] += time.perf_counter() - t0
 

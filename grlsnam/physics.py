@@ -28,6 +28,7 @@ from warp_kernels.ipc_barrier import ipc_barrier_kernel
 from warp_kernels.ring_energy import ring_energy_kernel, ring_sums_kernel
 
 from .errors import GrlsnamInputError
+from .recorded_tape import RecordedTape
 
 DTYPES = {"float32": wp.float32, "float64": wp.float64}
 NP_DTYPES = {wp.float32: np.float32, wp.float64: np.float64}
@@ -317,6 +318,7 @@ class StepScratch:
     e_stretch: wp.array
     samples: list       # (B, K) vec2: rel, tangent, f_direct, f_tangent, g_area, g_soft, g_a1, g_a2
     forces: list        # generalized forces (F_o, tau, F_s, F_psi)
+    contact: wp.array   # (B, K) packed contact sums of each sample, kept for the backward replay
 
     @classmethod
     def zeros(cls, model: RingModel, batch: int, requires_grad: bool = False) -> "StepScratch":
@@ -325,7 +327,9 @@ class StepScratch:
         return cls(*(wp.zeros(batch, dtype=T, **kw) for _ in range(5)),
                    [wp.zeros((batch, k), dtype=V, **kw) for _ in range(8)],
                    [wp.zeros(batch, dtype=V, **kw), wp.zeros(batch, dtype=T, **kw),
-                    wp.zeros(batch, dtype=T, **kw), wp.zeros((batch, n), dtype=V, **kw)])
+                    wp.zeros(batch, dtype=T, **kw), wp.zeros((batch, n), dtype=V, **kw)],
+                   # values, not differentiated: the replay reads them, the adjoint flows past them
+                   wp.zeros((batch, k), dtype=wt.CONTACT_VEC[T]))
 
     @property
     def sums(self):
@@ -335,24 +339,29 @@ class StepScratch:
     def f_center(self) -> wp.array:
         return self.forces[0]
 
+    @property
+    def accumulated(self) -> list:
+        """The buffers a step adds into: the sums and F_psi (the per-sample forces and F_o,
+        tau, F_s are overwritten)."""
+        return [*self.sums, self.forces[3]]
+
     def zero(self):
-        """Zero the accumulated buffers (the per-sample forces and F_o, tau, F_s are overwritten)."""
-        for a in self.sums:
+        """Zero the accumulated buffers."""
+        for a in self.accumulated:
             a.zero_()
-        self.forces[3].zero_()
 
 
 def _sums_args(model, world, state, controls, scratch):
     return dict(kernel=model.kernels.sums, dim=(world.batch, model.params.n_samples),
                 inputs=[model.model, *model.geometry_args, state.center, state.theta, state.scale, state.psi,
                         *world.contact_args(controls)],
-                outputs=scratch.sums)
+                outputs=[*scratch.sums, scratch.contact])
 
 
 def _contact_args(model, world, state, controls, scratch):
     return dict(kernel=model.kernels.contact, dim=(world.batch, model.params.n_samples),
                 inputs=[model.model, *model.geometry_args, *state.arrays, *world.contact_args(controls), controls.lam],
-                outputs=[scratch.area, scratch.soft_sum, *scratch.samples])
+                outputs=[scratch.area, scratch.soft_sum, *scratch.samples, scratch.contact])
 
 
 def _forces_args(model, world, state, controls, scratch):
@@ -438,6 +447,15 @@ class RingRollout:
         else:
             self._steps()
         return self.states
+
+    def recorded(self, zero_first=()) -> RecordedTape:
+        """The taped rollout as prepared launches (:class:`~grlsnam.recorded_tape.RecordedTape`),
+        after one ``run()`` and whatever the caller recorded on ``self.tape`` (a loss, say; pass the
+        arrays it accumulates into as ``zero_first``). Its ``forward()`` is ``run()`` again."""
+        if self.tape is None:
+            raise GrlsnamInputError("requires_grad", False, "only a taped rollout can be recorded")
+        acc = [a for s in self.scratch for a in s.accumulated] + [self.numerical]
+        return RecordedTape(self.tape, zero_first=acc + list(zero_first))
 
     def _steps(self):
         for t in range(self.horizon):

@@ -116,7 +116,9 @@ class RolloutPolicy:
         self._zeros = np.zeros(world.batch)
         self._zeros2 = np.zeros((world.batch, 2))
 
-    def query(self, q: PolicyQuery, clearance: bool) -> PolicyResponse:
+    def query(self, q: PolicyQuery, clearance: bool, start_clearance: np.ndarray | None = None) -> PolicyResponse:
+        """``start_clearance``: the clearance of z_0 on this world when the caller already has it
+        (the navigator's post-step clearance of the same state, while the map is unchanged)."""
         c, t = self.controls, q.terms
         c.goal.assign(t["goal"])
         c.beta.assign(t["beta"] if self.use_goal else self._zeros)
@@ -131,8 +133,9 @@ class RolloutPolicy:
         m_o = self.model.params.mass_center
         qoi = {"velocities": self.rollout.states[-1].p_center.numpy() / m_o}
         if clearance:
-            qoi["clearance"] = np.stack([ph.min_clearance(self.model, self.world, st, out=o)
-                                         for st, o in zip(self.rollout.states, self._clear)])
+            qoi["clearance"] = np.stack([start_clearance if (i == 0 and start_clearance is not None)
+                                         else ph.min_clearance(self.model, self.world, st, out=o)
+                                         for i, (st, o) in enumerate(zip(self.rollout.states, self._clear))])
         return PolicyResponse(z=self.rollout.states, scores=self.rollout.scratch, qoi=qoi)
 
 

@@ -49,24 +49,53 @@ class Stage:
     exit_index: int = 0       # index of the exit on ``path``
 
 
+class KnownOccupancy:
+    """Known obstacles rasterised over the world bounds (cell blocked if its centre is inside).
+
+    The known map only grows, so each call rasterises just the circles added since the last one;
+    if earlier circles changed (re-measured under sensing noise) it starts over. The result is
+    the same grid as rasterising every known circle afresh."""
+
+    def __init__(self, belief: BeliefMap, resolution: float):
+        self.belief, self.resolution = belief, resolution
+        b = belief.scene.bounds
+        self.w = max(1, int(round((b[2] - b[0]) / resolution)))
+        self.h = max(1, int(round((b[3] - b[1]) / resolution)))
+        self.xs = b[0] + (np.arange(self.w) + 0.5) * resolution
+        self.ys = b[1] + (np.arange(self.h) + 0.5) * resolution
+        self._circles = np.zeros((self.h, self.w), dtype=bool)
+        self._done = np.zeros((0, 3))   # the circles rasterised so far
+
+    def _rasterise(self, circles: np.ndarray):
+        b, res, grid = self.belief.scene.bounds, self.resolution, self._circles
+        for cx, cy, r in circles:
+            i0, i1 = max(0, int((cx - r - b[0]) / res)), min(self.w, int((cx + r - b[0]) / res) + 2)
+            j0, j1 = max(0, int((cy - r - b[1]) / res)), min(self.h, int((cy + r - b[1]) / res) + 2)
+            if i0 < i1 and j0 < j1:
+                dx2 = (self.xs[i0:i1] - cx) ** 2
+                dy2 = (self.ys[j0:j1] - cy) ** 2
+                grid[j0:j1, i0:i1] |= dy2[:, None] + dx2[None, :] <= r * r
+
+    def grid(self) -> Occupancy:
+        known = self.belief.known
+        n = len(self._done)
+        if n > len(known) or not np.array_equal(known[:n], self._done):
+            self._circles[:] = False
+            n = 0
+        if len(known) > n:
+            self._rasterise(known[n:])
+            self._done = known.copy()
+        grid = self._circles.copy()
+        kr = self.belief.known_raster
+        if kr is not None and kr.grid.any():
+            gx, gy = np.meshgrid(self.xs, self.ys)
+            grid |= kr.occupied_at(np.stack([gx.ravel(), gy.ravel()], 1)).reshape(self.h, self.w)
+        return Occupancy(grid, self.resolution, self.belief.scene.bounds[:2].copy())
+
+
 def known_occupancy(belief: BeliefMap, resolution: float) -> Occupancy:
     """Known obstacles rasterised over the world bounds (cell blocked if its centre is inside)."""
-    b = belief.scene.bounds
-    w = max(1, int(round((b[2] - b[0]) / resolution)))
-    h = max(1, int(round((b[3] - b[1]) / resolution)))
-    xs = b[0] + (np.arange(w) + 0.5) * resolution
-    ys = b[1] + (np.arange(h) + 0.5) * resolution
-    gx, gy = np.meshgrid(xs, ys)
-    grid = np.zeros((h, w), dtype=bool)
-    for cx, cy, r in belief.known:
-        i0, i1 = max(0, int((cx - r - b[0]) / resolution)), min(w, int((cx + r - b[0]) / resolution) + 2)
-        j0, j1 = max(0, int((cy - r - b[1]) / resolution)), min(h, int((cy + r - b[1]) / resolution) + 2)
-        if i0 < i1 and j0 < j1:
-            grid[j0:j1, i0:i1] |= (gx[j0:j1, i0:i1] - cx) ** 2 + (gy[j0:j1, i0:i1] - cy) ** 2 <= r * r
-    kr = belief.known_raster
-    if kr is not None and kr.grid.any():
-        grid |= kr.occupied_at(np.stack([gx.ravel(), gy.ravel()], 1)).reshape(h, w)
-    return Occupancy(grid, resolution, b[:2].copy())
+    return KnownOccupancy(belief, resolution).grid()
 
 
 class StageManager:
@@ -81,10 +110,11 @@ class StageManager:
         self.replans = 0
         self._occ = None
         self._clear = None
+        self._known = KnownOccupancy(belief, config.resolution)
 
     # ------------------------------------------------------------------ planning
     def _plan_path(self, position: np.ndarray):
-        occ = known_occupancy(self.belief, self.cfg.resolution)
+        occ = self._known.grid()
         clear = clearance_map(occ)
         self._occ, self._clear = occ, clear
         h, w = clear.shape

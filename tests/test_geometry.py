@@ -63,3 +63,19 @@ def test_min_clearance_known_answer():
     st = ph.RingState.zeros(model, 1)
     d = ph.min_clearance(model, world, st)[0]
     assert d == pytest.approx(1.0 - 0.2 - 0.35 * ph.RingParams().shrink, abs=1e-9)
+
+
+def test_min_clearance_equals_brute_force_over_all_pairs():
+    """The clearance kernel skips square roots that cannot lower the minimum: same answer as all pairs."""
+    model = ph.RingModel(ph.RingParams(), wp.float64)
+    rng = np.random.default_rng(3)
+    circles = [np.column_stack([rng.uniform(-1.5, 1.5, (12, 2)), rng.uniform(0.05, 0.4, 12)]) for _ in range(6)]
+    world = ph.RingWorld.build(model, circles)
+    st = ph.RingState.zeros(model, 6).assign(center=rng.normal(0, 0.1, (6, 2)), theta=rng.uniform(-1, 1, 6),
+                                              scale=rng.uniform(0.6, 1.2, 6))
+    got = ph.min_clearance(model, world, st)
+    samples = ph.batch_ring_samples(model, st)
+    for b in range(6):
+        d = np.linalg.norm(samples[b][:, None, :] - circles[b][None, :, :2], axis=2) - circles[b][None, :, 2]
+        assert got[b] == pytest.approx(d.min(), abs=1e-12)
+    assert np.any(got < 0)  # some rings overlap a circle: negative clearances are found too

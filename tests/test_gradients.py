@@ -129,3 +129,51 @@ def test_bridge_training_step_reduces_loss():
         opt.step()
         losses.append(loss.item())
     assert losses[-1] < 0.5 * losses[0]
+
+
+def test_recorded_tape_replays_the_tape_exactly():
+    """RecordedTape: the same forward values and gradients as running and back-propagating the
+    tape, bit for bit, also after the inputs change in place."""
+    from warp_kernels.trajectory_loss import state_tracking_loss_kernel
+
+    model = ph.RingModel(ph.RingParams(n_samples=32), wp.float64)
+    rng = np.random.default_rng(2)
+    circles = [np.column_stack([rng.uniform(-1, 1, (5, 2)) * 1.2, rng.uniform(0.1, 0.2, 5)]) for _ in range(3)]
+    world = ph.RingWorld.build(model, circles)
+    ctrl = ph.RingControls.constant(model, 3, world.n_max, goal=(2.0, 0.5), requires_grad=True)
+    roll = ph.RingRollout(model, world, ctrl, 4, requires_grad=True)
+    ref = wp.zeros(3, dtype=model.vec)
+    loss = wp.zeros(1, dtype=model.dtype, requires_grad=True)
+
+    def taped():
+        loss.zero_()
+        roll.run()
+        with roll.tape:
+            for st in roll.states[1:]:
+                wp.launch(state_tracking_loss_kernel, dim=3, inputs=[st.center, st.theta, st.scale, st.psi, st.p_center,
+                                                                      ref, model.dtype(1.0)], outputs=[loss])
+        roll.tape.zero()
+        roll.tape.backward(loss=loss)
+        return loss.numpy().copy(), roll.initial.center.grad.numpy().copy(), ctrl.alpha.grad.numpy().copy()
+
+    roll.initial.assign(center=rng.normal(0, 0.05, (3, 2)), p_center=rng.normal(0, 0.3, (3, 2)))
+    want = taped()
+    rec = roll.recorded(zero_first=[loss])
+    for _ in range(2):  # replaying twice must not accumulate anything
+        rec.forward()
+        rec.zero()
+        rec.backward(loss)
+        got = (loss.numpy(), roll.initial.center.grad.numpy(), ctrl.alpha.grad.numpy())
+        for a, b in zip(want, got):
+            assert np.array_equal(a, b)
+    assert np.any(want[2] != 0)  # alpha gets a gradient: the barrier is active
+    # new inputs written in place: the replay follows them, as a fresh tape does
+    roll.initial.center.assign(rng.normal(0, 0.05, (3, 2)))
+    rec.forward()
+    rec.zero()
+    rec.backward(loss)
+    got = (loss.numpy().copy(), roll.initial.center.grad.numpy().copy())
+    want = taped()
+    assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+    with pytest.raises(Exception, match="requires_grad"):
+        ph.RingRollout(model, world, ctrl, 2).recorded()

@@ -260,3 +260,31 @@ def test_vectorised_secant_adapter_matches_the_per_robot_loop():
             for i, a in zip(ids[b], out_f[3][b]):
                 alpha[(b, i)] = float(a)
         beta, lam, mu = out_f[0], out_f[1], out_f[2]
+
+
+def _rasterise_all(belief, resolution):
+    """Every known circle rasterised from scratch (cell blocked if its centre is inside)."""
+    b = belief.scene.bounds
+    w, h = int(round((b[2] - b[0]) / resolution)), int(round((b[3] - b[1]) / resolution))
+    gx, gy = np.meshgrid(b[0] + (np.arange(w) + 0.5) * resolution, b[1] + (np.arange(h) + 0.5) * resolution)
+    grid = np.zeros((h, w), dtype=bool)
+    for cx, cy, r in belief.known:
+        grid |= (gx - cx) ** 2 + (gy - cy) ** 2 <= r * r
+    return grid
+
+
+@pytest.mark.parametrize("noise", [SensingNoise(), SensingNoise(position_sigma=0.03, radius_error=0.1)])
+def test_incremental_known_occupancy_equals_a_fresh_rasterisation(noise):
+    from grlsnam.stages import KnownOccupancy
+    scene = generate("clutter", 3)
+    bm = BeliefMap(scene, noise, np.random.default_rng(5))
+    inc = KnownOccupancy(bm, 0.05)
+    seen = []
+    for a in np.linspace(0.0, 1.0, 12):
+        p = scene.start + a * (scene.goal - scene.start)
+        bm.sense(p, 0.9)
+        bm.sense(p, 0.9)  # seeing the same obstacles again re-measures them under noise
+        grid = inc.grid().grid
+        assert np.array_equal(grid, _rasterise_all(bm, 0.05))
+        seen.append(int(grid.sum()))
+    assert seen[-1] > seen[0] > 0   # the map grew along the way

@@ -9,7 +9,7 @@ from typing import Any
 
 import warp as wp
 
-from .bspline import body_curve, rotate
+from .bspline import body_point, rotate_cs
 from .types import overload_all
 
 
@@ -103,19 +103,30 @@ def min_clearance_kernel(
     cap: Any,
     clearance: wp.array(dtype=Any),
 ):
-    """min_{j,k} d_jk per robot (Algorithm 1 line 4), capped at ``cap``. Not differentiated."""
+    """min_{j,k} d_jk per robot (Algorithm 1 line 4), capped at ``cap``. Not differentiated.
+
+    A circle whose squared centre distance is at least (best + r)^2 cannot lower the running
+    minimum ``best``, so its square root is skipped (with a relative margin far above float
+    rounding, the minimum is that of every pair, to within an ulp)."""
     b = wp.tid()
     best = cap
+    c = wp.cos(theta[b])
+    sn = wp.sin(theta[b])
+    rid = raster_id[b]
+    margin = type(cap)(1.0001)
     for j in range(weights.shape[0]):
-        a, a1, a2 = body_curve(rest, psi, b, j, weights, dweights, ddweights, first)
-        x = center[b] + rotate(theta[b], a) * scale[b]
-        for k in range(obs_count[b]):
-            d, nrm = circle_distance(x, obs_center[b, k], obs_radius[b, k])
-            best = wp.min(best, d)
-        rid = raster_id[b]
+        a = body_point(rest, psi, b, j, weights, first)
+        x = center[b] + rotate_cs(c, sn, a) * scale[b]
         if rid >= 0:
             dr, gr = raster_distance(sdf, rid, raster_origin[rid], raster_res[rid], x)
             best = wp.min(best, dr)
+        for k in range(obs_count[b]):
+            lim = best + obs_radius[b, k]
+            if lim > type(cap)(0.0):
+                diff = x - obs_center[b, k]
+                if wp.dot(diff, diff) < lim * lim * margin:
+                    d, nrm = circle_distance(x, obs_center[b, k], obs_radius[b, k])
+                    best = wp.min(best, d)
     clearance[b] = best
 
 

@@ -21,7 +21,7 @@ import warp as wp
 
 from .bspline import body_curve, body_point, cross2, perp, rotate_cs, rotate_cs_transpose, wrap_index
 from .bulk import area_target, area_target_grad, shoelace_area_grad, soft_clearance
-from .contact import contact_sums
+from .contact import contact_sums, unpack_contact_sums
 from .goal import goal_energy_grad
 from .ring_energy import GEOMETRY_CODES, MOMENTUM_CODES, STATE_CODES, WORLD_CODES
 from .shape_energy import smoothness_density_grad, stretch_density_grad
@@ -70,6 +70,7 @@ def contact_force_kernel(
     g_soft: wp.array2d(dtype=Any),
     g_a1: wp.array2d(dtype=Any),
     g_a2: wp.array2d(dtype=Any),
+    stored: wp.array2d(dtype=Any),
 ):
     """Sample j: X_j - o, X'_j, the barrier + friction force on X_j and on X'_j (Algorithm 1
     lines 4-10), dA/dX_j, dS_j/dX_j and the shape-energy gradients w.r.t. A'_j, A''_j; adds its
@@ -100,10 +101,12 @@ def contact_force_kernel(
         + rotate_cs(c, sn, psidot) * (s / model[t.M_PSI])
     )
 
-    energy, grad, soft, soft_grad, friction = contact_sums(
-        x, v, b, model, obs_center, obs_radius, obs_count, alpha, alpha_raster,
-        sdf, raster_id, raster_origin, raster_res,
+    sums = contact_sums(
+        x, v, b, j, model, obs_center, obs_radius, obs_count, alpha, alpha_raster,
+        sdf, raster_id, raster_origin, raster_res, stored,
     )
+    stored[b, j] = sums
+    energy, grad, soft, soft_grad, friction = unpack_contact_sums(sums)
 
     # totals for the bulk energy: shoelace area and soft-clearance sum (with its floor term)
     wp.atomic_add(area, b, type(s)(0.5) * s * s * cross2(a, an))
@@ -128,7 +131,8 @@ def contact_force_kernel(
 
 overload_all(
     contact_force_kernel,
-    ["aT"] + GEOMETRY_CODES + STATE_CODES + MOMENTUM_CODES + WORLD_CODES + ["aT", "aT", "aT"] + SAMPLE_CODES,
+    ["aT"] + GEOMETRY_CODES + STATE_CODES + MOMENTUM_CODES + WORLD_CODES + ["aT", "aT", "aT"] + SAMPLE_CODES
+    + ["a2S"],
 )
 
 

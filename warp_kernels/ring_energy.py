@@ -12,7 +12,7 @@ import warp as wp
 from .bspline import body_curve, cross2, rotate
 from .bulk import area_target, soft_clearance
 from .goal import goal_energy
-from .contact import contact_sums
+from .contact import contact_sums, unpack_contact_sums
 from .shape_energy import smoothness_density, stretch_density
 from . import types as t
 from .types import overload_all
@@ -51,6 +51,7 @@ def ring_sums_kernel(
     u_barrier: wp.array(dtype=Any),
     e_smooth: wp.array(dtype=Any),
     e_stretch: wp.array(dtype=Any),
+    stored: wp.array2d(dtype=Any),
 ):
     """Accumulate area, soft-clearance sum S, U_barrier, E_smooth and E_stretch per robot (the
     energy report; a dynamics step gets A and S from the force pass)."""
@@ -65,10 +66,12 @@ def ring_sums_kernel(
     wp.atomic_add(area, b, type(s)(0.5) * s * s * cross2(a, an))
     if j == 0:
         wp.atomic_add(soft_sum, b, wp.exp(-model[t.SOFT_KAPPA] * model[t.SOFT_DCAP]))
-    energy, grad, soft, soft_grad, friction = contact_sums(
-        x, x - x, b, model, obs_center, obs_radius, obs_count, alpha, alpha_raster,
-        sdf, raster_id, raster_origin, raster_res,
+    sums = contact_sums(
+        x, x - x, b, j, model, obs_center, obs_radius, obs_count, alpha, alpha_raster,
+        sdf, raster_id, raster_origin, raster_res, stored,
     )
+    stored[b, j] = sums
+    energy, grad, soft, soft_grad, friction = unpack_contact_sums(sums)
     wp.atomic_add(soft_sum, b, soft)
     wp.atomic_add(u_barrier, b, w * wp.length(xt) * energy)
     wp.atomic_add(e_smooth, b, w * smoothness_density(a1, a2, kappa_ref[j]))
@@ -77,7 +80,7 @@ def ring_sums_kernel(
 
 overload_all(
     ring_sums_kernel,
-    ["aT"] + GEOMETRY_CODES + STATE_CODES + WORLD_CODES + ["aT"] * 5,
+    ["aT"] + GEOMETRY_CODES + STATE_CODES + WORLD_CODES + ["aT"] * 5 + ["a2S"],
 )
 
 

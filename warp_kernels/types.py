@@ -8,6 +8,8 @@ import warp as wp
 
 SCALAR_TYPES = (wp.float32, wp.float64)
 VEC2 = {wp.float32: wp.vec2, wp.float64: wp.vec2d}
+# a sample's contact sums packed in one vector (energy, grad x y, soft, soft grad x y, friction x y)
+CONTACT_VEC = {T: wp.types.vector(length=8, dtype=T) for T in SCALAR_TYPES}
 
 # indices into the model-constant array
 DHAT = wp.constant(0)          # barrier activation distance d_hat (eq. 39)
@@ -49,11 +51,11 @@ assert len(MODEL_FIELDS) == N_MODEL
 def signature(codes, scalar):
     """Concrete argument types for ``wp.overload`` from short codes.
 
-    Codes: ``T`` scalar, ``V`` vec2, ``i`` int32, ``aT``/``aV``/``ai`` 1-D arrays,
-    ``a2T``/``a2V``/``a2i`` 2-D arrays, ``a3T`` 3-D array.
+    Codes: ``T`` scalar, ``V`` vec2, ``S`` packed contact sums, ``i`` int32, ``aT``/``aV``/``ai``
+    1-D arrays, ``a2T``/``a2V``/``a2S``/``a2i`` 2-D arrays, ``a3T`` 3-D array.
     """
     vec = VEC2[scalar]
-    base = {"T": scalar, "V": vec, "i": wp.int32}
+    base = {"T": scalar, "V": vec, "S": CONTACT_VEC[scalar], "i": wp.int32}
     out = []
     for c in codes:
         if c in base:
