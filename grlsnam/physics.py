@@ -417,7 +417,11 @@ class RingRollout:
 
     ``run()`` records on ``self.tape`` when ``requires_grad``; gradients of any loss of
     ``self.states`` with respect to the initial state and the controls follow from
-    ``self.tape.backward``.
+    ``self.tape.backward``. The step launches and their adjoints are prepared once
+    (``record_cmd``): a run replays the forward ones and puts each adjoint on the tape as a
+    backward function (``Tape.record_func``), so neither direction packs arguments again. As for
+    :class:`RingSimulator`, change controls, world and initial state in place (``assign``), never
+    by rebinding their arrays.
     """
 
     def __init__(self, model: RingModel, world: RingWorld, controls: RingControls, horizon: int,
@@ -431,6 +435,20 @@ class RingRollout:
         self.scratch = [StepScratch.zeros(model, b, requires_grad) for _ in range(horizon)]
         self.numerical = wp.zeros(b, dtype=wp.int32)
         self.tape = wp.Tape() if requires_grad else None
+        # each launch prepared once, forward and (taped) adjoint; Warp's own Tape decides which
+        # argument has which adjoint, as Tape.backward would
+        helper = wp.Tape()
+        self._launches = []
+        for t in range(horizon):
+            for args in _step_launches(model, world, self.states[t], controls, self.scratch[t], self.states[t + 1],
+                                       self.numerical):
+                adj, grads = None, []
+                if requires_grad:
+                    adj = wp.launch(**args, adj_inputs=[helper.get_adjoint(a) for a in args["inputs"]],
+                                    adj_outputs=[helper.get_adjoint(a) for a in args["outputs"]],
+                                    adjoint=True, record_cmd=True)
+                    grads = [a for a in args["inputs"] + args["outputs"] if isinstance(a, wp.array) and a.grad]
+                self._launches.append((wp.launch(**args, record_cmd=True), adj, grads))
 
     @property
     def initial(self) -> RingState:
@@ -455,12 +473,13 @@ class RingRollout:
         if self.tape is None:
             raise GrlsnamInputError("requires_grad", False, "only a taped rollout can be recorded")
         acc = [a for s in self.scratch for a in s.accumulated] + [self.numerical]
-        return RecordedTape(self.tape, zero_first=acc + list(zero_first))
+        return RecordedTape(self.tape, zero_first=acc + list(zero_first), forward_first=[f for f, _, _ in self._launches])
 
     def _steps(self):
-        for t in range(self.horizon):
-            launch_step(self.model, self.world, self.states[t], self.controls, self.scratch[t],
-                        self.states[t + 1], self.numerical)
+        for fwd, adj, grads in self._launches:
+            fwd.launch()
+            if self.tape is not None:
+                self.tape.record_func(adj.launch, grads)  # Tape.backward calls it, Tape.zero zeroes grads
 
 
 class RingSimulator:

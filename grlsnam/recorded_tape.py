@@ -27,22 +27,30 @@ class RecordedTape:
 
     ``zero_first``: arrays that the forward accumulates into (atomic sums), zeroed before each
     forward replay, as the code that recorded the tape did before its own run.
+    ``forward_first``: prepared forward launches of the entries that sit on the tape as backward
+    functions (``Tape.record_func``, whose backward is replayed as it is); they run first.
     """
 
-    def __init__(self, tape: wp.Tape, zero_first=()):
+    def __init__(self, tape: wp.Tape, zero_first=(), forward_first=()):
         if not tape.launches:
             raise GrlsnamInputError("tape", "empty", "record the tape by running it once first")
-        if any(callable(launch) for launch in tape.launches):
-            raise GrlsnamInputError("tape", "record_func", "custom backward functions cannot be replayed")
+        kernels = [launch for launch in tape.launches if not callable(launch)]
+        if any(callable(launch) for launch in tape.launches[len(tape.launches) - len(kernels):]) or \
+                (len(kernels) < len(tape.launches) and not forward_first):
+            raise GrlsnamInputError("tape", "record_func", "backward functions must come first and bring "
+                                    "their forward launches (forward_first)")
         self.zero_first = list(zero_first)
-        self._forward = [wp.launch(**_launch_kwargs(launch), record_cmd=True) for launch in tape.launches]
+        self._forward = list(forward_first) + [wp.launch(**_launch_kwargs(launch), record_cmd=True) for launch in kernels]
         self._adjoint = []
         for launch in reversed(tape.launches):
+            if callable(launch):
+                self._adjoint.append(launch)
+                continue
             kw = _launch_kwargs(launch)
-            self._adjoint.append(wp.launch(
-                **kw, adj_inputs=[tape.get_adjoint(a) for a in kw["inputs"]],
-                adj_outputs=[tape.get_adjoint(a) for a in kw["outputs"]], adjoint=True, record_cmd=True))
-        self._grads = list(tape.gradients.values())  # filled by get_adjoint, as Tape.zero() uses it
+            cmd = wp.launch(**kw, adj_inputs=[tape.get_adjoint(a) for a in kw["inputs"]],
+                            adj_outputs=[tape.get_adjoint(a) for a in kw["outputs"]], adjoint=True, record_cmd=True)
+            self._adjoint.append(cmd.launch)
+        self._grads = list(tape.gradients.values())  # as Tape.zero() uses it
 
     def forward(self):
         for a in self.zero_first:
@@ -58,5 +66,5 @@ class RecordedTape:
     def backward(self, loss: wp.array):
         """Reverse pass seeded with d loss = 1 (``Tape.backward(loss=...)``)."""
         loss.grad.fill_(1.0)
-        for cmd in self._adjoint:
-            cmd.launch()
+        for launch in self._adjoint:
+            launch()

@@ -26,6 +26,18 @@ def soft_clearance_term_and_grad(d: Any, kappa: Any, dclip: Any, dcap: Any):
 
 
 @wp.func
+def soft_clearance_term_grad_hess(d: Any, kappa: Any, dclip: Any, dcap: Any):
+    """:func:`soft_clearance_term_and_grad` and the second derivative in d."""
+    zero = type(d)(0.0)
+    if d >= dcap:
+        return zero, zero, zero
+    if d > -dclip:
+        ex = wp.exp(-kappa * d)
+        return ex - wp.exp(-kappa * dcap), -kappa * ex, kappa * kappa * ex
+    return wp.exp(kappa * dclip) - wp.exp(-kappa * dcap), zero, zero
+
+
+@wp.func
 def soft_clearance(total: Any, kappa: Any):
     """d_soft = -ln(S) / kappa."""
     return -wp.log(total) / kappa

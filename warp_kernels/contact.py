@@ -4,22 +4,33 @@ One loop over the obstacle list gives everything a sample needs: the alpha-weigh
 sum, its gradient, the soft-clearance terms and the friction direction (tangential velocity
 weighted by the barrier pressure |alpha_k b'(d_jk)|).
 
-The calling kernel stores the sums of sample (b, j) (packed in one 8-vector) into an array,
-and the backward pass reads them there (``wp.func_replay``) instead of running the obstacle loop
-once more before differentiating it: Warp's adjoint of a kernel first replays its forward code,
-and for this loop that replay was a third of the backward's pair work. Custom replays need
+The circle loop has a hand-written adjoint (``wp.func_grad``; the gradient checks compare it
+with finite differences) and a replay that reads the sums the forward pass stored
+(``wp.func_replay``). Warp's own adjoint of the loop ran it three times (the kernel's forward
+replay, then every pair replayed again before its adjoint); this one runs it once. Both need
 concrete types and a single return value, so the function is built once per scalar type
-(overloads merged) and returns the packed vector; :func:`unpack_contact_sums` opens it.
+(overloads merged) and returns the five sums packed in one 8-vector (:func:`unpack_contact_sums`).
+Gradients flow to the sample position and velocity and to alpha; the obstacles' geometry is
+data (no gradient). The raster term has no loop and keeps Warp's automatic adjoint.
 """
 
 from typing import Any
 
 import warp as wp
 
-from .bulk import soft_clearance_term_and_grad
+from .bulk import soft_clearance_term_and_grad, soft_clearance_term_grad_hess
 from .distance import circle_distance, raster_distance
-from .ipc_barrier import ipc_barrier_and_grad
+from .ipc_barrier import ipc_barrier_and_grad, ipc_barrier_grad_hess
 from .types import BARRIER_DC, CONTACT_VEC, DHAT, SCALAR_TYPES, SOFT_DCAP, SOFT_DCLIP, SOFT_KAPPA, VEC2
+
+
+@wp.func
+def contact_constants(model: wp.array(dtype=Any)):
+    """d_hat, d_c, kappa, d_clip, d_cap and the reach max(d_hat, d_cap) beyond which a pair
+    contributes nothing."""
+    dhat = model[DHAT]
+    dcap = model[SOFT_DCAP]
+    return dhat, model[BARRIER_DC] * dhat, model[SOFT_KAPPA], model[SOFT_DCLIP], dcap, wp.max(dhat, dcap)
 
 
 def _contact_sums_for(T, V, S):
@@ -34,21 +45,11 @@ def _contact_sums_for(T, V, S):
         obs_radius: wp.array2d(dtype=T),
         obs_count: wp.array(dtype=wp.int32),
         alpha: wp.array2d(dtype=T),
-        alpha_raster: wp.array(dtype=T),
-        sdf: wp.array3d(dtype=T),
-        raster_id: wp.array(dtype=wp.int32),
-        raster_origin: wp.array(dtype=V),
-        raster_res: wp.array(dtype=T),
         stored: wp.array2d(dtype=S),
     ):
-        """(sum_k alpha_k b, sum_k alpha_k b' grad d, S_j, dS_j/dx, sum_k |alpha_k b'| v_t) packed in
-        one vector; the caller stores it into ``stored[b, j]`` (the replay reads it there)."""
-        dhat = model[DHAT]
-        dc = model[BARRIER_DC] * dhat
-        kappa = model[SOFT_KAPPA]
-        dclip = model[SOFT_DCLIP]
-        dcap = model[SOFT_DCAP]
-        reach = wp.max(dhat, dcap)  # pairs beyond both contribute nothing
+        """(sum_k alpha_k b, sum_k alpha_k b' grad d, S_j, dS_j/dx, sum_k |alpha_k b'| v_t) over the
+        circles, packed in one vector; the caller stores it into ``stored[b, j]``."""
+        dhat, dc, kappa, dclip, dcap, reach = contact_constants(model)
         energy = T(0.0)
         soft = T(0.0)
         grad = x - x
@@ -69,18 +70,6 @@ def _contact_sums_for(T, V, S):
                     sv, sg = soft_clearance_term_and_grad(d, kappa, dclip, dcap)
                     soft += sv
                     soft_grad += nrm * sg
-        rid = raster_id[b]
-        if rid >= 0:
-            dr, gr = raster_distance(sdf, rid, raster_origin[rid], raster_res[rid], x)
-            bv, bg = ipc_barrier_and_grad(dr, dhat, dc)
-            sv, sg = soft_clearance_term_and_grad(dr, kappa, dclip, dcap)
-            dbr = alpha_raster[b] * bg
-            energy += alpha_raster[b] * bv
-            grad += gr * dbr
-            soft += sv
-            soft_grad += gr * sg
-            nr = wp.normalize(gr)
-            friction += (v - nr * wp.dot(v, nr)) * wp.abs(dbr)
         return S(energy, grad[0], grad[1], soft, soft_grad[0], soft_grad[1], friction[0], friction[1])
 
     @wp.func_replay(contact_sums)
@@ -94,14 +83,79 @@ def _contact_sums_for(T, V, S):
         obs_radius: wp.array2d(dtype=T),
         obs_count: wp.array(dtype=wp.int32),
         alpha: wp.array2d(dtype=T),
-        alpha_raster: wp.array(dtype=T),
-        sdf: wp.array3d(dtype=T),
-        raster_id: wp.array(dtype=wp.int32),
-        raster_origin: wp.array(dtype=V),
-        raster_res: wp.array(dtype=T),
         stored: wp.array2d(dtype=S),
     ):
         return stored[b, j]
+
+    @wp.func_grad(contact_sums)
+    def adj_contact_sums(
+        x: V,
+        v: V,
+        b: int,
+        j: int,
+        model: wp.array(dtype=T),
+        obs_center: wp.array2d(dtype=V),
+        obs_radius: wp.array2d(dtype=T),
+        obs_count: wp.array(dtype=wp.int32),
+        alpha: wp.array2d(dtype=T),
+        stored: wp.array2d(dtype=S),
+        adj_ret: S,
+    ):
+        """Per pair, with n = (x - c)/rho, d = rho - r, db = alpha b'(d) and P = I - n n^T:
+        d/dd collects alpha b' aE + alpha b'' (aG.n) + sgn(db) alpha b'' (aF.v_t) + S' aS + S'' (aSG.n),
+        d/dn collects db aG - |db| ((v.n) aF + (aF.n) v) + S' aSG, and x gets n d/dd + P d/dn / rho;
+        v gets |db| P aF; alpha_k gets b aE + b' (aG.n) + sgn(db) b' (aF.v_t)."""
+        dhat, dc, kappa, dclip, dcap, reach = contact_constants(model)
+        zero = T(0.0)
+        a_energy = adj_ret[0]
+        a_grad = V(adj_ret[1], adj_ret[2])
+        a_soft = adj_ret[3]
+        a_soft_grad = V(adj_ret[4], adj_ret[5])
+        a_friction = V(adj_ret[6], adj_ret[7])
+        gx = x - x
+        gv = x - x
+        alpha_grad = wp.adjoint[alpha]
+        has_alpha_grad = alpha_grad.shape[0] > 0
+        for k in range(obs_count[b]):
+            diff = x - obs_center[b, k]
+            lim = obs_radius[b, k] + reach
+            if wp.dot(diff, diff) < lim * lim:
+                rho = wp.length(diff)
+                d = -obs_radius[b, k]
+                nrm = diff
+                if rho > zero:
+                    d = rho - obs_radius[b, k]
+                    nrm = diff / rho
+                a_d = zero
+                a_n = x - x
+                if d < dhat:
+                    bv, bg, bh = ipc_barrier_grad_hess(d, dhat, dc)
+                    al = alpha[b, k]
+                    db = al * bg
+                    vn = wp.dot(v, nrm)
+                    vt = v - nrm * vn
+                    sgn = zero
+                    if db > zero:
+                        sgn = T(1.0)
+                    if db < zero:
+                        sgn = T(-1.0)
+                    a_gn = wp.dot(a_grad, nrm)
+                    a_fvt = wp.dot(a_friction, vt)
+                    a_d += al * (bg * a_energy + bh * a_gn + sgn * bh * a_fvt)
+                    a_n += a_grad * db - (a_friction * vn + v * wp.dot(a_friction, nrm)) * wp.abs(db)
+                    gv += (a_friction - nrm * wp.dot(a_friction, nrm)) * wp.abs(db)
+                    if has_alpha_grad:
+                        wp.atomic_add(alpha_grad, b, k, bv * a_energy + bg * a_gn + sgn * bg * a_fvt)
+                if d < dcap:
+                    sv, sg, sh = soft_clearance_term_grad_hess(d, kappa, dclip, dcap)
+                    a_d += sg * a_soft + sh * wp.dot(a_soft_grad, nrm)
+                    a_n += a_soft_grad * sg
+                if rho > zero:
+                    gx += nrm * a_d + (a_n - nrm * wp.dot(a_n, nrm)) / rho
+                else:  # at the centre d is constant and n = x - c (circle_distance's convention)
+                    gx += a_n
+        wp.adjoint[x] += gx
+        wp.adjoint[v] += gv
 
     return contact_sums
 
@@ -115,3 +169,39 @@ for _scalar in SCALAR_TYPES[1:]:
 def unpack_contact_sums(s: Any):
     """(energy, barrier gradient, soft clearance S_j, dS_j/dx, friction) of a packed vector."""
     return s[0], wp.vector(s[1], s[2]), s[3], wp.vector(s[4], s[5]), wp.vector(s[6], s[7])
+
+
+@wp.func
+def raster_contact(
+    x: Any,
+    v: Any,
+    b: int,
+    model: wp.array(dtype=Any),
+    alpha_raster: wp.array(dtype=Any),
+    sdf: wp.array3d(dtype=Any),
+    raster_id: wp.array(dtype=wp.int32),
+    raster_origin: wp.array(dtype=Any),
+    raster_res: wp.array(dtype=Any),
+):
+    """The raster SDF's share of the same five sums (zero for a robot without a raster)."""
+    zero = model[DHAT] - model[DHAT]
+    energy = zero
+    soft = zero
+    grad = x - x
+    soft_grad = x - x
+    friction = x - x
+    rid = raster_id[b]
+    if rid >= 0:
+        dhat = model[DHAT]
+        dc = model[BARRIER_DC] * dhat
+        dr, gr = raster_distance(sdf, rid, raster_origin[rid], raster_res[rid], x)
+        bv, bg = ipc_barrier_and_grad(dr, dhat, dc)
+        sv, sg = soft_clearance_term_and_grad(dr, model[SOFT_KAPPA], model[SOFT_DCLIP], model[SOFT_DCAP])
+        dbr = alpha_raster[b] * bg
+        energy = alpha_raster[b] * bv
+        grad = gr * dbr
+        soft = sv
+        soft_grad = gr * sg
+        nr = wp.normalize(gr)
+        friction = (v - nr * wp.dot(v, nr)) * wp.abs(dbr)
+    return energy, grad, soft, soft_grad, friction

@@ -21,7 +21,7 @@ import warp as wp
 
 from .bspline import body_curve, body_point, cross2, perp, rotate_cs, rotate_cs_transpose, wrap_index
 from .bulk import area_target, area_target_grad, shoelace_area_grad, soft_clearance
-from .contact import contact_sums, unpack_contact_sums
+from .contact import contact_sums, raster_contact, unpack_contact_sums
 from .goal import goal_energy_grad
 from .ring_energy import GEOMETRY_CODES, MOMENTUM_CODES, STATE_CODES, WORLD_CODES
 from .shape_energy import smoothness_density_grad, stretch_density_grad
@@ -101,12 +101,16 @@ def contact_force_kernel(
         + rotate_cs(c, sn, psidot) * (s / model[t.M_PSI])
     )
 
-    sums = contact_sums(
-        x, v, b, j, model, obs_center, obs_radius, obs_count, alpha, alpha_raster,
-        sdf, raster_id, raster_origin, raster_res, stored,
-    )
+    sums = contact_sums(x, v, b, j, model, obs_center, obs_radius, obs_count, alpha, stored)
     stored[b, j] = sums
     energy, grad, soft, soft_grad, friction = unpack_contact_sums(sums)
+    r_energy, r_grad, r_soft, r_soft_grad, r_friction = raster_contact(
+        x, v, b, model, alpha_raster, sdf, raster_id, raster_origin, raster_res)
+    energy += r_energy
+    grad += r_grad
+    soft += r_soft
+    soft_grad += r_soft_grad
+    friction += r_friction
 
     # totals for the bulk energy: shoelace area and soft-clearance sum (with its floor term)
     wp.atomic_add(area, b, type(s)(0.5) * s * s * cross2(a, an))

@@ -74,6 +74,25 @@ def ipc_barrier_and_grad(d: Any, dhat: Any, dc: Any):
     return ipc_barrier_log(dc, dhat) + g * e + type(d)(0.5) * h * e * e, g + h * e
 
 
+@wp.func
+def ipc_barrier_grad_hess(d: Any, dhat: Any, dc: Any):
+    """(b(d), b'(d), b''(d)) sharing one logarithm (the contact adjoint's hot path)."""
+    zero = type(d)(0.0)
+    one = type(d)(1.0)
+    two = type(d)(2.0)
+    if d >= dhat:
+        return zero, zero, zero
+    if d >= dc:
+        lg = wp.log(d / dhat)
+        e = d - dhat
+        q = two * lg - dhat / d + one
+        return -e * e * lg, -e * q, -q - e * (two / d + dhat / (d * d))
+    e = d - dc
+    g = ipc_barrier_log_grad(dc, dhat)
+    h = ipc_barrier_log_hess(dc, dhat)
+    return ipc_barrier_log(dc, dhat) + g * e + type(d)(0.5) * h * e * e, g + h * e, h
+
+
 @wp.kernel
 def ipc_barrier_kernel(
     d: wp.array(dtype=Any),

@@ -12,7 +12,7 @@ import warp as wp
 from .bspline import body_curve, cross2, rotate
 from .bulk import area_target, soft_clearance
 from .goal import goal_energy
-from .contact import contact_sums, unpack_contact_sums
+from .contact import contact_sums, raster_contact, unpack_contact_sums
 from .shape_energy import smoothness_density, stretch_density
 from . import types as t
 from .types import overload_all
@@ -66,12 +66,16 @@ def ring_sums_kernel(
     wp.atomic_add(area, b, type(s)(0.5) * s * s * cross2(a, an))
     if j == 0:
         wp.atomic_add(soft_sum, b, wp.exp(-model[t.SOFT_KAPPA] * model[t.SOFT_DCAP]))
-    sums = contact_sums(
-        x, x - x, b, j, model, obs_center, obs_radius, obs_count, alpha, alpha_raster,
-        sdf, raster_id, raster_origin, raster_res, stored,
-    )
+    sums = contact_sums(x, x - x, b, j, model, obs_center, obs_radius, obs_count, alpha, stored)
     stored[b, j] = sums
     energy, grad, soft, soft_grad, friction = unpack_contact_sums(sums)
+    r_energy, r_grad, r_soft, r_soft_grad, r_friction = raster_contact(
+        x, x - x, b, model, alpha_raster, sdf, raster_id, raster_origin, raster_res)
+    energy += r_energy
+    grad += r_grad
+    soft += r_soft
+    soft_grad += r_soft_grad
+    friction += r_friction
     wp.atomic_add(soft_sum, b, soft)
     wp.atomic_add(u_barrier, b, w * wp.length(xt) * energy)
     wp.atomic_add(e_smooth, b, w * smoothness_density(a1, a2, kappa_ref[j]))
