@@ -1,13 +1,15 @@
 """Navigator benchmark: environment steps per second at several batch sizes, and the time split.
 
-    python -m eval.bench_navigator [--batches 1 16 128] [--steps 150]
+    python -m eval.bench_navigator [--batches 1 16 128] [--steps 300] [--repeats 3]
     grlsnam bench navigator ...
 
 B episodes of ``test-id`` gates/clutter scenes advance in lockstep for ``steps`` steps
-(episodes that finish early stay masked). env-steps/s = B * steps / wall time; a short warm-up
-run comes first so that loading modules is nobody's cost. The split is the
-navigator's own timing of sensing, stages, policies (frame + shape rollouts), physics and
-adaptation.
+(episodes that finish early stay masked). env-steps/s = B * steps / wall time. Each batch size
+runs ``repeats`` times, the batch sizes taking turns (1, 16, 128, 1, 16, 128, ...), and the best
+run of each counts: this machine's speed drifts by up to 2x within minutes, and taking turns
+lets every batch size see the same conditions (as ``bench kernels`` does). A short warm-up run
+comes first so that loading modules is nobody's cost. The split is the navigator's own timing
+of sensing, stages, policies (frame + shape rollouts), physics and adaptation.
 """
 
 from __future__ import annotations
@@ -22,8 +24,8 @@ from grlsnam.families import family_scenes
 from grlsnam.navigator import Navigator, NavigatorConfig
 
 
-def bench(batch: int, steps: int) -> dict:
-    scenes = family_scenes("test-id", batch, generators=["gates", "clutter"])
+def bench(batch: int, steps: int, scenes=None) -> dict:
+    scenes = scenes if scenes is not None else family_scenes("test-id", batch, generators=["gates", "clutter"])
     nav = Navigator(scenes, NavigatorConfig(t_max=steps, energy_log_every=10_000, ring_log_every=10_000))
     t0 = time.perf_counter()
     nav.run()
@@ -33,14 +35,22 @@ def bench(batch: int, steps: int) -> dict:
             "time_fraction": split}
 
 
-def run(batches=(1, 16, 128), steps: int = 150, out: str | None = "results/bench/navigator.json") -> list:
+def run(batches=(1, 16, 128), steps: int = 300, out: str | None = "results/bench/navigator.json",
+        repeats: int = 3) -> list:
     bench(1, 20)  # warm-up: module loads and first calls would otherwise be charged to the first batch
-    rows = []
-    for b in batches:
-        r = bench(b, steps)
-        rows.append(r)
-        frac = " ".join(f"{k} {v * 100:4.1f}%" for k, v in r["time_fraction"].items())
-        print(f"B={b:4d}  {r['env_steps_per_s']:9.1f} env-steps/s   ({frac})", flush=True)
+    scenes = {b: family_scenes("test-id", b, generators=["gates", "clutter"]) for b in batches}
+    best, runs = {}, {b: [] for b in batches}
+    for r in range(repeats):
+        for b in batches:
+            res = bench(b, steps, scenes[b])
+            runs[b].append(res["env_steps_per_s"])
+            if b not in best or res["env_steps_per_s"] > best[b]["env_steps_per_s"]:
+                best[b] = res
+            print(f"  run {r + 1}/{repeats}  B={b:4d}  {res['env_steps_per_s']:9.1f} env-steps/s", flush=True)
+    rows = [dict(best[b], runs=runs[b]) for b in batches]
+    for row in rows:
+        frac = " ".join(f"{k} {v * 100:4.1f}%" for k, v in row["time_fraction"].items())
+        print(f"B={row['batch']:4d}  {row['env_steps_per_s']:9.1f} env-steps/s best of {repeats}   ({frac})", flush=True)
     if len(rows) > 1:
         print(f"B={rows[-1]['batch']} / B={rows[0]['batch']}: "
               f"{rows[-1]['env_steps_per_s'] / rows[0]['env_steps_per_s']:.1f}x env-steps/s")
@@ -48,7 +58,8 @@ def run(batches=(1, 16, 128), steps: int = 150, out: str | None = "results/bench
         path = Path(out)
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps({"rows": rows}, indent=1) + "\n")
+        meta = {"timing": f"best of {repeats}, batch sizes taking turns", "cpu_count": os.cpu_count()}
+        tmp.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
         os.replace(tmp, path)
     return rows
 
@@ -56,10 +67,11 @@ def run(batches=(1, 16, 128), steps: int = 150, out: str | None = "results/bench
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batches", type=int, nargs="+", default=[1, 16, 128])
-    ap.add_argument("--steps", type=int, default=150)
+    ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", default="results/bench/navigator.json")
     a = ap.parse_args(argv)
-    run(a.batches, a.steps, a.out)
+    run(a.batches, a.steps, a.out, a.repeats)
 
 
 if __name__ == "__main__":

@@ -168,7 +168,9 @@ def cmd_bench_navigator(args) -> int:
 
     if any(b < 1 for b in args.batches):
         raise GrlsnamInputError("--batches", args.batches, "batch sizes must be >= 1")
-    bench_navigator.run(args.batches, args.steps, args.out)
+    if args.repeats < 1 or args.steps < 1:
+        raise GrlsnamInputError("--repeats" if args.repeats < 1 else "--steps", min(args.repeats, args.steps), "must be >= 1")
+    bench_navigator.run(args.batches, args.steps, args.out, args.repeats)
     print(f"wrote {args.out}")
     return 0
 
@@ -316,7 +318,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_bench_kernels)
     p = bsub.add_parser("navigator", help="navigator env-steps per second and where the time goes")
     p.add_argument("--batches", type=int, nargs="+", default=[1, 16, 128])
-    p.add_argument("--steps", type=int, default=150)
+    p.add_argument("--steps", type=int, default=300)
+    p.add_argument("--repeats", type=int, default=3, help="runs per batch size, taking turns; the best counts")
     p.add_argument("--out", default="results/bench/navigator.json")
     p.set_defaults(func=cmd_bench_navigator)
     p = bsub.add_parser("eval", help="evaluation episodes per minute per method, one and two workers")

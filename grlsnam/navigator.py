@@ -28,7 +28,7 @@ from .meta_policy import ConstantMetaPolicy, MetaPolicy, build_tokens
 from .policies import PolicyQuery, SensorConfig, SensorPolicy, frame_policy, shape_policy
 from .scene import Scene, grid_sdf
 from .sensing import BeliefMap, SensingNoise
-from .stages import StageConfig, StageManager
+from .stages import ClearanceStack, StageConfig, StageManager
 
 WALL_RESOLUTION = 0.05
 
@@ -188,6 +188,9 @@ class Navigator:
         self._vel_rng = [np.random.default_rng([seed, 11]) for seed in self.seeds]
         self.stages = [StageManager(bm, s.goal, robot.rest_radius, robot.r_min, cfg.stage)
                        for bm, s in zip(self.beliefs, scenes)]
+        self.free_clear = ClearanceStack(self.stages)
+        self.stage_exit = np.full((B, 2), np.inf)       # current stage exits (inf: no stage yet)
+        self.stage_is_last = np.zeros(B, dtype=bool)
         self.adapter = SecantAdapter(B, cfg.adaptation)
         # alpha of every known obstacle (NaN until the meta-policy proposes it), by obstacle id
         self.alpha_val = np.full((B, 64), np.nan)
@@ -355,12 +358,19 @@ class Navigator:
             # 2. stages (+ meta-policy proposal at stage starts)
             t0 = time.perf_counter()
             goals = self.controls.goal.numpy().astype(np.float64)
-            for b in np.nonzero(active)[0]:
+            if t % cfg.T_f == 0:
+                visit = np.nonzero(active)[0]
+            else:  # between re-plan checks only an arrival at the exit changes a stage (update decides)
+                near_exit = (np.linalg.norm(center - self.stage_exit, axis=1) < cfg.stage.advance + 1e-6) & ~self.stage_is_last
+                visit = np.nonzero(active & near_exit)[0]
+            for b in visit:
                 prev = self.stages[b].stage.index if self.stages[b].stage is not None else -1
                 stage, changed = self.stages[b].update(center[b], allow_replan=(t % cfg.T_f == 0))
                 if changed or t % cfg.T_f == 0:  # the waypoint moves 0.6 m ahead; refresh it every T_f
                     goals[b] = self.stages[b].waypoint(center[b], cfg.stage.lookahead)
                 self.stage_index[b] = stage.index
+                self.stage_exit[b], self.stage_is_last[b] = stage.exit, stage.is_last
+                self.free_clear.refresh(b)
                 if stage.index != prev:
                     slots = self.slot_list(b)
                     tok = build_tokens(center[b], st.p_center.numpy()[b] / self.robot.mass_center, scale[b], 0.0,
@@ -430,8 +440,7 @@ class Navigator:
                 self.active_ids = ids
                 vals = self._alpha_at(ids, 0.0)
                 r_small = self.robot.s_min * self.extent0
-                m_target = np.array([max(cfg.adaptation.m_floor, self.stages[b].free_clearance(new_center[b]) - r_small)
-                                     for b in range(B)])
+                m_target = np.maximum(cfg.adaptation.m_floor, self.free_clear.lookup(new_center) - r_small)
                 beta, lam, mu, alpha_new, u, residual, dy = self.adapter.step(
                     active, clr, dist, speed, self.beta, self.lam, self.mu, ids, vals, m_target)
                 self.beta, self.lam, self.mu = np.where(active, beta, self.beta), np.where(active, lam, self.lam), \

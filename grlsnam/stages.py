@@ -208,6 +208,11 @@ class StageManager:
         d = np.linalg.norm(st.path[None, :, :] - new[:, None, :2], axis=2).min(axis=1) - new[:, 2]
         return bool(np.any(d < reach))
 
+    @property
+    def clearance_map(self):
+        """(occupancy, clearance) of the known map as of the last plan (None before the first)."""
+        return None if self._clear is None else (self._occ, self._clear)
+
     def free_clearance(self, position) -> float:
         """Clearance of the known map at ``position`` (as of the last plan), in metres."""
         if self._clear is None:
@@ -224,3 +229,35 @@ class StageManager:
         self.stage = self._make_stage(index, position)
         self.history.append(self.stage)
         return self.stage
+
+
+class ClearanceStack:
+    """The last-plan clearance maps of B stage managers on one grid, looked up for all robots at
+    once (:meth:`StageManager.free_clearance` per robot, vectorised)."""
+
+    def __init__(self, managers: list[StageManager]):
+        self.managers = managers
+        grids = {(m._known.h, m._known.w, m.cfg.resolution, tuple(m.belief.scene.bounds[:2])) for m in managers}
+        self.shared = len(grids) == 1
+        h, w = (managers[0]._known.h, managers[0]._known.w) if self.shared else (1, 1)
+        self.stack = np.full((len(managers), h, w), np.inf)
+        self._source = [None] * len(managers)
+        if self.shared:
+            self.res = managers[0].cfg.resolution
+            self.origin = np.asarray(managers[0].belief.scene.bounds[:2], dtype=np.float64)
+
+    def refresh(self, b: int):
+        """Copy robot b's map if it planned since the last refresh."""
+        cm = self.managers[b].clearance_map
+        if self.shared and cm is not None and cm[1] is not self._source[b]:
+            self.stack[b] = cm[1]
+            self._source[b] = cm[1]
+
+    def lookup(self, positions: np.ndarray) -> np.ndarray:
+        """Clearance of each robot's known map at its position (B,), as ``free_clearance``."""
+        if not self.shared:
+            return np.array([m.free_clearance(p) for m, p in zip(self.managers, positions)])
+        _, h, w = self.stack.shape
+        ix = np.clip(np.floor((positions[:, 0] - self.origin[0]) / self.res).astype(np.int64), 0, w - 1)
+        iy = np.clip(np.floor((positions[:, 1] - self.origin[1]) / self.res).astype(np.int64), 0, h - 1)
+        return self.stack[np.arange(len(positions)), iy, ix]

@@ -19,7 +19,8 @@ def test_bench_reports_fields(tmp_path):
 def test_navigator_bench_reports_split(tmp_path):
     from eval import bench_navigator
 
-    rows = bench_navigator.run(batches=(1, 2), steps=20, out=str(tmp_path / "n.json"))
+    rows = bench_navigator.run(batches=(1, 2), steps=20, out=str(tmp_path / "n.json"), repeats=2)
     assert [r["batch"] for r in rows] == [1, 2] and all(r["env_steps_per_s"] > 0 for r in rows)
+    assert all(len(r["runs"]) == 2 and r["env_steps_per_s"] == max(r["runs"]) for r in rows)  # best of the turns
     assert set(rows[0]["time_fraction"]) == {"sensing", "stages", "policies", "physics", "adaptation", "bookkeeping"}
     assert 0.5 < sum(rows[0]["time_fraction"].values()) <= 1.01
