@@ -288,3 +288,25 @@ def test_incremental_known_occupancy_equals_a_fresh_rasterisation(noise):
         assert np.array_equal(grid, _rasterise_all(bm, 0.05))
         seen.append(int(grid.sum()))
     assert seen[-1] > seen[0] > 0   # the map grew along the way
+
+
+def test_clearance_stack_matches_each_stage_manager():
+    from grlsnam.stages import ClearanceStack
+    scenes = [generate("clutter", s) for s in (11, 12, 13)]
+    managers = []
+    for sc in scenes:
+        bm = BeliefMap(sc)
+        bm.sense(sc.start + 0.5, 1.2)
+        managers.append(StageManager(bm, sc.goal, 0.35, 0.175))
+    stack = ClearanceStack(managers)
+    rng = np.random.default_rng(0)
+    pos = np.column_stack([rng.uniform(-0.5, 10.0, 3), rng.uniform(-0.5, 4.0, 3)])  # some outside the bounds
+    assert np.all(np.isinf(stack.lookup(pos)))  # nothing planned yet, as free_clearance says
+    for b, (m, sc) in enumerate(zip(managers, scenes)):
+        m.update(sc.start)
+        stack.refresh(b)
+    for _ in range(20):
+        pos = np.column_stack([rng.uniform(-0.5, 10.0, 3), rng.uniform(-0.5, 4.0, 3)])
+        want = np.array([m.free_clearance(p) for m, p in zip(managers, pos)])
+        assert np.array_equal(stack.lookup(pos), want)
+    assert stack.shared and np.any(np.isfinite(want))
