@@ -35,6 +35,17 @@ def bench(batch: int, steps: int, scenes=None) -> dict:
             "time_fraction": split}
 
 
+def step_cost(small: dict, large: dict) -> dict | None:
+    """The time per step as a fixed part F plus m per robot, from two batch sizes: the speed-up
+    at B is then B (F + m) / (F + B m), at most (F + m) / m however large B grows."""
+    b1, b2 = small["batch"], large["batch"]
+    if b2 <= b1:
+        return None
+    t1, t2 = b1 / small["env_steps_per_s"], b2 / large["env_steps_per_s"]
+    m = (t2 - t1) / (b2 - b1)
+    return {"fixed_s": t1 - b1 * m, "per_robot_s": m, "from_batches": [b1, b2]}
+
+
 def run(batches=(1, 16, 128), steps: int = 300, out: str | None = "results/bench/navigator.json",
         repeats: int = 3) -> list:
     bench(1, 20)  # warm-up: module loads and first calls would otherwise be charged to the first batch
@@ -51,15 +62,19 @@ def run(batches=(1, 16, 128), steps: int = 300, out: str | None = "results/bench
     for row in rows:
         frac = " ".join(f"{k} {v * 100:4.1f}%" for k, v in row["time_fraction"].items())
         print(f"B={row['batch']:4d}  {row['env_steps_per_s']:9.1f} env-steps/s best of {repeats}   ({frac})", flush=True)
+    cost = None
     if len(rows) > 1:
         print(f"B={rows[-1]['batch']} / B={rows[0]['batch']}: "
               f"{rows[-1]['env_steps_per_s'] / rows[0]['env_steps_per_s']:.1f}x env-steps/s")
+        cost = step_cost(rows[0], rows[-1])
+        if cost is not None:
+            print(f"time per step = F + B m with F = {cost['fixed_s'] * 1e3:.2f} ms, m = {cost['per_robot_s'] * 1e6:.0f} us per robot")
     if out:
         path = Path(out)
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.name + ".tmp")
         meta = {"timing": f"best of {repeats}, batch sizes taking turns", "cpu_count": os.cpu_count()}
-        tmp.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
+        tmp.write_text(json.dumps({"meta": meta, "rows": rows, "step_cost": cost}, indent=1) + "\n")
         os.replace(tmp, path)
     return rows
 

@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from eval import bench_kernels
 
 
@@ -22,5 +24,9 @@ def test_navigator_bench_reports_split(tmp_path):
     rows = bench_navigator.run(batches=(1, 2), steps=20, out=str(tmp_path / "n.json"), repeats=2)
     assert [r["batch"] for r in rows] == [1, 2] and all(r["env_steps_per_s"] > 0 for r in rows)
     assert all(len(r["runs"]) == 2 and r["env_steps_per_s"] == max(r["runs"]) for r in rows)  # best of the turns
+    cost = bench_navigator.step_cost(rows[0], rows[1])
+    t = [r["batch"] / r["env_steps_per_s"] for r in rows]  # F + B m reproduces both step times
+    assert cost["fixed_s"] + cost["per_robot_s"] == pytest.approx(t[0]) and \
+        cost["fixed_s"] + 2 * cost["per_robot_s"] == pytest.approx(t[1])
     assert set(rows[0]["time_fraction"]) == {"sensing", "stages", "policies", "physics", "adaptation", "bookkeeping"}
     assert 0.5 < sum(rows[0]["time_fraction"].values()) <= 1.01
