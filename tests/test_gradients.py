@@ -63,6 +63,34 @@ def test_float32_build_matches_float64():
     assert np.allclose(vals[wp.float32], vals[wp.float64], rtol=1e-4)
 
 
+def test_float32_rollout_gradient_matches_float64():
+    """The hand-written contact adjoint exists once per scalar type: the float32 build's tape
+    gradients (state and alpha) agree with the float64 ones to float32 precision."""
+    from warp_kernels.trajectory_loss import state_tracking_loss_kernel
+
+    grads = {}
+    for dtype in (wp.float32, wp.float64):
+        model = ph.RingModel(ph.RingParams(), dtype)
+        world = gc.check_scene(model, with_raster=True)
+        st = gc.check_state(model, world.batch, momenta=True)
+        ctrl = ph.RingControls.constant(model, world.batch, world.n_max, goal=gc.CHECK_GOALS, requires_grad=True)
+        roll = ph.RingRollout(model, world, ctrl, 4, requires_grad=True)
+        roll.initial.copy_from(st)
+        ref = wp.zeros(world.batch, dtype=model.vec)
+        loss = wp.zeros(1, dtype=model.dtype, requires_grad=True)
+        roll.run()
+        with roll.tape:
+            for s in roll.states[1:]:
+                wp.launch(state_tracking_loss_kernel, dim=world.batch,
+                          inputs=[s.center, s.theta, s.scale, s.psi, s.p_center, ref, model.dtype(1.0)], outputs=[loss])
+        roll.tape.backward(loss=loss)
+        grads[dtype] = [roll.initial.center.grad.numpy().astype(float), roll.initial.p_center.grad.numpy().astype(float),
+                        ctrl.alpha.grad.numpy().astype(float)]
+    for g32, g64 in zip(grads[wp.float32], grads[wp.float64]):
+        assert np.abs(g64).max() > 0
+        assert np.abs(g32 - g64).max() <= 1e-4 * np.abs(g64).max()
+
+
 def _torch_reference_inputs(model, world, ctrl):
     from eval.torch_ring import torch_obstacles
 
