@@ -35,8 +35,8 @@ class RecordedTape:
         if not tape.launches:
             raise GrlsnamInputError("tape", "empty", "record the tape by running it once first")
         kernels = [launch for launch in tape.launches if not callable(launch)]
-        if any(callable(launch) for launch in tape.launches[len(tape.launches) - len(kernels):]) or \
-                (len(kernels) < len(tape.launches) and not forward_first):
+        n_funcs = len(tape.launches) - len(kernels)
+        if any(callable(launch) for launch in tape.launches[n_funcs:]) or (n_funcs and not forward_first):
             raise GrlsnamInputError("tape", "record_func", "backward functions must come first and bring "
                                     "their forward launches (forward_first)")
         self.zero_first = list(zero_first)

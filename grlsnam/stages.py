@@ -93,11 +93,6 @@ class KnownOccupancy:
         return Occupancy(grid, self.resolution, self.belief.scene.bounds[:2].copy())
 
 
-def known_occupancy(belief: BeliefMap, resolution: float) -> Occupancy:
-    """Known obstacles rasterised over the world bounds (cell blocked if its centre is inside)."""
-    return KnownOccupancy(belief, resolution).grid()
-
-
 class StageManager:
     def __init__(self, belief: BeliefMap, goal, rest_radius: float, r_min: float, config: StageConfig = StageConfig()):
         self.belief = belief

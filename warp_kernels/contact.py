@@ -192,11 +192,10 @@ def raster_contact(
     friction = x - x
     rid = raster_id[b]
     if rid >= 0:
-        dhat = model[DHAT]
-        dc = model[BARRIER_DC] * dhat
+        dhat, dc, kappa, dclip, dcap, reach = contact_constants(model)
         dr, gr = raster_distance(sdf, rid, raster_origin[rid], raster_res[rid], x)
         bv, bg = ipc_barrier_and_grad(dr, dhat, dc)
-        sv, sg = soft_clearance_term_and_grad(dr, model[SOFT_KAPPA], model[SOFT_DCLIP], model[SOFT_DCAP])
+        sv, sg = soft_clearance_term_and_grad(dr, kappa, dclip, dcap)
         dbr = alpha_raster[b] * bg
         energy = alpha_raster[b] * bv
         grad = gr * dbr
