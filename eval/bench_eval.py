@@ -3,11 +3,11 @@ and two (``grlsnam bench eval``)."""
 
 from __future__ import annotations
 
-import json
-import os
 import tempfile
 import time
 from pathlib import Path
+
+from grlsnam import jsonio
 
 from .runner import run_jobs
 from .suite import jobs, load_suite
@@ -36,7 +36,5 @@ def run(n_scenes: int = 4, out: str = "results/bench/eval.json") -> dict:
         print(f"workers={w}: {v['episodes']} episodes in {v['wall_s']:.1f} s = {v['episodes_per_min']:.1f} episodes/min")
     p = Path(out)
     p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(json.dumps(res, indent=1) + "\n")
-    os.replace(tmp, p)
+    jsonio.write(p, res, indent=1)
     return res

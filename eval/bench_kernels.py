@@ -19,7 +19,6 @@ and backward / forward. All functions of one batch size take turns within every 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 from pathlib import Path
@@ -28,6 +27,7 @@ import numpy as np
 import torch
 import warp as wp
 
+from grlsnam import jsonio
 from grlsnam import physics as ph
 from warp_kernels.trajectory_loss import state_tracking_loss_kernel
 
@@ -242,9 +242,7 @@ def run(batches=(1, 16, 64, 256, 1024), out: str | None = "results/bench/kernels
         meta = {"warp": wp.__version__, "torch": torch.__version__, "torch_threads": torch.get_num_threads(),
                 "cpu_count": os.cpu_count(), "dtype": "float32", "horizon": HORIZON,
                 "timing": f"interleaved best of {repeats}"}
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
-        os.replace(tmp, path)
+        jsonio.write(path, {"meta": meta, "rows": rows}, indent=1)
     return rows
 
 

@@ -15,11 +15,11 @@ of sensing, stages, policies (frame + shape rollouts), physics and adaptation.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 from pathlib import Path
 
+from grlsnam import jsonio
 from grlsnam.families import family_scenes
 from grlsnam.navigator import Navigator, NavigatorConfig
 
@@ -72,10 +72,8 @@ def run(batches=(1, 16, 128), steps: int = 300, out: str | None = "results/bench
     if out:
         path = Path(out)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
         meta = {"timing": f"best of {repeats}, batch sizes taking turns", "cpu_count": os.cpu_count()}
-        tmp.write_text(json.dumps({"meta": meta, "rows": rows, "step_cost": cost}, indent=1) + "\n")
-        os.replace(tmp, path)
+        jsonio.write(path, {"meta": meta, "rows": rows, "step_cost": cost}, indent=1)
     return rows
 
 

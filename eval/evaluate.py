@@ -11,7 +11,7 @@ from grlsnam.errors import GrlsnamInputError
 
 from . import figures
 from .report import write_tables
-from .runner import load_scene_ref, run_jobs
+from .runner import EvalInterrupted, load_scene_ref, run_jobs
 from .suite import Suite, _method_entry, jobs, load_suite
 
 
@@ -21,6 +21,10 @@ def build_suite(suite: str | None, scenes=None, methods=None, trials=None) -> Su
     for m in methods or []:
         if m not in METHODS:
             raise GrlsnamInputError("--methods", m, f"unknown method; choose from {list(METHODS)}")
+    if scenes and suite:
+        raise GrlsnamInputError("--suite", suite, "give --suite or --scenes, not both")
+    if trials is not None and trials < 1:
+        raise GrlsnamInputError("--trials", trials, "must be >= 1")
     if scenes:
         for i, p in enumerate(scenes):
             if not Path(p).exists():
@@ -31,7 +35,7 @@ def build_suite(suite: str | None, scenes=None, methods=None, trials=None) -> Su
     s = load_suite(suite or "default")
     if methods:
         s.methods = [_method_entry(m, i) for i, m in enumerate(methods)]
-    if trials:
+    if trials is not None:
         if trials < 1:
             raise GrlsnamInputError("--trials", trials, "must be >= 1")
         s.trials = trials
@@ -42,6 +46,9 @@ def run_eval(suite: Suite, out_dir, workers: int = 2, resume: bool = False, prog
              command: str = "grlsnam eval") -> list[dict]:
     out = Path(out_dir)
     js = jobs(suite)
+    if not resume and out.is_dir():  # a fresh run's figures are its own: none of an earlier run stays
+        for f in out.glob("fig*.png"):
+            f.unlink()
     records = run_jobs(js, out, workers=workers, resume=resume, progress=progress)
     rows = write_tables(records, out, suite.name, command)
     ok = [r for r in records if r.get("error") is None]
@@ -62,8 +69,14 @@ def main_eval(args) -> int:
     out = args.out or f"results/{suite.name}"
     if args.workers < 1:
         raise GrlsnamInputError("--workers", args.workers, "must be >= 1")
-    rows = run_eval(suite, out, workers=args.workers, resume=args.resume, progress=not args.json,
-                    command="grlsnam " + " ".join(sys.argv[1:]))
+    command = "grlsnam " + " ".join(sys.argv[1:])
+    try:
+        rows = run_eval(suite, out, workers=args.workers, resume=args.resume, progress=not args.json, command=command)
+    except EvalInterrupted as stop:
+        again = command if "--resume" in command.split() else command + " --resume"
+        print(f"grlsnam: interrupted: {stop.done} of {stop.total} episodes are in {stop.path}; continue with: {again}",
+              file=sys.stderr)
+        return 130
     if args.json:
         print(json.dumps(rows, indent=1))
     else:

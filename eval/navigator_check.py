@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 from pathlib import Path
 
 import numpy as np
 
+from grlsnam import jsonio
 from grlsnam.families import family_scenes
 from grlsnam.navigator import navigate
 
@@ -58,10 +58,8 @@ def main(argv=None):
     print(json.dumps(summary, indent=1))
     path = Path(a.out)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps({"summary": summary, "episodes": [{k: v for k, v in e.items() if k not in ("log", "rings")}
-                                                                for e in eps]}) + "\n")
-    os.replace(tmp, path)
+    jsonio.write(path, {"summary": summary, "episodes": [{k: v for k, v in e.items() if k not in ("log", "rings")}
+                                                         for e in eps]})
 
 
 if __name__ == "__main__":

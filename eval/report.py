@@ -56,6 +56,26 @@ def aggregate(records: list[dict], split: str | None, method: str, perturbation:
     return row
 
 
+def paired_lines(records: list[dict], methods: list, splits: list, perturbation) -> list[str]:
+    """Quality on the same episodes: per split, the (scene, trial) pairs every method solved."""
+    if len(methods) < 2:
+        return []
+    L = ["## Paired comparison (the episodes every method solved)", "",
+         "| split | method | episodes | SPL | min clearance (m) | steps | time to goal (s) |", "|---|---|---|---|---|---|---|"]
+    for sp in splits:
+        by = {}
+        for r in records:
+            if r["split"] == sp and r.get("error") is None and (perturbation is None or r.get("perturbation") == perturbation):
+                by.setdefault((r["scene_index"], r["trial"]), {})[r["method"]] = r
+        both = [v for v in by.values() if all(m in v and v[m]["success"] for m in methods)]
+        for m in methods:
+            rs = [v[m] for v in both]
+            L.append(f"| {sp} | {m} | {len(rs)} | {_fmt(_mean([r['spl'] for r in rs]), 3)} | "
+                     f"{_fmt(_mean([r['min_clearance'] for r in rs]), 4)} | {_fmt(_mean([r['steps'] for r in rs]), 0)} | "
+                     f"{_fmt(_mean([r['time_s'] for r in rs]), 1)} |")
+    return L + [""]
+
+
 def summary_rows(records: list[dict]) -> list[dict]:
     methods = list(dict.fromkeys(r["method"] for r in records))
     splits = list(dict.fromkeys(r["split"] for r in records))
@@ -110,18 +130,22 @@ def write_tables(records: list[dict], out_dir, suite_name: str, command: str) ->
     L.append("")
 
     L += ["## Table 1 — navigation quality (successful runs, all splits)", "",
-          "| method | SPL ↑ | detour ↓ | min clearance (m) ↑ | mapping ratio (%) ↓ | smoothness (rad/m) ↓ | SPL (straight) | success | successful / episodes |",
-          "|---|---|---|---|---|---|---|---|---|"]
+          "| method | SPL ↑ | detour ↓ | min clearance (m) ↑ | mapping ratio (%) ↓ | smoothness (rad/m) ↓ | SPL (straight) | success | successful / episodes | SPL (all episodes) ↑ |",
+          "|---|---|---|---|---|---|---|---|---|---|"]
     for m in methods:
         a = aggregate(records, None, m, nominal)
         L.append(f"| {m} | {_fmt(a['spl'])} | {_fmt(a['detour'])} | {_fmt(a['min_clearance'], 3)} | "
                  f"{_fmt(a['mapping_pct'], 1)} | {_fmt(a['smoothness'])} | {_fmt(a['spl_straight'])} | "
-                 f"{_fmt(a['success_rate'])} | {a['successes']} / {a['episodes']} |")
+                 f"{_fmt(a['success_rate'])} | {a['successes']} / {a['episodes']} | {_fmt(a['spl_all'])} |")
+    L += ["", "`SPL (all episodes)` is SPL as Anderson et al. define it: the mean over every episode, a failed "
+          "one counting 0."]
     L += ["", "**The paper's Table 1 (as printed; not measured here):**", "",
           "| method (paper) | SPL | detour | min clearance (m) | mapping ratio (%) |", "|---|---|---|---|---|"]
     for m, v in PAPER_TABLE1.items():
         L.append(f"| {m} | {v['spl']} | {v['detour']} | {v['min_clearance']} | {v['mapping_pct']} |")
     L.append("")
+
+    L += paired_lines(records, methods, splits, nominal)
 
     # honest reading: which method is best on each column (ours)
     L += ["## Who wins where (our measurements)", "",
@@ -141,13 +165,15 @@ def write_tables(records: list[dict], out_dir, suite_name: str, command: str) ->
     L.append("")
 
     if len(perts) > 1:
-        L += ["## Table 6 — robustness of GRL-SNAM", "",
-              "| perturbation | success (%) | SPL | min clearance (m) | collisions / episode | episodes |", "|---|---|---|---|---|---|"]
-        for p in perts:
-            a = aggregate(records, None, "grlsnam", p)
-            if a["episodes"]:
-                L.append(f"| {p} | {_fmt(100 * a['success_rate'] if a['success_rate'] is not None else None, 1)} | "
-                         f"{_fmt(a['spl_all'])} | {_fmt(a['min_clearance'], 3)} | {_fmt(a['collisions'])} | {a['episodes']} |")
+        L += ["## Table 6 — robustness", "",
+              "| method | perturbation | success (%) | SPL | min clearance (m) | collisions / episode | episodes |",
+              "|---|---|---|---|---|---|---|"]
+        for m in methods:
+            for p in perts:
+                a = aggregate(records, None, m, p)
+                if a["episodes"]:
+                    L.append(f"| {m} | {p} | {_fmt(100 * a['success_rate'] if a['success_rate'] is not None else None, 1)} | "
+                             f"{_fmt(a['spl_all'])} | {_fmt(a['min_clearance'], 3)} | {_fmt(a['collisions'])} | {a['episodes']} |")
         L += ["", "**The paper's Table 6 (as printed):**", "", "| perturbation | success (%) | SPL | min clearance | collisions |",
               "|---|---|---|---|---|"]
         for row in PAPER_TABLE6:

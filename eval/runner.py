@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
+import shutil
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -18,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
+
+from grlsnam import jsonio
 
 HEAVY = ("log", "rings", "controller_log", "stage_frames")
 
@@ -55,6 +58,42 @@ def _base(job):
             "method": job["method"]["name"], "perturbation": job["perturbation"]["name"], "seed": job["seed"]}
 
 
+class EvalInterrupted(Exception):
+    """Ctrl-C during a run: the finished episodes are on disk; ``done`` of ``total`` jobs."""
+
+    def __init__(self, done: int, total: int, path: Path):
+        super().__init__(f"interrupted after {done} of {total} episodes")
+        self.done, self.total, self.path = done, total, path
+
+
+def _worker_init(parent: int):
+    """Pool workers: Ctrl-C is the parent's to handle (no tracebacks from every worker), and a
+    worker whose parent died (SIGKILL) exits instead of computing on as an orphan."""
+    import signal
+    import threading
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch():
+        while True:
+            if os.getppid() != parent:
+                os._exit(1)
+            time.sleep(0.5)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _stop_pool(pool: ProcessPoolExecutor):
+    """Cancel what has not started and terminate the workers now (not after their running tasks)."""
+    procs = list(getattr(pool, "_processes", {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(timeout=5)
+
+
 def _error(job, exc, t0):
     rec = _base(job)
     rec.update(success=False, termination="error", error=f"{type(exc).__name__}: {exc}",
@@ -69,7 +108,7 @@ def _prepare(job):
     scene = jitter_start(load_scene_ref(job["scene_ref"]), job["trial"], job["start_jitter"], job["seed"])
     pert = job["perturbation"]
     sigma = float(pert.get("noise", 0.0))
-    noise = SensingNoise(position_sigma=sigma, radius_error=sigma, miss_probability=sigma, false_positive_rate=2 * sigma)
+    noise = SensingNoise.from_level(sigma)
     dyn = float(pert.get("dynamics", 1.0))
     if dyn != 1.0:
         r = scene.robot
@@ -88,7 +127,7 @@ def _finish(job, scene, ep, trace_dir, wall):
         name = job["key"].replace("|", "__").replace(" ", "_").replace("/", "_")
         trace = {k: ep[k] for k in ("scene", "method", "termination", "steps", "log", "mapping_ratio")}
         tmp = Path(trace_dir) / (name + ".json.tmp")
-        tmp.write_text(json.dumps(trace))
+        tmp.write_text(jsonio.dumps(trace))
         os.replace(tmp, Path(trace_dir) / (name + ".json"))
     rec = {k: v for k, v in ep.items() if k not in HEAVY}
     rec.update(_base(job))
@@ -181,49 +220,71 @@ def read_done(path: Path) -> dict:
     return done
 
 
+def reusable(rec: dict, job: dict | None) -> bool:
+    """A record is reused on ``--resume`` only if its job is still in the suite, is the same work
+    (the digest matches) and did not end in an error (errors are retried)."""
+    return job is not None and rec.get("digest") == job["digest"] and rec.get("termination") != "error"
+
+
 def run_jobs(jobs: list[dict], out_dir, workers: int = 2, resume: bool = False, progress: bool = True,
              batch_size: int = 6) -> list[dict]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "episodes.jsonl"
-    if not resume and path.exists():
-        path.unlink()
+    if not resume:  # a fresh run: nothing of an earlier run in this folder may pass for its own
+        if path.exists():
+            path.unlink()
+        shutil.rmtree(out / "traces", ignore_errors=True)
+    by_key = {j["key"]: j for j in jobs}
     done = read_done(path) if resume else {}
+    # keep only records of this very work: another scene, method config or seed under the same
+    # name, records of jobs no longer in the suite, and errors are dropped (and run again)
+    done = {k: r for k, r in done.items() if reusable(r, by_key.get(k))}
     if resume and path.exists():
-        # drop a line cut by a kill (and anything unreadable) so that appends start on a clean line
+        # rewrite without them and without a line cut by a kill, so that appends start on a clean line
         tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text("".join(json.dumps(r) + "\n" for r in done.values()))
+        tmp.write_text("".join(jsonio.dumps(r) + "\n" for r in done.values()))
         os.replace(tmp, path)
     todo = [j for j in jobs if j["key"] not in done]
     trace_dir = str(out / "traces")
     bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="eval", unit="ep", disable=not progress)
     with open(path, "a") as fh:
         def write(rec):
-            fh.write(json.dumps(rec) + "\n")
+            rec["digest"] = by_key[rec["key"]]["digest"]
+            fh.write(jsonio.dumps(rec) + "\n")
             fh.flush()
             done[rec["key"]] = rec
             bar.update(1)
             bar.set_postfix_str(f"{rec['method']}: {rec['termination']}")
 
         tasks = plan_tasks(todo, batch_size)
-        if workers <= 1:
-            for task in tasks:
-                for rec in run_task(task, trace_dir):
-                    write(rec)
-        elif tasks:
-            ctx = mp.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-                futs = {pool.submit(run_task, task, trace_dir): task for task in tasks}
-                for f in as_completed(futs):
-                    try:
-                        recs = f.result()
-                    except Exception as exc:  # a worker died
-                        recs = []
-                        for j in futs[f]:
-                            rec = _base(j)
-                            rec.update(success=False, termination="error", error=f"worker failed: {exc}")
-                            recs.append(rec)
-                    for rec in recs:
+        try:
+            if workers <= 1:
+                for task in tasks:
+                    for rec in run_task(task, trace_dir):
                         write(rec)
+            elif tasks:
+                pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                           initializer=_worker_init, initargs=(os.getpid(),))
+                try:
+                    futs = {pool.submit(run_task, task, trace_dir): task for task in tasks}
+                    for f in as_completed(futs):
+                        try:
+                            recs = f.result()
+                        except Exception as exc:  # a worker died
+                            recs = []
+                            for j in futs[f]:
+                                rec = _base(j)
+                                rec.update(success=False, termination="error", error=f"worker failed: {exc}")
+                                recs.append(rec)
+                        for rec in recs:
+                            write(rec)
+                except BaseException:
+                    _stop_pool(pool)
+                    raise
+                pool.shutdown(wait=True)
+        except KeyboardInterrupt:
+            bar.close()
+            raise EvalInterrupted(sum(k in done for k in by_key), len(jobs), path) from None
     bar.close()
     return [done[j["key"]] for j in jobs if j["key"] in done]

@@ -8,6 +8,7 @@ perturbation levels ``{"name", "noise": sigma, "dynamics": scale}`` (robustness,
 
 from __future__ import annotations
 
+import hashlib
 import json
 import zlib
 from dataclasses import dataclass, field
@@ -73,7 +74,11 @@ def suite_from_dict(d: dict, base: Path) -> Suite:
             n = s.get("n", 10)
             if not isinstance(n, int) or n < 1:
                 raise GrlsnamInputError(f"splits[{i}].n", n, "must be an integer >= 1")
-            splits.append({"name": s["name"], "family": s["family"], "n": n, "generators": s.get("generators")})
+            first = s.get("first", 0)
+            if isinstance(first, bool) or not isinstance(first, int) or first < 0:
+                raise GrlsnamInputError(f"splits[{i}].first", first, "must be an integer >= 0 (index of the first scene)")
+            splits.append({"name": s["name"], "family": s["family"], "n": n, "generators": s.get("generators"),
+                           "first": first})
         elif "dungeon" in s:
             paths = [str((base / p).resolve()) if not Path(p).is_absolute() else p for p in s["dungeon"]]
             for j, p in enumerate(paths):
@@ -116,12 +121,41 @@ def job_seed(key: str) -> int:
     return zlib.crc32(key.encode()) & 0x7FFFFFFF
 
 
+def _file_digest(path, cache: dict) -> str:
+    if path not in cache:
+        try:
+            cache[path] = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+        except OSError:
+            cache[path] = "unreadable"
+    return cache[path]
+
+
+def job_digest(job: dict, files: dict) -> str:
+    """A digest of everything that determines an episode: the scene (its file's bytes, or family,
+    generators and index), the method's configuration (a meta-policy checkpoint's bytes too), the
+    perturbation, trial, start jitter, seed and the package version."""
+    from grlsnam import __version__
+
+    ref = job["scene_ref"]
+    parts = {"scene": ref, "method": job["method"], "perturbation": job["perturbation"], "trial": job["trial"],
+             "start_jitter": job["start_jitter"], "seed": job["seed"], "version": __version__}
+    for k in ("scene_file", "dungeon"):
+        if k in ref:
+            parts["scene"] = {k: _file_digest(ref[k], files)} | {a: b for a, b in ref.items() if a != k}
+    if job["method"].get("meta_policy"):
+        parts["checkpoint"] = _file_digest(job["method"]["meta_policy"], files)
+    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
 def jobs(suite: Suite) -> list[dict]:
-    """Every (split, scene, method, trial, perturbation) of a suite, each with a stable key and seed."""
-    out = []
+    """Every (split, scene, method, trial, perturbation) of a suite, each with a stable seed and a
+    key that ends in the digest of what determines the episode (``--resume`` reuses a record only
+    for the very same work)."""
+    out, files = [], {}
     for sp in suite.splits:
         if "family" in sp:
-            refs = [{"family": sp["family"], "index": i, "generators": sp["generators"]} for i in range(sp["n"])]
+            first = sp.get("first", 0)
+            refs = [{"family": sp["family"], "index": first + i, "generators": sp["generators"]} for i in range(sp["n"])]
         elif "dungeon" in sp:
             refs = [{"dungeon": p, "resolution": sp["resolution"]} for p in sp["dungeon"]]
         else:
@@ -130,8 +164,9 @@ def jobs(suite: Suite) -> list[dict]:
             for m in suite.methods:
                 for trial in range(suite.trials):
                     for pert in suite.perturbations:
-                        key = f"{sp['name']}|{si}|{m['name']}|{trial}|{pert['name']}"
-                        out.append({"key": key, "seed": job_seed(key), "split": sp["name"], "scene_index": si,
-                                    "scene_ref": ref, "method": m, "trial": trial, "perturbation": pert,
-                                    "start_jitter": suite.start_jitter})
+                        name = f"{sp['name']}|{si}|{m['name']}|{trial}|{pert['name']}"
+                        job = {"seed": job_seed(name), "split": sp["name"], "scene_index": si, "scene_ref": ref,
+                               "method": m, "trial": trial, "perturbation": pert, "start_jitter": suite.start_jitter}
+                        job["digest"] = job_digest(job, files)
+                        out.append({"key": f"{name}|{job['digest']}", **job})
     return out

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .coefficients import BOX
+
 # rows: -clr, dist, -speed ; columns: beta, lambda, alpha (each active), mu
 PRIOR_BASE = np.array([[0.05, -0.005, -0.01],
                        [-0.05, 0.0, 0.05],
@@ -49,12 +51,12 @@ class AdaptationConfig:
     v_min: float = 0.3
     v_max: float = 0.8               # ours: never outrun the sensor (T_y tau v_max < window margin)
     eps_prog: float = 0.005          # m per step of desired progress
-    u_max: float = 1.5               # port box
+    u_max: float = BOX["port"][1]    # port box
     secant_port: bool = True         # False: the diagonal P = (0, 0, -kappa_v)
-    beta_box: tuple = (1.0, 4.0)
-    lambda_box: tuple = (1.0, 4.0)
-    alpha_box: tuple = (0.5, 20.0)
-    mu_box: tuple = (0.0, 1.0)
+    beta_box: tuple = BOX["beta"]    # the boxes are grlsnam.coefficients.BOX (the network's range too)
+    lambda_box: tuple = BOX["lam"]
+    alpha_box: tuple = BOX["alpha"]
+    mu_box: tuple = BOX["mu"]
     max_active: int = 8
 
 

@@ -23,6 +23,7 @@ import json
 import sys
 from pathlib import Path
 
+from . import jsonio
 from .errors import GrlsnamInputError
 
 
@@ -109,17 +110,19 @@ def _meta_policy(value):
 
     if value in (None, "constant"):
         return ConstantMetaPolicy()
-    if Path(value).exists():
+    if value == "learned":
+        from .meta_policy_net import default_checkpoint
+
+        value = str(default_checkpoint())
+    if Path(value).is_file():
         from .meta_policy_net import LearnedMetaPolicy, load_checkpoint
 
         net, _ = load_checkpoint(value)
         return LearnedMetaPolicy(net, name=Path(value).stem)
-    raise GrlsnamInputError("--meta-policy", value, "neither 'constant' nor an existing checkpoint file")
+    raise GrlsnamInputError("--meta-policy", value, "neither 'constant', 'learned' nor an existing checkpoint file")
 
 
 def cmd_navigate(args) -> int:
-    import os
-
     from .navigator import NavigatorConfig, navigate
     from .render_nav import rollout_figure, rollout_gif, trace_figure
     from .sensing import SensingNoise
@@ -138,9 +141,7 @@ def cmd_navigate(args) -> int:
         ep = run_method(args.method, scene, seed=args.seed, local_config=LocalConfig(t_max=args.t_max, noise=noise))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    tmp = out / "episode.json.tmp"
-    tmp.write_text(json.dumps(ep) + "\n")
-    os.replace(tmp, out / "episode.json")
+    jsonio.write(out / "episode.json", ep)
     rollout_figure(scene, ep, out / "rollout.png")
     if "log" in ep:  # the navigator's per-step log (baselines have none)
         trace_figure(ep, out / "trace.png", scene.robot.dt)
@@ -264,7 +265,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     p.add_argument("--method", default="grlsnam",
                    choices=["grlsnam", "rigid-astar", "deform-astar", "potential-field", "cbf", "dwa"])
-    p.add_argument("--meta-policy", default="constant")
+    p.add_argument("--meta-policy", default="constant",
+                   help="'constant' (E.2, the default), 'learned' (the shipped checkpoint) or a checkpoint file")
     p.add_argument("--episode-seed", dest="seed", type=int, default=0, help="seed of the sensing noise")
     p.add_argument("--t-max", type=int, default=None)
     p.add_argument("--animate", action="store_true", help="also write rollout.gif")
@@ -288,18 +290,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_field)
 
     p = sub.add_parser("eval", help="evaluate methods on a suite; writes report.md, summary.csv and figures")
-    p.add_argument("--suite", default=None, help="built-in suite name (default, full, dungeon, robustness, ablation) or a JSON file")
+    p.add_argument("--suite", default=None, help="built-in suite name (default, full, dungeon, robustness, "
+                   "robustness-train, ablation, learned) or a JSON file")
     p.add_argument("--scenes", nargs="+", help="scene JSON files instead of a suite")
     p.add_argument("--methods", help="comma-separated method names")
-    p.add_argument("--trials", type=int)
+    p.add_argument("--trials", type=int, help="trials per scene (trial 0 keeps the start; later ones jitter it)")
     p.add_argument("--out", help="output folder (default results/<suite name>)")
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--resume", action="store_true", help="skip the episodes already in episodes.jsonl")
+    p.add_argument("--resume", action="store_true",
+                   help="reuse the episodes in episodes.jsonl of this very work (same scene, method config and seed: "
+                        "the key's digest); run the rest, and errors, again")
     p.add_argument("--json", action="store_true", help="print the summary rows as JSON")
     p.set_defaults(func=cmd_eval)
 
     p = sub.add_parser("train", help="train the meta-policy g_xi (Algorithm 2) with gradients from Warp rollouts")
-    p.add_argument("--config", default="training/configs/default.json")
+    p.add_argument("--config", default=str(Path(__file__).resolve().parent.parent / "training" / "configs" / "default.json"),
+                   help="training config JSON (default: the shipped training/configs/default.json)")
     p.add_argument("--out", help="output folder (default results/train)")
     p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
     p.add_argument("--quiet", action="store_true")
@@ -340,6 +346,9 @@ def main(argv=None) -> int:
     except GrlsnamInputError as exc:
         print(f"grlsnam: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("grlsnam: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

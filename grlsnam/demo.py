@@ -9,13 +9,12 @@ outlines along the way) and ``trace.png`` (scale, clearance and energies over ti
 
 from __future__ import annotations
 
-import json
-import os
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
+from . import jsonio
 from . import physics as ph
 from .scene import Scene
 
@@ -115,7 +114,5 @@ def write_demo(out_dir, steps: int = 900, progress: bool = True) -> dict:
     fig.suptitle("Scale and clearance over time")
     save_figure(fig, out / "trace.png")
 
-    tmp = out / "demo.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=1) + "\n")
-    os.replace(tmp, out / "demo.json")
+    jsonio.write(out / "demo.json", summary, indent=1)
     return summary

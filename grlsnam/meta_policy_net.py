@@ -1,12 +1,14 @@
 """The learned meta-policy g_xi (paper §3.2, E.8): a permutation-invariant set encoder over tokens.
 
-Tokens: one per active obstacle (dx, dy, radius, surface distance, type), one robot token
-(vx, vy, scale, shape RMS), one goal token (dx, dy, distance), each embedded to width d and typed.
-A transformer encoder (self-attention, no positional encoding, key-padding masks for absent
-obstacles) mixes them; heads read
-  beta, lambda, mu  >= 0  (softplus) from the robot token,
-  alpha_i          >= 0  (softplus) from each obstacle token,
-  u_f in [-u_max, u_max] (tanh) from the goal token.
+Tokens (``grlsnam.meta_policy.build_tokens``): one per wall or obstacle (dx, dy, radius, surface
+distance, type), one robot token (vx, vy, scale, shape RMS, sensing noise), one goal token (dx, dy,
+distance), each embedded to width d and typed. A transformer encoder (self-attention, no
+positional encoding, key-padding masks for absent obstacles) mixes them; heads read
+  beta, lambda, mu  from the robot token,
+  alpha_i           from each obstacle token,
+  u_f               from the goal token,
+each squashed by a sigmoid into the adaptation's box (``grlsnam.coefficients.BOX``; alpha in log
+space), so no proposal is clipped by the adaptation and none can sit beyond a bound.
 Permuting the obstacle tokens permutes the alpha_i and changes nothing else (no positions, and
 attention is permutation-equivariant). The authors used 2 layers, 4 heads, width 64.
 """
@@ -23,10 +25,11 @@ from torch import nn
 
 from . import __version__
 from .errors import GrlsnamInputError
-from .meta_policy import MetaPolicy, Proposal, Tokens
+from .coefficients import E2_DEFAULTS, from_unconstrained, to_unconstrained
+from .meta_policy import GOAL_FEATURES, OBSTACLE_FEATURES, ROBOT_FEATURES, MetaPolicy, Proposal, Tokens
 
-OBSTACLE_FEATURES, ROBOT_FEATURES, GOAL_FEATURES = 5, 4, 3
-CHECKPOINT_FORMAT = "grlsnam-meta-policy/1"
+CHECKPOINT_FORMAT = "grlsnam-meta-policy/2"
+INIT_MARGIN = 0.02      # initial outputs sit at least this fraction of the box inside a bound
 
 
 @dataclass(frozen=True)
@@ -35,8 +38,17 @@ class MetaPolicyConfig:
     layers: int = 2
     heads: int = 4
     max_obstacles: int = 16
-    u_max: float = 1.5
     dropout: float = 0.0
+
+    def __post_init__(self):
+        for name in ("width", "layers", "heads", "max_obstacles"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise GrlsnamInputError(f"network.{name}", v, "must be an integer >= 1")
+        if self.width % self.heads:
+            raise GrlsnamInputError("network.heads", self.heads, f"must divide width {self.width}")
+        if isinstance(self.dropout, bool) or not isinstance(self.dropout, (int, float)) or not 0 <= self.dropout < 1:
+            raise GrlsnamInputError("network.dropout", self.dropout, "must be in [0, 1)")
 
 
 class SetEncoderMetaPolicy(nn.Module):
@@ -55,24 +67,26 @@ class SetEncoderMetaPolicy(nn.Module):
         self.head_alpha = nn.Linear(d, 1)
         self.head_port = nn.Linear(d, 1)
         with torch.no_grad():  # start near the constant policy of E.2
-            self.head_robot.bias.copy_(torch.log(torch.expm1(torch.tensor([2.0, 1.0, 0.1]))))
-            self.head_alpha.bias.fill_(float(np.log(np.expm1(1.5))))
+            init = {k: float(to_unconstrained(k, E2_DEFAULTS[k], INIT_MARGIN)) for k in E2_DEFAULTS}
+            self.head_robot.bias.copy_(torch.tensor([init["beta"], init["lam"], init["mu"]]))
+            self.head_alpha.bias.fill_(init["alpha"])
+            self.head_port.bias.fill_(init["port"])
             for h in (self.head_robot, self.head_alpha, self.head_port):
                 h.weight.mul_(0.1)
 
     def forward(self, obstacles: torch.Tensor, mask: torch.Tensor, robot: torch.Tensor, goal: torch.Tensor) -> dict:
-        """obstacles (B, N, 5), mask (B, N) True where a token exists, robot (B, 4), goal (B, 3)."""
+        """obstacles (B, N, 5), mask (B, N) True where a token exists, robot (B, 5), goal (B, 3)."""
         ob = self.embed_obstacle(obstacles) + self.type_embedding[0]
         rb = (self.embed_robot(robot) + self.type_embedding[1])[:, None]
         gl = (self.embed_goal(goal) + self.type_embedding[2])[:, None]
         x = torch.cat([rb, gl, ob], dim=1)
         pad = torch.cat([torch.zeros_like(mask[:, :2]), ~mask], dim=1)
         h = self.encoder(x, src_key_padding_mask=pad)
-        f = nn.functional.softplus
-        r = f(self.head_robot(h[:, 0]))
-        alpha = f(self.head_alpha(h[:, 2:])).squeeze(-1) * mask
-        port = self.config.u_max * torch.tanh(self.head_port(h[:, 1])).squeeze(-1)
-        return {"beta": r[:, 0], "lam": r[:, 1], "mu": r[:, 2], "alpha": alpha, "port": port}
+        r = self.head_robot(h[:, 0])
+        alpha = from_unconstrained("alpha", self.head_alpha(h[:, 2:]).squeeze(-1)) * mask
+        port = from_unconstrained("port", self.head_port(h[:, 1]).squeeze(-1))
+        return {"beta": from_unconstrained("beta", r[:, 0]), "lam": from_unconstrained("lam", r[:, 1]),
+                "mu": from_unconstrained("mu", r[:, 2]), "alpha": alpha, "port": port}
 
 
 def tokens_to_tensors(tokens: list[Tokens], max_obstacles: int, dtype=torch.float32):
@@ -102,9 +116,14 @@ class LearnedMetaPolicy(MetaPolicy):
         with torch.no_grad():
             out = self.net(*tokens_to_tensors([tokens], cap))
         alpha = out["alpha"][0, : min(n, cap)].numpy().astype(np.float64)
-        if n > cap:  # tokens beyond the cap (the farthest) get the mean proposal
-            alpha = np.concatenate([alpha, np.full(n - cap, float(alpha.mean()) if len(alpha) else 1.5)])
+        if n > cap:  # tokens beyond the cap (the farthest circles) get E.2's alpha
+            alpha = np.concatenate([alpha, np.full(n - cap, E2_DEFAULTS["alpha"])])
         return Proposal(float(out["beta"][0]), float(out["lam"][0]), alpha, float(out["mu"][0]), float(out["port"][0]))
+
+
+def default_checkpoint() -> Path:
+    """The shipped checkpoint (``grlsnam/checkpoints/meta_policy_default.pt``)."""
+    return Path(__file__).resolve().parent / "checkpoints" / "meta_policy_default.pt"
 
 
 def save_checkpoint(path, net: SetEncoderMetaPolicy, extra: dict | None = None) -> Path:
@@ -133,9 +152,20 @@ def load_checkpoint(path, expect_config: MetaPolicyConfig | None = None) -> tupl
                                 f"expected {CHECKPOINT_FORMAT!r}")
     if payload.get("version") != __version__:
         raise GrlsnamInputError("checkpoint.version", payload.get("version"), f"this is grlsnam {__version__}")
-    cfg = MetaPolicyConfig(**payload["config"])
+    raw = payload.get("config")
+    if not isinstance(raw, dict) or set(raw) - set(MetaPolicyConfig.__dataclass_fields__):
+        raise GrlsnamInputError("checkpoint.config", raw, "missing or with unknown keys")
+    cfg = MetaPolicyConfig(**raw)
     if expect_config is not None and cfg != expect_config:
-        raise GrlsnamInputError("checkpoint.config", payload["config"], f"expected {asdict(expect_config)}")
+        raise GrlsnamInputError("checkpoint.config", raw, f"expected {asdict(expect_config)}")
     net = SetEncoderMetaPolicy(cfg)
-    net.load_state_dict(payload["state_dict"])
+    state = payload.get("state_dict")
+    if not isinstance(state, dict):
+        raise GrlsnamInputError("checkpoint.state_dict", type(state).__name__, "missing")
+    try:
+        net.load_state_dict(state)
+    except (RuntimeError, TypeError) as exc:
+        raise GrlsnamInputError("checkpoint.state_dict", str(path), f"does not fit the config ({str(exc).splitlines()[0]})") from None
+    if not all(torch.isfinite(p).all() for p in net.parameters()):
+        raise GrlsnamInputError("checkpoint.state_dict", str(path), "has non-finite weights")
     return net, payload.get("extra", {})

@@ -96,6 +96,14 @@ def _raster_with_walls(scene: Scene, cells: np.ndarray | None):
     return g, o, occ.resolution
 
 
+def world_raster(scene: Scene, true_map: bool):
+    """(sdf, origin, resolution) of the scene's walls, plus its true raster obstacles if ``true_map``
+    (the truth world of collision checks; the sensed world starts from the walls alone)."""
+    cells = scene.occupancy.grid if (true_map and scene.occupancy is not None) else None
+    g, o, res = _raster_with_walls(scene, cells)
+    return grid_sdf(g, res), o, res
+
+
 LOG_INT_FIELDS = ("t", "stage", "n_known", "n_active")
 LOG_OPTIONAL_FIELDS = ("alpha_mean", "hamiltonian")   # None where there is no value (NaN / not computed)
 
@@ -168,10 +176,8 @@ class Navigator:
         self.extent0 = robot.rest_radius * robot.shrink
 
         # sensed world (physics) and true world (collision checks); raster slot: walls (+ raster)
-        sensed_r, true_r = [], []
-        for s in scenes:
-            sensed_r.append(self._raster_entry(s, None))
-            true_r.append(self._raster_entry(s, s.occupancy.grid if s.occupancy is not None else None))
+        sensed_r = [world_raster(s, true_map=False) for s in scenes]
+        true_r = [world_raster(s, true_map=True) for s in scenes]
         empty = [np.zeros((N, 3))] * B
         self.world = ph.RingWorld.build(model, empty, sensed_r, list(range(B)))
         self.truth = ph.RingWorld.build(model, empty, true_r, list(range(B)))
@@ -211,10 +217,6 @@ class Navigator:
         self.timing = {"sensing": 0.0, "stages": 0.0, "policies": 0.0, "physics": 0.0, "adaptation": 0.0,
                        "bookkeeping": 0.0}
 
-    def _raster_entry(self, scene: Scene, cells):
-        g, o, res = _raster_with_walls(scene, cells)
-        return (grid_sdf(g, res), o, res)
-
     # ------------------------------------------------------------------ helpers
     def _ring_extent(self, scale):
         return scale * self.extent0
@@ -236,14 +238,23 @@ class Navigator:
         if len(bm.known) > self.alpha_val.shape[1]:
             grow = max(self.alpha_val.shape[1], len(bm.known) - self.alpha_val.shape[1])
             self.alpha_val = np.concatenate([self.alpha_val, np.full((self.B, grow), np.nan)], axis=1)
-        new = ids[np.isnan(self.alpha_val[b, ids])]
-        if len(new):
-            st = self.sim.state
-            tok = build_tokens(center, st.p_center.numpy()[b] / self.robot.mass_center, float(st.scale.numpy()[b]),
-                               0.0, self.controls.goal.numpy()[b], bm.known[new])
-            prop = self.meta.propose(tok)
-            self.alpha_val[b, new] = np.asarray(prop.alpha, dtype=np.float64)[: len(new)]
+        is_new = np.isnan(self.alpha_val[b, ids])
+        if is_new.any():  # the proposal sees every circle in the physics, as the training dataset does
+            tok = self.tokens(b, center, circles)
+            alpha = tok.circle_alpha(self.meta.propose(tok).alpha, len(ids))
+            self.alpha_val[b, ids[is_new]] = alpha[is_new]
         return circles
+
+    def tokens(self, b: int, center: np.ndarray, circles: np.ndarray):
+        """Robot b's E.8 tokens for the meta-policy (the builder the training dataset uses too):
+        the stage exit as goal (the scene goal before the first stage), the real shape summary,
+        the world walls and the configured sensing noise level."""
+        st = self.sim.state
+        goal = self.stage_exit[b] if np.all(np.isfinite(self.stage_exit[b])) else self.scenes[b].goal
+        psi = st.psi.numpy()[b].astype(np.float64)
+        return build_tokens(center, st.p_center.numpy()[b].astype(np.float64) / self.robot.mass_center,
+                            float(st.scale.numpy()[b]), float(np.sqrt(np.mean(psi ** 2))), goal, circles,
+                            bounds=self.scenes[b].bounds, noise_sigma=self.cfg.noise.position_sigma)
 
     def slot_list(self, b: int) -> list:
         """Obstacle ids in robot b's physics slots."""
@@ -373,9 +384,8 @@ class Navigator:
                 self.free_clear.refresh(b)
                 if stage.index != prev:
                     slots = self.slot_list(b)
-                    tok = build_tokens(center[b], st.p_center.numpy()[b] / self.robot.mass_center, scale[b], 0.0,
-                                       stage.exit, self.beliefs[b].known[slots] if slots else np.zeros((0, 3)))
-                    prop = self.meta.propose(tok)
+                    prop = self.meta.propose(self.tokens(b, center[b], self.beliefs[b].known[slots] if slots
+                                                         else np.zeros((0, 3))))
                     self.beta[b], self.lam[b], self.mu[b], self.port[b] = prop.beta, prop.lam, prop.mu, prop.port
             self.controls.goal.assign(goals)
             self.controls.beta.assign(self.beta)

@@ -27,6 +27,7 @@ from warp_kernels.integrator import symplectic_euler_kernel
 from warp_kernels.ipc_barrier import ipc_barrier_kernel
 from warp_kernels.ring_energy import ring_energy_kernel, ring_sums_kernel
 
+from .coefficients import E2_DEFAULTS
 from .errors import GrlsnamInputError
 from .recorded_tape import RecordedTape
 
@@ -225,9 +226,10 @@ class RingControls:
     active: wp.array
 
     @classmethod
-    def constant(cls, model: RingModel, batch: int, n_obstacles: int, goal=(0.0, 0.0), beta=2.0,
-                 lam=1.0, alpha=1.5, mu=0.1, port=(0.0, 0.0), requires_grad=False) -> "RingControls":
-        """The constant meta-policy of paper E.2 (beta 2.0, lambda 1.0, alpha 1.5, mu 0.1, u_f 0)."""
+    def constant(cls, model: RingModel, batch: int, n_obstacles: int, goal=(0.0, 0.0), beta=E2_DEFAULTS["beta"],
+                 lam=E2_DEFAULTS["lam"], alpha=E2_DEFAULTS["alpha"], mu=E2_DEFAULTS["mu"], port=(0.0, 0.0),
+                 requires_grad=False) -> "RingControls":
+        """The constant meta-policy of paper E.2 (``grlsnam.coefficients.E2_DEFAULTS``)."""
         T, V = model.dtype, model.vec
         kw = dict(requires_grad=requires_grad)
         col = lambda v: np.broadcast_to(np.asarray(v, dtype=np.float64), (batch,)).copy()

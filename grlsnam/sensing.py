@@ -39,6 +39,13 @@ class SensingNoise:
         if self.miss_probability > 1:
             raise GrlsnamInputError("noise.miss_probability", self.miss_probability, "must be <= 1")
 
+    @classmethod
+    def from_level(cls, sigma: float) -> "SensingNoise":
+        """A robustness level sigma (Table 6): centre jitter sigma m, radius error sigma, miss
+        probability sigma, 2 sigma false positives per query."""
+        sigma = float(sigma)
+        return cls(position_sigma=sigma, radius_error=sigma, miss_probability=sigma, false_positive_rate=2 * sigma)
+
     @property
     def active(self) -> bool:
         return any((self.position_sigma, self.radius_error, self.miss_probability, self.false_positive_rate))

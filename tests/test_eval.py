@@ -96,3 +96,14 @@ def test_eval_cli_json_and_errors(tmp_path):
     assert bad.returncode == 2 and "--suite" in bad.stderr and not (tmp_path / "x").exists()
     with pytest.raises(GrlsnamInputError, match="--methods"):
         build_suite(None, [str(scene)], ["bogus"])
+
+
+def test_family_split_can_start_at_a_scene_index():
+    from eval.suite import suite_from_dict
+
+    d = {"format": "grlsnam-suite/1", "name": "h", "splits": [{"name": "held-out", "family": "train", "n": 2,
+                                                                 "first": 2000}], "methods": ["cbf"]}
+    assert [j["scene_ref"]["index"] for j in jobs(suite_from_dict(d, base=None))] == [2000, 2001]
+    d["splits"][0]["first"] = -1
+    with pytest.raises(GrlsnamInputError, match=r"splits\[0\]\.first"):
+        suite_from_dict(d, base=None)

@@ -16,20 +16,34 @@ from grlsnam.meta_policy_net import (LearnedMetaPolicy, MetaPolicyConfig, SetEnc
 
 def random_tokens(rng, n):
     return Tokens(np.column_stack([rng.normal(0, 1, (n, 2)), rng.uniform(0.1, 0.5, n), rng.uniform(0, 1, n),
-                                   np.zeros(n)]), rng.normal(0, 0.3, 4), rng.normal(0, 2, 3))
+                                   np.zeros(n)]), rng.normal(0, 0.3, 5), rng.normal(0, 2, 3))
 
 
-def test_outputs_are_constrained_and_start_near_constant_policy():
+def test_outputs_start_at_the_constant_policy_inside_the_adaptation_box():
+    from grlsnam.adaptation import AdaptationConfig
+    from grlsnam.coefficients import E2_DEFAULTS
+
     torch.manual_seed(0)
     net = SetEncoderMetaPolicy(MetaPolicyConfig(width=32, layers=2, heads=4))
     rng = np.random.default_rng(0)
     out = net(*tokens_to_tensors([random_tokens(rng, 5), random_tokens(rng, 2)], 8))
-    for k in ("beta", "lam", "mu"):
-        assert torch.all(out[k] >= 0)
-    assert torch.all(out["alpha"] >= 0) and torch.all(out["port"].abs() <= 1.5)
     assert torch.all(out["alpha"][1, 2:] == 0), "padded tokens get no alpha"
-    assert abs(float(out["beta"].detach().mean()) - 2.0) < 0.5
-    assert abs(float(out["alpha"][0, :5].detach().mean()) - 1.5) < 0.5
+    # the initial biases decode to E.2 (lambda 1.0 sits on its bound: kept 2 % of the box inside)
+    for k, tol in (("beta", 0.15), ("mu", 0.05), ("port", 0.1)):
+        assert abs(float(out[k].detach().mean()) - E2_DEFAULTS[k]) < tol, k
+    assert 1.0 < float(out["lam"].detach().mean()) < 1.2
+    assert abs(float(out["alpha"][0, :5].detach().mean()) - E2_DEFAULTS["alpha"]) < 0.3
+    # one box for the network and the adaptation: a proposal survives the adapter's projection
+    c = AdaptationConfig()
+    for k, box in (("beta", c.beta_box), ("lam", c.lambda_box), ("mu", c.mu_box)):
+        v = out[k].detach().numpy()
+        assert np.all((v > box[0]) & (v < box[1])), k
+    with torch.no_grad():
+        for p in net.parameters():
+            p.mul_(50.0)  # saturate the heads: outputs reach the box edges, never beyond
+        sat = net(*tokens_to_tensors([random_tokens(rng, 3)], 8))
+    assert float(sat["beta"].max()) <= c.beta_box[1] and float(sat["beta"].min()) >= c.beta_box[0]
+    assert float(sat["alpha"][0, :3].max()) <= c.alpha_box[1] and abs(float(sat["port"].max())) <= c.u_max
 
 
 def test_permuting_obstacles_permutes_alpha_only():
@@ -65,6 +79,21 @@ def test_checkpoint_roundtrip_and_refusals(tmp_path):
         assert k == k2 and torch.equal(v, v2)
     with pytest.raises(GrlsnamInputError, match="checkpoint.config"):
         load_checkpoint(p, MetaPolicyConfig(width=32))
+    other = torch.load(p, weights_only=True)
+    other["config"]["width"] = 32        # another architecture than the weights
+    torch.save(other, tmp_path / "arch.pt")
+    with pytest.raises(GrlsnamInputError, match="checkpoint.state_dict"):
+        load_checkpoint(tmp_path / "arch.pt")
+    other = torch.load(p, weights_only=True)
+    other["config"]["colour"] = "red"
+    torch.save(other, tmp_path / "key.pt")
+    with pytest.raises(GrlsnamInputError, match="checkpoint.config"):
+        load_checkpoint(tmp_path / "key.pt")
+    other = torch.load(p, weights_only=True)
+    next(iter(other["state_dict"].values())).fill_(float("nan"))
+    torch.save(other, tmp_path / "nan.pt")
+    with pytest.raises(GrlsnamInputError, match="non-finite"):
+        load_checkpoint(tmp_path / "nan.pt")
     bad = torch.load(p, weights_only=True)
     bad["version"] = "0.0.0"
     torch.save(bad, tmp_path / "old.pt")
@@ -85,7 +114,7 @@ def test_loss_gradient_wrt_network_parameters_through_the_bridge():
     world = ph.RingWorld.build(model, circles)
     engine = bridge.RolloutEngine(model, world, goal=(1.5, 0.3), horizon=3)
     tok = Tokens(np.column_stack([circles[0][:, :2], circles[0][:, 2], [0.05, 0.1], [0.0, 0.0]]),
-                 np.array([0.0, 0.0, 1.0, 0.0]), np.array([1.5, 0.3, 1.53]))
+                 np.array([0.0, 0.0, 1.0, 0.0, 0.0]), np.array([1.5, 0.3, 1.53]))
     inputs = tokens_to_tensors([tok], 2, torch.float64)
     z = lambda *s: torch.zeros(*s, dtype=torch.float64)
     init = dict(center=z(1, 2), theta=z(1), scale=torch.ones(1, dtype=torch.float64), psi=z(1, 20, 2),
@@ -141,3 +170,52 @@ def test_navigate_cli_accepts_a_checkpoint(tmp_path):
                           "--meta-policy", str(tmp_path / "none.pt"), "--out", str(tmp_path / "x")],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "--meta-policy" in bad.stderr
+
+
+class _Recording:
+    """A meta-policy that answers like ``inner`` and keeps every token set it was asked about."""
+
+    def __init__(self, inner):
+        self.inner, self.name, self.asked = inner, "recording", []
+
+    def propose(self, tokens):
+        self.asked.append(tokens)
+        return self.inner.propose(tokens)
+
+
+def test_shipped_checkpoint_learned_something_and_responds_to_its_inputs():
+    from grlsnam.coefficients import near_bound
+    from grlsnam.families import family_scenes
+    from grlsnam.meta_policy import build_tokens
+    from grlsnam.meta_policy_net import default_checkpoint
+    from grlsnam.navigator import NavigatorConfig, navigate
+    from grlsnam.sensing import SensingNoise
+
+    net, extra = load_checkpoint(default_checkpoint())
+    assert default_checkpoint().stat().st_size < 5_000_000 and extra["step"] >= 100
+    pol = LearnedMetaPolicy(net)
+    bounds = np.array([-1.0, -1.8, 10.0, 1.8])
+    # an obstacle moved closer raises its alpha (the other obstacle stays where it is)
+    alpha = []
+    for d in (1.4, 1.0, 0.7, 0.5):
+        tok = build_tokens(np.zeros(2), np.array([0.4, 0.0]), 1.0, 0.0, np.array([2.0, 0.0]),
+                           np.array([[d + 0.3, 0.3, 0.3], [1.5, -0.9, 0.4]]), bounds=bounds)
+        alpha.append(tok.circle_alpha(pol.propose(tok).alpha, 2)[0])
+    assert np.all(np.diff(alpha) > 0), alpha
+    # the goal moved changes beta or u_f
+    far = pol.propose(build_tokens(np.zeros(2), np.array([0.4, 0.0]), 1.0, 0.0, np.array([2.0, 0.0]), np.zeros((0, 3))))
+    near = pol.propose(build_tokens(np.zeros(2), np.array([0.4, 0.0]), 1.0, 0.0, np.array([0.3, 0.0]), np.zeros((0, 3))))
+    assert abs(far.beta - near.beta) > 0.01 or abs(far.port - near.port) > 0.05
+    # on the tokens the navigator really asks about (held-out train scenes, with and without noise),
+    # fewer than 5 % of the outputs sit within 1 % of a bound
+    rec = _Recording(pol)
+    scenes = family_scenes("train", 2, start=1000)
+    for sigma in (0.0, 0.1):
+        navigate(scenes, NavigatorConfig(t_max=200, noise=SensingNoise.from_level(sigma), velocity_noise=sigma), rec)
+    assert len(rec.asked) >= 10
+    with torch.no_grad():
+        ob, mask, robot, goal = tokens_to_tensors(rec.asked, net.config.max_obstacles)
+        out = net(ob, mask, robot, goal)
+    vals = {k: out[k].numpy() for k in ("beta", "lam", "mu", "port")} | {"alpha": out["alpha"].numpy()[mask.numpy()]}
+    flags = np.concatenate([near_bound(k, v) for k, v in vals.items()])
+    assert flags.mean() < 0.05, {k: float(np.mean(v)) for k, v in vals.items()}

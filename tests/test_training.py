@@ -1,5 +1,7 @@
-"""Meta-policy training (Algorithm 2): dataset determinism, the loop, bit-for-bit resume, refusals."""
+"""Meta-policy training (Algorithm 2): the teacher, the dataset, the loop, resume and refusals."""
 
+import copy
+import csv
 import json
 import subprocess
 import sys
@@ -7,34 +9,109 @@ import sys
 import numpy as np
 import pytest
 import torch
+import warp as wp
 
+from grlsnam import physics as ph
+from grlsnam.coefficients import from_unconstrained, to_unconstrained
 from grlsnam.errors import GrlsnamInputError
+from grlsnam.families import family_scenes
+from grlsnam.navigator import Navigator, NavigatorConfig
+from grlsnam.sensing import SensingNoise
 from training import dataset as ds
-from training.train import load_config, train
+from training.train import load_config, train, validate_config
 
-CONFIG = {"format": "grlsnam-train/1",
-          "dataset": {"n_scenes": 2, "first_scene": 0, "stride": 25, "seed": 0, "generators": ["gates", "clutter"]},
-          "validation": {"n_scenes": 1, "first_scene": 1000, "stride": 50, "seed": 1, "generators": ["clutter"]},
+FAST_TEACHER = {"iterations": 8, "horizon": 30}
+CONFIG = {"format": "grlsnam-train/2",
+          "dataset": {"n_scenes": 2, "first_scene": 0, "stride": 40, "seed": 0, "generators": ["gates", "clutter"],
+                      "noise_levels": [0.0, 0.1], "max_obstacles": 8, "teacher": FAST_TEACHER},
+          "validation": {"n_scenes": 1, "first_scene": 1000, "stride": 60, "seed": 1, "generators": ["clutter"],
+                         "max_obstacles": 8, "teacher": FAST_TEACHER},
           "network": {"width": 16, "layers": 1, "heads": 2, "max_obstacles": 8},
           "steps": 4, "batch_size": 4, "lr": 0.003, "seed": 0,
-          "weights": {"q": 1.0, "v": 0.1, "mu": 0.1, "multi": 0.5},
+          "weights": {"q": 1.0, "v": 0.1, "beta": 1.0, "alpha": 1.0, "mu": 0.1, "port": 1.0, "multi": 0.5},
           "multi_starts": 1, "checkpoint_every": 2, "validate_every": 2}
+DCFG = ds.DatasetConfig(**CONFIG["dataset"])
 
 
-def test_dataset_is_deterministic_and_from_train_scenes(tmp_path):
-    cfg = ds.DatasetConfig(n_scenes=2, stride=25, generators=("gates", "clutter"))
-    a, b = ds.build(cfg), ds.build(cfg)
+@pytest.fixture(scope="module")
+def small_dataset():
+    return ds.build(DCFG)
+
+
+def test_teacher_beats_the_constant_policy_on_its_own_windows(small_dataset):
+    score = small_dataset["manifest"]["scores_on_windows"]
+    assert score["teacher"]["objective"] < 0.9 * score["constant"]["objective"]
+    assert score["teacher"]["success"] > score["constant"]["success"]
+    assert score["teacher"]["penetrating_windows"] == 0
+    # per window too: the kept iterate is never worse than E.2 (the first iterate)
+    s = small_dataset["samples"]
+    assert sum(x["teacher_success"] for x in s) >= sum(x["constant_success"] for x in s)
+
+
+def test_teacher_coefficients_lie_in_the_box_and_unconstrained_map_inverts():
+    from grlsnam.coefficients import BOX
+
+    for name, (lo, hi) in BOX.items():
+        v = torch.tensor([lo + 0.1 * (hi - lo), 0.5 * (lo + hi), hi - 0.1 * (hi - lo)], dtype=torch.float64)
+        back = from_unconstrained(name, torch.as_tensor(to_unconstrained(name, v.numpy())))
+        assert torch.allclose(back, v, atol=1e-9), name
+
+
+def test_dataset_is_deterministic_from_train_scenes_and_round_trips(small_dataset, tmp_path):
+    a = small_dataset
+    b = ds.build(DCFG)
     assert a["manifest"]["samples"] == len(a["samples"]) > 5
     assert all(name.startswith("train-") for name in a["manifest"]["scenes"])
     for sa, sb in zip(a["samples"], b["samples"]):
-        assert sa["T"] == sb["T"] and np.array_equal(sa["q_ref"]["center"], sb["q_ref"]["center"])
+        assert np.array_equal(sa["q_ref"]["center"], sb["q_ref"]["center"])
+        assert sa["coeff_ref"]["beta"] == sb["coeff_ref"]["beta"]
     s = a["samples"][0]
-    assert 2 <= s["T"] <= 6 and s["q_ref"]["center"].shape == (s["T"], 2) and s["v_ref"].shape == (s["T"], 2)
-    assert len(s["coeff_ref"]["alpha"]) == len(s["circles"])
+    T = FAST_TEACHER["horizon"]
+    assert s["q_ref"]["center"].shape == (T, 2) and s["v_ref"].shape == (T, 2)
+    assert len(s["coeff_ref"]["alpha_tokens"]) == len(s["tokens"]["obstacles"])
+    assert {x["noise"] for x in a["samples"]} == {0.0, 0.1}, "both noise levels of the config are visited"
     ds.save(a, tmp_path / "d")
     back = ds.load(tmp_path / "d")
     assert back["manifest"] == json.loads(json.dumps(a["manifest"]))
     assert np.array_equal(back["samples"][3]["q0"]["psi"], a["samples"][3]["q0"]["psi"])
+    assert np.array_equal(back["rasters"][0][0], a["rasters"][0][0])
+
+
+def test_dataset_and_navigator_build_identical_tokens():
+    """The same state, tokens built by the navigator (deployment) and by the dataset (training)."""
+    scenes = family_scenes("train", 2, generators=("clutter",))
+    nav = Navigator(scenes, NavigatorConfig(noise=SensingNoise.from_level(0.05), velocity_noise=0.05), seeds=[0, 1])
+    seen = []
+
+    class Recorder(ds._WindowRecorder):
+        def __call__(self, t, nav, active):
+            before = len(self.windows)
+            super().__call__(t, nav, active)
+            for w in self.windows[before:]:
+                b = w["scene"]
+                seen.append((w, nav.tokens(b, nav.sim.state.center.numpy()[b].astype(np.float64), w["sensed_circles"])))
+
+    rec = Recorder(nav, 30, 0.8, 0.05, [0, 1])
+    nav.cfg = NavigatorConfig(noise=SensingNoise.from_level(0.05), velocity_noise=0.05, t_max=150)
+    nav.t_max = 150
+    nav.run(on_step=rec)
+    assert len(seen) >= 4 and any(len(w["sensed_circles"]) for w, _ in seen)
+    for w, live in seen:
+        built = ds.window_tokens(w, scenes[w["scene"]])
+        np.testing.assert_allclose(built.obstacles, live.obstacles, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(built.robot, live.robot, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(built.goal, live.goal, rtol=0, atol=1e-6)
+        assert np.array_equal(built.circle_order, live.circle_order)
+        assert built.robot[4] == 0.05 and np.any(built.obstacles[:, 4] == 1.0), "noise level and wall tokens"
+
+
+def test_training_lowers_the_held_out_loss(tmp_path):
+    cfg = dict(copy.deepcopy(CONFIG), steps=60, batch_size=8, lr=0.003, validate_every=60, checkpoint_every=60)
+    train(cfg, tmp_path / "t", progress=False)
+    with open(tmp_path / "t" / "train_log.csv", newline="") as fh:
+        val = [float(r["val_loss"]) for r in csv.DictReader(fh) if r["val_loss"]]
+    assert len(val) == 2 and val[-1] < 0.7 * val[0], val
+    assert (tmp_path / "t" / "loss_curve.png").stat().st_size > 1000
 
 
 def test_training_runs_and_resume_is_bit_for_bit(tmp_path):
@@ -53,6 +130,10 @@ def test_training_runs_and_resume_is_bit_for_bit(tmp_path):
         assert torch.equal(a[k], b[k]), k
     log = (tmp_path / "split" / "train_log.csv").read_text().splitlines()
     assert len(log) == 1 + 4
+    # a damaged train state is bad input, not a traceback
+    (tmp_path / "split" / "checkpoint.pt").write_bytes(b"garbage")
+    with pytest.raises(GrlsnamInputError, match="checkpoint"):
+        train(CONFIG, tmp_path / "split", resume=True, progress=False)
 
 
 def test_resume_refuses_another_config(tmp_path):
@@ -61,36 +142,51 @@ def test_resume_refuses_another_config(tmp_path):
         train(dict(CONFIG, lr=0.01), tmp_path / "r", resume=True, progress=False)
 
 
-def test_bad_config_and_cli(tmp_path):
+@pytest.mark.parametrize("change, field", [
+    ({"steps": 0}, "steps"), ({"steps": True}, "steps"), ({"lr": float("inf")}, "lr"), ({"lr": "1e-3"}, "lr"),
+    ({"extra": 1}, "extra"), ({"network": {"width": 16, "heads": 3}}, "network.heads"),
+    ({"network": {"width": 0}}, "network.width"), ({"weights": {"q": -1}}, "weights.q"),
+    ({"weights": {"speed": 1}}, "weights.speed"), ({"dataset": {"family": "test-id"}}, "dataset.family"),
+    ({"dataset": {"teacher": {"lr": -1}}}, "teacher"), ({"validation": {"stride": 0}}, "dataset.stride"),
+])
+def test_bad_configs_are_refused_before_any_work(change, field):
+    cfg = copy.deepcopy(CONFIG)
+    cfg.update(change)
+    with pytest.raises(GrlsnamInputError, match=field.replace(".", r"\.")):
+        validate_config(cfg)
+    with pytest.raises(GrlsnamInputError, match="missing"):
+        validate_config({k: v for k, v in CONFIG.items() if k != "seed"})
+    with pytest.raises(GrlsnamInputError, match="config"):
+        validate_config([CONFIG])
+
+
+def test_bad_config_file_and_cli(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(dict(CONFIG, steps=0)))
     with pytest.raises(GrlsnamInputError, match="steps"):
         load_config(bad)
+    (tmp_path / "latin1.json").write_bytes(b"{\"format\": \"\xe9\"}")
+    with pytest.raises(GrlsnamInputError, match="UTF-8"):
+        load_config(tmp_path / "latin1.json")
+    with pytest.raises(GrlsnamInputError, match="directory"):
+        load_config(tmp_path)
     r = subprocess.run([sys.executable, "-m", "grlsnam", "train", "--config", str(bad), "--out", str(tmp_path / "o")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "steps" in r.stderr and not (tmp_path / "o").exists()
 
 
-def test_short_rollout_table_and_shipped_checkpoint():
-    import warp as wp
-
-    from grlsnam import physics as ph
+def test_stage_table_scores_teacher_constant_and_a_policy():
     from grlsnam.meta_policy import ConstantMetaPolicy
-    from grlsnam.meta_policy_net import LearnedMetaPolicy, load_checkpoint
-    from training.tables import short_rollout_table
+    from training.tables import stage_table
 
-    samples = ds.build(ds.DatasetConfig(n_scenes=1, stride=60, generators=("gates",)))["samples"][:4]
-    row = short_rollout_table(ConstantMetaPolicy(), samples, ph.RingModel(ph.RingParams(), wp.float64))
-    assert row["samples"] == len(samples) and 0 <= row["success_pct"] <= 100 and row["state_error"] >= 0
-    from pathlib import Path
-
-    import grlsnam
-
-    ckpt = Path(grlsnam.__file__).parent / "checkpoints" / "meta_policy_default.pt"
-    assert ckpt.stat().st_size < 5_000_000
-    from grlsnam.meta_policy import Tokens
-
-    net, extra = load_checkpoint(ckpt)
-    assert extra["step"] == 600
-    prop = LearnedMetaPolicy(net).propose(Tokens(np.zeros((0, 5)), np.zeros(4), np.array([1.0, 0.0, 1.0])))
-    assert prop.beta > 0 and prop.mu >= 0
+    model = ph.RingModel(ph.RingParams(), wp.float64)
+    cfg = ds.DatasetConfig(n_scenes=1, generators=("gates",), noise_levels=(0.0,), teacher={"horizon": 60})
+    wins, _, rasters = ds.collect_windows(cfg, stage=True, scenes=family_scenes("train", 1, generators=("gates",),
+                                                                                 start=3000))
+    assert len(wins) >= 2 and all(np.array_equal(w["target"], w["exit"]) for w in wins)
+    rows = stage_table({"constant": ConstantMetaPolicy(), "eager": ConstantMetaPolicy(beta=3.9, port=1.4)},
+                       wins, rasters, model)
+    assert rows["teacher"]["state_error"] == 0.0
+    assert rows["constant"]["state_error"] > 0 and rows["constant"]["windows"] == len(wins)
+    # another proposal moves the rollout: the rows differ
+    assert rows["eager"]["goal_distance"] != rows["constant"]["goal_distance"]

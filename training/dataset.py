@@ -1,99 +1,233 @@
-"""The offline dataset of Algorithm 2, produced by the "offline solver": the online-adapted
-navigator's *successful* runs on ``train``-family scenes (never ``test-*``).
+"""The offline dataset of Algorithm 2: windows from ``train``-family scenes (never ``test-*``),
+solved by the teacher (:mod:`training.teacher`), not copied from the navigator.
 
-Every ``stride`` steps of a successful episode becomes a sample: the obstacles the physics used
-then (sensed only), the tokens of E.8, the start state (q0, p0), a horizon T in {2..6}, and the
-references that followed — q_ref, v_ref over T steps — with the adapted coefficients averaged over
-that window ((alpha, beta, lambda, mu, port)_ref) and the waypoint the navigator pulled towards.
-Deterministic by seed; saved with a manifest (generator, seeds, counts, version).
+1. The online navigator (constant policy of E.2) runs on the scenes, a third of them at each
+   sensing-noise level of ``noise_levels`` (Table 6 levels: sensing noise sigma and velocity kicks
+   sigma), only to visit realistic states. Every ``stride`` steps of every episode (successful or
+   not) a window is cut: the state (q0, p0), the stage path's point ``lead`` m ahead (the target
+   x*), the clearance the sensed passage allows there, the circles its physics had (sensed,
+   possibly noisy) and the true circles near it.
+2. The student's input is what the navigator would see there: the E.8 tokens of
+   ``grlsnam.meta_policy.build_tokens`` (the same builder the navigator calls) on the sensed
+   circles, the walls, the stage exit and the noise level.
+3. The teacher optimises zeta on the true map; its rollout gives q_ref, v_ref and its zeta gives
+   (beta, lambda, mu, u_f)_ref, and alpha_ref per obstacle token (the alpha of the true circle
+   the token was sensed from; none for walls and false positives).
+
+Deterministic by seed; saved with a manifest (config, scenes, counts, the teacher's and the
+constant policy's scores on these windows, version).
 """
 
 from __future__ import annotations
 
 import json
 import os
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 import torch
+import warp as wp
 
 from grlsnam import __version__
-from grlsnam.families import family_scenes
-from grlsnam.meta_policy import build_tokens
-from grlsnam.navigator import NavigatorConfig, Navigator
+from grlsnam import physics as ph
+from grlsnam.bridge import STATE_INPUTS
+from grlsnam.errors import GrlsnamInputError
+from grlsnam.families import GENERATOR_ORDER, family_scenes
+from grlsnam.meta_policy import CIRCLE, build_tokens
+from grlsnam.navigator import Navigator, NavigatorConfig, world_raster
+from grlsnam.sensing import SensingNoise
 
-FORMAT = "grlsnam-dataset/1"
-STATE_KEYS = ("center", "theta", "scale", "psi", "p_center", "p_theta", "p_scale", "p_psi")
+from .teacher import TeacherConfig, solve
+
+FORMAT = "grlsnam-dataset/2"
+MATCH_RADIUS = 0.35     # m: a sensed circle is the true circle whose centre is this close
 
 
 @dataclass(frozen=True)
 class DatasetConfig:
-    n_scenes: int = 12
+    n_scenes: int = 24
     first_scene: int = 0          # train-family index of the first scene
-    generators: tuple = ("gates", "clutter", "sine-corridor")
-    stride: int = 10
-    horizons: tuple = (2, 3, 4, 5, 6)
-    max_obstacles: int = 16
+    family: str = "train"
+    generators: tuple = GENERATOR_ORDER
+    stride: int = 15
+    noise_levels: tuple = (0.0, 0.05, 0.1)
+    max_obstacles: int = 16       # token cap (the network's max_obstacles)
     seed: int = 0
+    teacher: dict = field(default_factory=dict)   # TeacherConfig fields
+
+    def __post_init__(self):
+        object.__setattr__(self, "generators", tuple(self.generators))
+        object.__setattr__(self, "noise_levels", tuple(float(v) for v in self.noise_levels))
+        for name in ("n_scenes", "stride", "max_obstacles"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise GrlsnamInputError(f"dataset.{name}", v, "must be an integer >= 1")
+        for name in ("first_scene", "seed"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise GrlsnamInputError(f"dataset.{name}", v, "must be an integer >= 0")
+        if self.family.startswith("test"):
+            raise GrlsnamInputError("dataset.family", self.family, "training never uses test-* scenes")
+        if not self.noise_levels or any(not np.isfinite(v) or not 0 <= v <= 1 for v in self.noise_levels):
+            raise GrlsnamInputError("dataset.noise_levels", self.noise_levels, "need levels in [0, 1]")
+        if not isinstance(self.teacher, dict):
+            raise GrlsnamInputError("dataset.teacher", self.teacher, "must be an object of teacher settings")
+        unknown = set(self.teacher) - {f.name for f in fields(TeacherConfig)}
+        if unknown:
+            raise GrlsnamInputError("dataset.teacher", sorted(unknown)[0], "unknown teacher setting")
+        TeacherConfig(**self.teacher)  # validates
 
 
-class _Recorder:
-    def __init__(self, nav: Navigator):
-        self.frames = [[] for _ in range(nav.B)]
+def dataset_config(raw: dict, field_name: str = "dataset") -> DatasetConfig:
+    """A :class:`DatasetConfig` from a config's JSON object, with one-line errors."""
+    if not isinstance(raw, dict):
+        raise GrlsnamInputError(field_name, raw, "must be an object")
+    unknown = set(raw) - {f.name for f in fields(DatasetConfig)}
+    if unknown:
+        raise GrlsnamInputError(f"{field_name}.{sorted(unknown)[0]}", raw[sorted(unknown)[0]], "unknown key")
+    try:
+        return DatasetConfig(**raw)
+    except TypeError as exc:
+        raise GrlsnamInputError(field_name, raw, str(exc)) from None
+
+
+class _WindowRecorder:
+    """``on_step`` hook of the navigator. ``stage=False``: every ``stride`` steps, each active
+    robot's window with the target ``lead`` m ahead on the stage path; ``stage=True``: one window
+    at each stage entry, with the stage exit as target (Table 2's stage-level tasks)."""
+
+    def __init__(self, nav: Navigator, stride: int, lead: float, noise: float, scene_ids: list, stage: bool = False):
+        self.nav, self.stride, self.lead, self.noise, self.scene_ids = nav, stride, lead, noise, scene_ids
+        self.stage = stage
+        self.windows = []
+        self.seen = np.full(nav.B, -1)
+        r = nav.robot
+        self.r_small = r.s_min * r.rest_radius * r.shrink
 
     def __call__(self, t, nav: Navigator, active):
+        index = np.array([sm.stage.index if sm.stage is not None else -1 for sm in nav.stages])
+        pick = (index != self.seen) & (index >= 0) if self.stage else np.full(nav.B, (t - 1) % self.stride == 0)
+        self.seen = index
+        if not (pick & active).any():
+            return
         st = nav.sim.state.numpy()
-        goals = nav.controls.goal.numpy()
-        for b in np.nonzero(active)[0]:
+        start_clear = ph.min_clearance(nav.model, nav.truth, nav.sim.state).astype(np.float64)
+        free = nav.free_clear.lookup(st["center"].astype(np.float64))
+        for b in np.nonzero(active & pick)[0]:
+            sm = nav.stages[b]
+            if sm.stage is None or not sm.stage.feasible or start_clear[b] <= 0.01:
+                continue  # no plan on the known map (straight at the goal), or already in contact
+            center = st["center"][b].astype(np.float64)
+            target = sm.stage.exit.copy() if self.stage else sm.waypoint(center, self.lead)
+            if not self.stage and np.linalg.norm(target - center) > self.lead + 0.3:
+                continue  # off the planned path (just re-planned): no window
             ids = nav.slot_list(b)
-            circles = nav.beliefs[b].known[ids] if ids else np.zeros((0, 3))
-            self.frames[b].append({
-                "state": {k: st[k][b].astype(np.float64) for k in STATE_KEYS},
-                "beta": float(nav.beta[b]), "lam": float(nav.lam[b]), "mu": float(nav.mu[b]),
-                "port": float(nav.port[b]), "alpha": nav.alpha_of(b, ids),
-                "ids": list(ids), "circles": circles.copy(), "goal": goals[b].astype(np.float64),
+            sensed = nav.beliefs[b].known[ids] if ids else np.zeros((0, 3))
+            self.windows.append({
+                "scene": self.scene_ids[b], "step": int(t), "noise": self.noise,
+                "q0": {k: st[k][b].astype(np.float64) for k in STATE_INPUTS},
+                "target": target,
+                "exit": sm.stage.exit.copy(),
+                "m_target": float(max(nav.cfg.adaptation.m_floor, free[b] - self.r_small)),
+                "sensed_circles": sensed.copy(),
             })
+
+
+def _true_circles(scene, center, cap: int) -> np.ndarray:
+    c = scene.obstacles
+    if not len(c):
+        return np.zeros((0, 3))
+    d = np.linalg.norm(c[:, :2] - center, axis=1) - c[:, 2]
+    return c[np.argsort(d, kind="stable")[:cap]].copy()
+
+
+def _match(sensed: np.ndarray, true: np.ndarray) -> np.ndarray:
+    """Index into ``true`` of each sensed circle (-1: a false positive or too far off)."""
+    if not len(sensed) or not len(true):
+        return np.full(len(sensed), -1, dtype=np.int64)
+    d = np.linalg.norm(sensed[:, None, :2] - true[None, :, :2], axis=2)
+    j = np.argmin(d, axis=1)
+    return np.where(d[np.arange(len(sensed)), j] <= MATCH_RADIUS, j, -1).astype(np.int64)
+
+
+def window_tokens(window: dict, scene, max_tokens: int | None = None):
+    """The student's input at a window: the navigator's own token builder on the recorded state,
+    the circles its physics had, the stage exit, the walls and the noise level."""
+    q0 = window["q0"]
+    return build_tokens(q0["center"], q0["p_center"] / scene.robot.mass_center, float(q0["scale"]),
+                        float(np.sqrt(np.mean(q0["psi"] ** 2))), window["exit"], window["sensed_circles"],
+                        bounds=scene.bounds, noise_sigma=window["noise"], max_tokens=max_tokens)
+
+
+def collect_windows(config: DatasetConfig, progress: bool = False, scenes=None, stage: bool = False,
+                    t_max: int | None = None):
+    """Navigator runs on the scenes (the config's family scenes unless given; one batch per noise
+    level) -> windows, scenes, rasters. ``stage``: one window per stage entry (target: its exit)."""
+    tcfg = TeacherConfig(**config.teacher)
+    if scenes is None:
+        scenes = family_scenes(config.family, config.n_scenes, generators=config.generators, start=config.first_scene)
+    windows = []
+    levels = config.noise_levels
+    for li, sigma in enumerate(levels):
+        idx = [i for i in range(len(scenes)) if i % len(levels) == li]
+        if not idx:
+            continue
+        nav = Navigator([scenes[i] for i in idx],
+                        NavigatorConfig(noise=SensingNoise.from_level(sigma), velocity_noise=sigma, t_max=t_max),
+                        seeds=[config.seed * 1000 + i for i in idx])
+        rec = _WindowRecorder(nav, config.stride, tcfg.lead, sigma, idx, stage=stage)
+        nav.run(progress=progress, on_step=rec)
+        windows += rec.windows
+    windows.sort(key=lambda w: (w["scene"], w["step"]))
+    rasters = [world_raster(s, true_map=True) for s in scenes]
+    for w in windows:
+        scene = scenes[w["scene"]]
+        w["raster"] = w["scene"]
+        w["true_circles"] = _true_circles(scene, w["q0"]["center"], tcfg.max_true_obstacles)
+        tok = window_tokens(w, scene, config.max_obstacles)
+        w["tokens"] = {"obstacles": tok.obstacles, "robot": tok.robot, "goal": tok.goal}
+        match = np.full(len(tok.obstacles), -1, dtype=np.int64)
+        circ = tok.obstacles[:, 4] == CIRCLE
+        match[circ] = _match(w["sensed_circles"][tok.circle_order], w["true_circles"])
+        w["token_true_index"] = match
+    return windows, scenes, rasters
 
 
 def build(config: DatasetConfig = DatasetConfig(), progress: bool = False) -> dict:
-    scenes = family_scenes("train", config.n_scenes, generators=config.generators, start=config.first_scene)
-    nav = Navigator(scenes, NavigatorConfig(), seeds=[config.seed * 1000 + i for i in range(len(scenes))])
-    rec = _Recorder(nav)
-    eps = nav.run(progress=progress, on_step=rec)
-    rng = np.random.default_rng(config.seed)
+    tcfg = TeacherConfig(**config.teacher)
+    windows, scenes, rasters = collect_windows(config, progress)
+    model = ph.RingModel(scenes[0].robot, wp.float64)
+    sol = solve(model, windows, rasters, tcfg, progress=progress) if windows else None
     samples = []
-    m_o = scenes[0].robot.mass_center
-    for b, (scene, ep) in enumerate(zip(scenes, eps)):
-        if not ep["success"]:
-            continue
-        frames = rec.frames[b]
-        for k in range(0, len(frames) - max(config.horizons) - 1, config.stride):
-            T = int(rng.choice(config.horizons))
-            f0, window = frames[k], frames[k + 1:k + 1 + T]
-            ids = f0["ids"][: config.max_obstacles]
-            circles = f0["circles"][: config.max_obstacles]
-            # alpha_ref: each start obstacle's alpha averaged over the window (where it stayed in the physics)
-            alpha_ref = []
-            for i, cid in enumerate(ids):
-                vals = [fr["alpha"][fr["ids"].index(cid)] for fr in [f0] + window[:-1] if cid in fr["ids"]]
-                alpha_ref.append(float(np.mean(vals)) if vals else float(f0["alpha"][i]))
-            st = f0["state"]
-            tok = build_tokens(st["center"], st["p_center"] / m_o, float(st["scale"]),
-                               float(np.sqrt(np.mean(st["psi"] ** 2))), f0["goal"], circles)
-            samples.append({
-                "scene": scene.name, "step": k, "T": T, "circles": circles, "goal": f0["goal"],
-                "tokens": {"obstacles": tok.obstacles, "robot": tok.robot, "goal": tok.goal},
-                "q0": st,
-                "q_ref": {key: np.stack([fr["state"][key] for fr in window]) for key in ("center", "theta", "scale")},
-                "v_ref": np.stack([fr["state"]["p_center"] / m_o for fr in window]),
-                "coeff_ref": {name: float(np.mean([f0[name]] + [fr[name] for fr in window[:-1]]))
-                              for name in ("beta", "lam", "mu", "port")} | {"alpha": np.array(alpha_ref)},
-            })
-    manifest = {"format": FORMAT, "version": __version__, "family": "train", "config": asdict(config),
-                "scenes": [s.name for s in scenes], "successful_episodes": int(sum(e["success"] for e in eps)),
-                "samples": len(samples)}
-    return {"manifest": manifest, "samples": samples}
+    for i, w in enumerate(windows):
+        zeta, traj = sol["zeta"][i], sol["trajectory"][i]
+        idx = w["token_true_index"]
+        alpha_tok = np.where(idx >= 0, zeta["alpha"][np.maximum(idx, 0)] if len(zeta["alpha"]) else 0.0, np.nan)
+        samples.append({
+            "scene": scenes[w["scene"]].name, "step": w["step"], "noise": w["noise"], "raster": w["raster"],
+            "T": tcfg.horizon, "q0": w["q0"], "target": w["target"], "m_target": w["m_target"],
+            "true_circles": w["true_circles"], "sensed_circles": w["sensed_circles"], "tokens": w["tokens"],
+            "token_true_index": idx,
+            "q_ref": {k: traj[k][1:] for k in ("center", "theta", "scale")},
+            "v_ref": traj["p_center"][1:] / model.params.mass_center,
+            "coeff_ref": {k: zeta[k] for k in ("beta", "lam", "mu", "port")} | {"alpha": zeta["alpha"],
+                                                                                  "alpha_tokens": alpha_tok},
+            "teacher_success": bool(sol["teacher"]["success"][i]), "constant_success": bool(sol["constant"]["success"][i]),
+        })
+    score = {}
+    if sol is not None:
+        for name in ("teacher", "constant"):
+            r = sol[name]
+            score[name] = {"success": float(np.mean(r["success"])), "objective": float(np.mean(r["J"])),
+                           "final_distance": float(np.mean(r["final_distance"])),
+                           "closest_distance": float(np.mean(r["closest_distance"])),
+                           "min_clearance": float(np.mean(r["min_clearance"])),
+                           "penetrating_windows": int(np.sum(r["min_clearance"] <= 0))}
+    manifest = {"format": FORMAT, "version": __version__, "family": config.family, "config": asdict(config),
+                "teacher": asdict(tcfg), "scenes": [s.name for s in scenes], "windows": len(windows),
+                "samples": len(samples), "scores_on_windows": score}
+    return {"manifest": manifest, "samples": samples, "rasters": [list(r) for r in rasters]}
 
 
 def _to_torch(obj):
@@ -122,7 +256,7 @@ def save(dataset: dict, out_dir) -> Path:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / "samples.pt.tmp"
-    torch.save(_to_torch(dataset["samples"]), tmp)
+    torch.save(_to_torch({"samples": dataset["samples"], "rasters": dataset["rasters"]}), tmp)
     os.replace(tmp, out / "samples.pt")
     tmp = out / "manifest.json.tmp"
     tmp.write_text(json.dumps(dataset["manifest"], indent=1) + "\n")
@@ -130,21 +264,82 @@ def save(dataset: dict, out_dir) -> Path:
     return out
 
 
-def load_or_build(out_dir, config: dict, progress: bool = False) -> dict:
-    """The dataset saved in ``out_dir``, built (from ``DatasetConfig(**config)``) and saved first if absent."""
-    if (Path(out_dir) / "manifest.json").exists():
-        return load(out_dir)
-    data = build(DatasetConfig(**config), progress=progress)
+def load_or_build(out_dir, config: DatasetConfig, progress: bool = False) -> dict:
+    """The dataset saved in ``out_dir`` if it was built from this very config; else built and saved."""
+    man = Path(out_dir) / "manifest.json"
+    if man.exists():
+        data = load(out_dir)
+        if data["manifest"].get("config") == json.loads(json.dumps(asdict(config))):
+            return data
+    data = build(config, progress=progress)
     save(data, out_dir)
     return data
 
 
 def load(out_dir) -> dict:
     out = Path(out_dir)
-    manifest = json.loads((out / "manifest.json").read_text())
+    try:
+        manifest = json.loads((out / "manifest.json").read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise GrlsnamInputError("dataset", str(out), f"cannot read manifest.json ({type(exc).__name__})") from None
     if manifest.get("format") != FORMAT:
-        from grlsnam.errors import GrlsnamInputError
-
         raise GrlsnamInputError("dataset.format", manifest.get("format"), f"expected {FORMAT!r}")
-    samples = _to_numpy(torch.load(out / "samples.pt", weights_only=True))
-    return {"manifest": manifest, "samples": samples}
+    payload = _to_numpy(torch.load(out / "samples.pt", weights_only=True))
+    rasters = [(np.asarray(r[0]), np.asarray(r[1]), float(r[2])) for r in payload["rasters"]]
+    return {"manifest": manifest, "samples": payload["samples"], "rasters": rasters}
+
+
+def summary(data: dict) -> dict:
+    """The teacher's scores and mean coefficients of a dataset (what docs/training.md quotes)."""
+    s = data["samples"]
+    alpha = np.concatenate([np.asarray(x["coeff_ref"]["alpha"], dtype=np.float64) for x in s]) if s else np.zeros(0)
+    coeff = {k: float(np.mean([x["coeff_ref"][k] for x in s])) for k in ("beta", "lam", "mu", "port")} if s else {}
+    if len(alpha):
+        coeff |= {"alpha_mean": float(alpha.mean()), "alpha_median": float(np.median(alpha))}
+    return {"windows": len(s), "scores_on_windows": data["manifest"].get("scores_on_windows"), "teacher_mean": coeff}
+
+
+def policy_fit(data: dict, checkpoint) -> dict:
+    """How a trained network's proposals on a dataset's tokens relate to the teacher's: mean,
+    spread and correlation per coefficient (alpha in log space, circle tokens the teacher solved),
+    and the fraction of outputs within 1 % of a bound of the box."""
+    from grlsnam.coefficients import near_bound
+    from grlsnam.meta_policy import Tokens
+    from grlsnam.meta_policy_net import load_checkpoint, tokens_to_tensors
+
+    net, _ = load_checkpoint(checkpoint)
+    s = data["samples"]
+    toks = [Tokens(np.asarray(x["tokens"]["obstacles"]).reshape(-1, 5), x["tokens"]["robot"], x["tokens"]["goal"]) for x in s]
+    cap = net.config.max_obstacles
+    with torch.no_grad():
+        ob, mask, robot, goal = tokens_to_tensors(toks, cap)
+        out = {k: v.numpy().astype(np.float64) for k, v in net(ob, mask, robot, goal).items()}
+    res, near = {}, []
+    for k in ("beta", "lam", "mu", "port"):
+        ref = np.array([x["coeff_ref"][k] for x in s])
+        res[k] = {"mean": float(out[k].mean()), "std": float(out[k].std()), "teacher_mean": float(ref.mean()),
+                  "teacher_std": float(ref.std()), "correlation": float(np.corrcoef(out[k], ref)[0, 1])}
+        near.append(out[k])
+    m = mask.numpy()
+    ref = np.full(m.shape, np.nan)
+    for b, x in enumerate(s):
+        a = np.asarray(x["coeff_ref"]["alpha_tokens"], dtype=np.float64)[:cap]
+        ref[b, : len(a)] = a
+    ok = m & np.isfinite(ref)
+    res["alpha"] = {"mean": float(out["alpha"][m].mean()), "std": float(out["alpha"][m].std()),
+                    "correlation_log": float(np.corrcoef(np.log(out["alpha"][ok]), np.log(ref[ok]))[0, 1])}
+    flags = [near_bound(k, v) for k, v in zip(("beta", "lam", "mu", "port"), near)] + [near_bound("alpha", out["alpha"][m])]
+    res["fraction_within_1pct_of_a_bound"] = float(np.mean(np.concatenate(flags)))
+    return res
+
+
+if __name__ == "__main__":  # python -m training.dataset DIR [--policy CKPT]: summarise a built dataset
+    import argparse
+
+    ap = argparse.ArgumentParser(description="summarise a dataset built by grlsnam train")
+    ap.add_argument("folder", help="a dataset folder, e.g. results/train/dataset")
+    ap.add_argument("--policy", help="a meta-policy checkpoint to compare with the teacher on these windows")
+    a = ap.parse_args()
+    data = load(a.folder)
+    out = summary(data) | ({"policy_fit": policy_fit(data, a.policy)} if a.policy else {})
+    print(json.dumps(out, indent=1))

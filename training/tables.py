@@ -1,15 +1,15 @@
-"""Issue-6 evidence: Table 2 (short-rollout stage tasks) and Table 5 (loss-term ablation).
+"""Tables 2 and 5 of the paper for the meta-policy (docs/training.md).
 
-    python -m training.tables [--out results/training_tables] [--workers 2]
+    python -m training.tables [--tables 2 5] [--out results/training_tables] [--workers 2]
 
 * Table 5: the four (w_fric, w_multi) in {0, 0.1} x {0, 0.5} variants of the default config
   (w_fric is eq. 48's w_mu term), each trained by ``training.train`` and evaluated by the harness
   on test-id + test-ood scenes: collisions, min clearance, barrier violations, SPL, smoothness
   (mean +- std over episodes).
-* Table 2: every held-back validation sample (horizon 2-6, the stage waypoint as goal) rolled out
-  with the weights the policy proposes: success % (no penetration along the rollout and closer to
-  the goal at T than at 0), mean state error ||c_T - c_ref,T|| and mean goal distance ||c_T - x_g||,
-  for the trained policy and for the constant one.
+* Table 2: stage-level tasks, one per stage entry on held-out ``train`` scenes and dungeon test
+  maps: the coefficients a policy proposes at the entry, held for the whole window, drive the Warp
+  rollout (true map) towards the stage exit; success %, mean state error against the teacher's
+  rollout, final distance to the exit, for the constant policy, the learned one and the teacher.
 """
 
 from __future__ import annotations
@@ -23,7 +23,6 @@ from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
-import torch
 import warp as wp
 
 VARIANTS = [(0.0, 0.0), (0.0, 0.5), (0.1, 0.0), (0.1, 0.5)]
@@ -36,61 +35,102 @@ def _train_variant(args):
     return train(cfg, out, progress=False)
 
 
-def short_rollout_table(policy, samples, model) -> dict:
-    """Table 2 row for a meta-policy over validation samples (grouped by horizon)."""
-    from grlsnam import physics as ph
-    from grlsnam.bridge import RolloutEngine, warp_rollout
+TABLE2_TEACHER = {"horizon": 150, "iterations": 30, "reach_tolerance": 0.25}
+TABLE2_SCENES = {"family": "train", "first_scene": 3000, "n_scenes": 9}     # held out from training (0-23, 1000-1005)
+TABLE2_DUNGEONS = ("1.png", "2.png")                                         # tests/data/dungeon (test split maps)
+
+
+def proposal_zeta(policy, windows, batch) -> dict:
+    """A meta-policy's proposal on each window's tokens, as the coefficients of the teacher's world
+    (a true circle gets the alpha of the token it was sensed as, E.2's where it was not sensed)."""
     from grlsnam.meta_policy import Tokens
-    from training.dataset import STATE_KEYS
+    from training.teacher import SCALAR_COEFFS, constant_zeta
 
-    ok, err, gdist = [], [], []
-    p = model.params
-    for s in samples:
-        circles = np.asarray(s["circles"]).reshape(-1, 3)
-        world = ph.RingWorld.build(model, [circles])
-        tok = Tokens(np.asarray(s["tokens"]["obstacles"]).reshape(-1, 5), s["tokens"]["robot"], s["tokens"]["goal"])
+    z = constant_zeta(batch)
+    for b, w in enumerate(windows):
+        tok = Tokens(np.asarray(w["tokens"]["obstacles"]).reshape(-1, 5), np.asarray(w["tokens"]["robot"]),
+                     np.asarray(w["tokens"]["goal"]))
         prop = policy.propose(tok)
-        T = int(s["T"])
-        eng = RolloutEngine(model, world, s["goal"], T)
-        t64 = lambda v: torch.as_tensor(np.asarray(v, dtype=np.float64)).reshape(1, *np.shape(v))
-        init = {k: t64(s["q0"][k]) for k in STATE_KEYS}
-        head = np.asarray(s["goal"]) - np.asarray(s["q0"]["center"])
-        head = head / max(np.linalg.norm(head), 1e-9)
-        alpha = np.ones(world.n_max) * 1.5
-        alpha[: len(prop.alpha)] = prop.alpha[: world.n_max]
-        ctrl = {"beta": t64([prop.beta])[0], "lam": t64([prop.lam])[0], "alpha": t64(alpha), "mu": t64([prop.mu])[0],
-                "port": t64(prop.port * head)}
-        with torch.no_grad():
-            tr = warp_rollout(eng, init, ctrl)
-        cT = tr["center"][-1, 0].numpy()
-        d_soft = (-torch.log(tr["soft_sum"]) / p.soft_kappa).numpy()
-        g0 = np.linalg.norm(np.asarray(s["q0"]["center"]) - s["goal"])
-        gT = np.linalg.norm(cT - s["goal"])
-        ok.append(bool(d_soft.min() > 0 and gT < g0))
-        err.append(float(np.linalg.norm(cT - np.asarray(s["q_ref"]["center"])[-1])))
-        gdist.append(float(gT))
-    return {"success_pct": 100 * float(np.mean(ok)), "state_error": float(np.mean(err)),
-            "goal_distance": float(np.mean(gdist)), "samples": len(samples)}
+        for k in SCALAR_COEFFS:
+            z[k][b] = float(getattr(prop, k))
+        idx = np.asarray(w["token_true_index"], dtype=np.int64)
+        for j in np.nonzero(idx[: len(prop.alpha)] >= 0)[0]:
+            z["alpha"][b, idx[j]] = float(prop.alpha[j])
+    return z
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--config", default=str(Path(__file__).parent / "configs" / "default.json"))
-    ap.add_argument("--out", default="results/training_tables")
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--scenes", type=int, default=8, help="scenes per split for the Table 5 evaluation")
-    a = ap.parse_args(argv)
+def stage_windows(progress: bool = False, n_scenes: int | None = None, dungeons=TABLE2_DUNGEONS):
+    """Table 2's tasks: one window per stage entry (target: the stage exit) on held-out ``train``
+    scenes (all three noise levels) and on dungeon test maps (no noise)."""
+    from grlsnam.dungeon import load_dungeon
+    from grlsnam.families import family_scenes
+    from training.dataset import DatasetConfig, collect_windows
+
+    cfg = DatasetConfig(**{k: v for k, v in TABLE2_SCENES.items() if k != "n_scenes"},
+                        n_scenes=n_scenes or TABLE2_SCENES["n_scenes"], teacher=TABLE2_TEACHER, seed=3)
+    scenes = family_scenes(cfg.family, cfg.n_scenes, start=cfg.first_scene)
+    wins, scenes, rasters = collect_windows(cfg, progress, scenes=scenes, stage=True)
+    groups = [("train (held out)", wins, rasters)]
+    maps = Path(__file__).resolve().parent.parent / "tests" / "data" / "dungeon"
+    dmaps = [load_dungeon(maps / d) for d in dungeons if (maps / d).exists()]
+    if dmaps:
+        dcfg = DatasetConfig(n_scenes=len(dmaps), noise_levels=(0.0,), teacher=TABLE2_TEACHER, seed=3)
+        dw, _, dr = collect_windows(dcfg, progress, scenes=dmaps, stage=True, t_max=900)
+        groups.append(("dungeon (test maps)", dw, dr))
+    return groups
+
+
+def stage_table(policies: dict, windows, rasters, model) -> dict:
+    """Per policy (and the teacher): success (the exit reached within the tolerance with no
+    penetration), mean state error against the teacher's rollout, mean final distance to the exit."""
+    from training.teacher import TeacherConfig, WindowBatch, evaluate, solve_batch
+
+    tcfg = TeacherConfig(**TABLE2_TEACHER)
+    rows = {name: {"success": [], "state_error": [], "goal_distance": []} for name in [*policies, "teacher"]}
+    for s in range(0, len(windows), tcfg.batch):
+        wins = windows[s:s + tcfg.batch]
+        wb = WindowBatch(model, wins, rasters, tcfg.horizon)
+        ref = evaluate(model, wb, solve_batch(model, wb, tcfg)["zeta"], tcfg)
+        c_ref = ref["trajectory"]["center"].numpy()
+        for name in rows:
+            ev = ref if name == "teacher" else evaluate(model, wb, proposal_zeta(policies[name], wins, wb), tcfg)
+            c = ev["trajectory"]["center"].numpy()
+            rows[name]["success"].append(ev["success"])
+            rows[name]["state_error"].append(np.linalg.norm(c - c_ref, axis=2).mean(axis=0))
+            rows[name]["goal_distance"].append(ev["final_distance"])
+    return {name: {"success_pct": 100 * float(np.mean(np.concatenate(r["success"]))),
+                   "state_error": float(np.mean(np.concatenate(r["state_error"]))),
+                   "goal_distance": float(np.mean(np.concatenate(r["goal_distance"]))), "windows": len(windows)}
+            for name, r in rows.items()}
+
+
+def table2_lines(policies: dict, progress: bool = False, n_scenes: int | None = None) -> list:
+    from grlsnam import physics as ph
+
+    model = ph.RingModel(ph.RingParams(), wp.float64)
+    t = TABLE2_TEACHER
+    lines = ["# Table 2 — stage-level tasks (stage entry to its exit)", "",
+             f"One window per stage entry on held-out `train` scenes (indices {TABLE2_SCENES['first_scene']}+, "
+             f"sensing noise 0 / 0.05 / 0.10) and on dungeon test maps; coefficients fixed over "
+             f"{t['horizon']} steps ({t['horizon'] * 0.03:.1f} s), the stage exit as goal, the true map in the physics. "
+             f"Success: the centre comes within {t['reach_tolerance']} m of the exit, no penetration. State error: mean "
+             f"||c_t - c_t(teacher)||.", "",
+             "| windows | policy | success (%) | mean state error (m) | mean final distance to exit (m) | windows |",
+             "|---|---|---|---|---|---|"]
+    for group, wins, rasters in stage_windows(progress, n_scenes):
+        if not wins:
+            continue
+        for name, r in stage_table(policies, wins, rasters, model).items():
+            lines.append(f"| {group} | {name} | {r['success_pct']:.1f} | {r['state_error']:.3f} | "
+                         f"{r['goal_distance']:.3f} | {r['windows']} |")
+    return lines
+
+
+def table5_lines(base: dict, out: Path, workers: int, n_scenes: int) -> list:
     from eval.evaluate import run_eval
     from eval.suite import suite_from_dict
-    from grlsnam import physics as ph
-    from grlsnam.meta_policy import ConstantMetaPolicy
-    from grlsnam.meta_policy_net import LearnedMetaPolicy, load_checkpoint
     from training import dataset as ds
-    from training.train import load_config
 
-    out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    base = load_config(a.config)
     jobs = []
     for w_fric, w_multi in VARIANTS:
         cfg = copy.deepcopy(base)
@@ -98,24 +138,23 @@ def main(argv=None):
         jobs.append((cfg, str(out / f"fric{w_fric}_multi{w_multi}")))
     # one shared dataset: build once, copy into each variant folder
     shared = out / "shared"
-    ds.load_or_build(shared / "dataset", base["dataset"])
-    ds.load_or_build(shared / "validation", base["validation"])
+    for sub in ("dataset", "validation"):
+        ds.load_or_build(shared / sub, ds.dataset_config(base[sub], sub))
     for _, d in jobs:
         for sub in ("dataset", "validation"):
             dst = Path(d) / sub
-            if not (dst / "manifest.json").exists():
-                dst.mkdir(parents=True, exist_ok=True)
-                for f in (shared / sub).iterdir():
-                    (dst / f.name).write_bytes(f.read_bytes())
-    with ProcessPoolExecutor(max_workers=a.workers, mp_context=get_context("spawn")) as pool:
+            dst.mkdir(parents=True, exist_ok=True)
+            for f in (shared / sub).iterdir():
+                (dst / f.name).write_bytes(f.read_bytes())
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
         list(pool.map(_train_variant, jobs))
     methods = [{"name": f"w_fric={wf}, w_multi={wm}", "method": "grlsnam",
-                "meta_policy": str(Path(d) / "meta_policy.pt")} for (wf, wm), (_, d) in zip(VARIANTS, jobs)]
+                "meta_policy": str(Path(d).resolve() / "meta_policy.pt")} for (wf, wm), (_, d) in zip(VARIANTS, jobs)]
     suite = suite_from_dict({"format": "grlsnam-suite/1", "name": "table5",
-                             "splits": [{"name": "test-id", "family": "test-id", "n": a.scenes},
-                                        {"name": "test-ood", "family": "test-ood", "n": a.scenes}],
+                             "splits": [{"name": "test-id", "family": "test-id", "n": n_scenes},
+                                        {"name": "test-ood", "family": "test-ood", "n": n_scenes}],
                              "methods": methods}, base=None)
-    run_eval(suite, out / "table5_eval", workers=a.workers, progress=False, command="python -m training.tables")
+    run_eval(suite, out / "table5_eval", workers=workers, progress=True, command="python -m training.tables")
     recs = [json.loads(l) for l in (out / "table5_eval" / "episodes.jsonl").read_text().splitlines() if l.strip()]
     lines = ["# Table 5 — loss-term ablation (trained by training.train, evaluated by the harness)", "",
              "| variant | success | collisions | min clearance (m) | barrier violations | SPL | smoothness (rad/m) |",
@@ -127,17 +166,32 @@ def main(argv=None):
         lines.append(f"| {m['name']} | {np.mean([r['success'] for r in rs]):.2f} | {ms([r['collisions'] for r in rs])} | "
                      f"{ms([r['min_clearance'] for r in succ])} | {ms([r.get('barrier_violations', 0) for r in rs])} | "
                      f"{ms([r['spl'] for r in rs])} | {ms([r['smoothness'] for r in succ])} |")
-    model = ph.RingModel(ph.RingParams(), wp.float64)
-    val = ds.load(shared / "validation")["samples"]
-    lines += ["", "# Table 2 — short-rollout stage tasks (validation samples, horizon 2–6, waypoint goals)", "",
-              "| policy | success (%) | mean state error (m) | mean goal distance (m) | samples |", "|---|---|---|---|---|"]
-    rows = {"constant (E.2)": ConstantMetaPolicy()}
-    for (wf, wm), (_, d) in zip(VARIANTS, jobs):
-        net, _ = load_checkpoint(Path(d) / "meta_policy.pt")
-        rows[f"trained, w_fric={wf}, w_multi={wm}"] = LearnedMetaPolicy(net)
-    for name, pol in rows.items():
-        t2 = short_rollout_table(pol, val, model)
-        lines.append(f"| {name} | {t2['success_pct']:.1f} | {t2['state_error']:.4f} | {t2['goal_distance']:.3f} | {t2['samples']} |")
+    return lines
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default=str(Path(__file__).parent / "configs" / "default.json"),
+                    help="training config of the Table 5 variants")
+    ap.add_argument("--out", default="results/training_tables")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--scenes", type=int, default=8, help="scenes per split for the Table 5 evaluation")
+    ap.add_argument("--tables", nargs="+", choices=["2", "5"], default=["2", "5"], help="which tables to make")
+    ap.add_argument("--meta-policy", default=None,
+                    help="checkpoint of the learned row of Table 2 (default: the shipped one)")
+    a = ap.parse_args(argv)
+    from grlsnam.meta_policy import ConstantMetaPolicy
+    from grlsnam.meta_policy_net import LearnedMetaPolicy, default_checkpoint, load_checkpoint
+    from training.train import load_config
+
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    lines = []
+    if "5" in a.tables:
+        lines += table5_lines(load_config(a.config), out, a.workers, a.scenes) + [""]
+    if "2" in a.tables:
+        net, _ = load_checkpoint(a.meta_policy or default_checkpoint())
+        lines += table2_lines({"constant (E.2)": ConstantMetaPolicy(), "learned": LearnedMetaPolicy(net)}, progress=True)
     tmp = out / "tables.md.tmp"
     tmp.write_text("\n".join(lines) + "\n")
     os.replace(tmp, out / "tables.md")

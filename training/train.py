@@ -26,77 +26,141 @@ from tqdm import tqdm
 
 from grlsnam import __version__
 from grlsnam import physics as ph
-from grlsnam.bridge import RolloutEngine, warp_rollout
+from grlsnam.bridge import warp_rollout
+from grlsnam.coefficients import BOX, E2_DEFAULTS, box_width
 from grlsnam.errors import GrlsnamInputError
 from grlsnam.meta_policy import Tokens
 from grlsnam.meta_policy_net import MetaPolicyConfig, SetEncoderMetaPolicy, save_checkpoint, tokens_to_tensors
 
 from . import dataset as ds
+from .teacher import WindowBatch, soft_clearance
 
-FORMAT = "grlsnam-train/1"
-LOG_FIELDS = ["step", "loss", "q", "v", "mu", "multi", "val_loss"]
+FORMAT = "grlsnam-train/2"
+WEIGHT_KEYS = ("q", "v", "beta", "lam", "alpha", "mu", "port", "multi")
+LOG_FIELDS = ["step", "loss", *WEIGHT_KEYS, "val_loss"]
+CONFIG_KEYS = {"format", "dataset", "validation", "network", "steps", "batch_size", "lr", "seed", "weights",
+               "multi_starts", "checkpoint_every", "validate_every"}
 DTYPE = torch.float64
 
 
-def load_config(path) -> dict:
+def _read_json(path, field: str):
     p = Path(path)
-    if not p.exists():
-        raise GrlsnamInputError("--config", str(p), "file not found")
     try:
-        cfg = json.loads(p.read_text())
+        return json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise GrlsnamInputError(field, str(p), "file not found") from None
+    except IsADirectoryError:
+        raise GrlsnamInputError(field, str(p), "is a directory") from None
+    except UnicodeDecodeError:
+        raise GrlsnamInputError(field, str(p), "is not UTF-8 text") from None
     except json.JSONDecodeError as exc:
-        raise GrlsnamInputError("--config", str(p), f"invalid JSON at line {exc.lineno}") from None
+        raise GrlsnamInputError(field, str(p), f"invalid JSON at line {exc.lineno}") from None
+    except (OSError, RecursionError) as exc:
+        raise GrlsnamInputError(field, str(p), f"cannot read ({type(exc).__name__})") from None
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and bool(np.isfinite(v))
+
+
+def validate_config(cfg) -> dict:
+    """Check the whole training config (before any dataset is built); one-line errors."""
+    if not isinstance(cfg, dict):
+        raise GrlsnamInputError("config", type(cfg).__name__, "must be a JSON object")
     if cfg.get("format") != FORMAT:
         raise GrlsnamInputError("format", cfg.get("format"), f"expected {FORMAT!r}")
-    for key in ("steps", "batch_size", "checkpoint_every", "validate_every", "multi_starts"):
-        if not isinstance(cfg.get(key), int) or cfg[key] < (0 if key == "multi_starts" else 1):
-            raise GrlsnamInputError(key, cfg.get(key), "must be a positive integer")
-    if not (isinstance(cfg.get("lr"), (int, float)) and cfg["lr"] > 0):
-        raise GrlsnamInputError("lr", cfg.get("lr"), "must be > 0")
+    missing = sorted(CONFIG_KEYS - set(cfg))
+    if missing:
+        raise GrlsnamInputError(missing[0], None, "missing")
+    unknown = sorted(set(cfg) - CONFIG_KEYS)
+    if unknown:
+        raise GrlsnamInputError(unknown[0], cfg[unknown[0]], "unknown key")
+    for key in ("steps", "batch_size", "checkpoint_every", "validate_every", "multi_starts", "seed"):
+        v = cfg[key]
+        low = 0 if key in ("multi_starts", "seed") else 1
+        if isinstance(v, bool) or not isinstance(v, int) or v < low:
+            raise GrlsnamInputError(key, v, f"must be an integer >= {low}")
+    if not (_is_number(cfg["lr"]) and 0 < cfg["lr"] <= 1):
+        raise GrlsnamInputError("lr", cfg["lr"], "must be a finite number in (0, 1]")
+    w = cfg["weights"]
+    if not isinstance(w, dict):
+        raise GrlsnamInputError("weights", w, "must be an object")
+    for k, v in w.items():
+        if k not in WEIGHT_KEYS:
+            raise GrlsnamInputError(f"weights.{k}", v, f"unknown loss term; choose from {list(WEIGHT_KEYS)}")
+        if not (_is_number(v) and v >= 0):
+            raise GrlsnamInputError(f"weights.{k}", v, "must be a finite number >= 0")
+    if not isinstance(cfg["network"], dict):
+        raise GrlsnamInputError("network", cfg["network"], "must be an object")
+    unknown = sorted(set(cfg["network"]) - set(MetaPolicyConfig.__dataclass_fields__))
+    if unknown:
+        raise GrlsnamInputError(f"network.{unknown[0]}", cfg["network"][unknown[0]], "unknown key")
+    net = MetaPolicyConfig(**cfg["network"])
+    for name in ("dataset", "validation"):
+        d = ds.dataset_config(cfg[name], name)
+        if d.max_obstacles != net.max_obstacles:
+            raise GrlsnamInputError(f"{name}.max_obstacles", d.max_obstacles,
+                                    f"must equal network.max_obstacles {net.max_obstacles}")
     return cfg
 
 
-def _state_tensors(samples, key):
-    return torch.as_tensor(np.stack([s["q0"][key] for s in samples]), dtype=DTYPE)
+def load_config(path) -> dict:
+    return validate_config(_read_json(path, "--config"))
 
 
-def batch_loss(net, samples, weights, model, multi_starts: int, rng: np.random.Generator) -> tuple[torch.Tensor, dict]:
-    """Eq. 48 on one batch of samples sharing a horizon T."""
-    T = int(samples[0]["T"])
+def _stack(samples, get):
+    return torch.as_tensor(np.stack([np.asarray(get(s), dtype=np.float64) for s in samples]), dtype=DTYPE)
+
+
+def student_zeta(net, samples, batch: WindowBatch) -> tuple[dict, dict]:
+    """The network's proposal on the samples' tokens, as the teacher's world's coefficients:
+    alpha of each true circle is the alpha of the token it was sensed as (E.2's where unsensed)."""
     cap = net.config.max_obstacles
-    circles = [np.asarray(s["circles"]).reshape(-1, 3)[:cap] for s in samples]
-    world = ph.RingWorld.build(model, circles)
-    goal = np.stack([s["goal"] for s in samples])
-    engine = RolloutEngine(model, world, goal, T)
     toks = [Tokens(np.asarray(s["tokens"]["obstacles"]).reshape(-1, 5), s["tokens"]["robot"], s["tokens"]["goal"])
             for s in samples]
     out = net(*tokens_to_tensors(toks, cap, DTYPE))
-    n_max = world.n_max
-    alpha = out["alpha"][:, :n_max] if out["alpha"].shape[1] >= n_max else torch.nn.functional.pad(
-        out["alpha"], (0, n_max - out["alpha"].shape[1]))
-    heading = goal - np.stack([s["q0"]["center"] for s in samples])
-    heading = torch.as_tensor(heading / np.maximum(np.linalg.norm(heading, axis=1, keepdims=True), 1e-9), dtype=DTYPE)
-    ctrl = {"beta": out["beta"], "lam": out["lam"], "alpha": alpha, "mu": out["mu"],
-            "port": out["port"][:, None] * heading}
-    init = {k: _state_tensors(samples, k) for k in ds.STATE_KEYS}
-    traj = warp_rollout(engine, init, ctrl)
-    q_ref = {k: torch.as_tensor(np.stack([s["q_ref"][k] for s in samples]), dtype=DTYPE).transpose(0, 1)
-             for k in ("center", "theta", "scale")}
-    v_ref = torch.as_tensor(np.stack([s["v_ref"] for s in samples]), dtype=DTYPE).transpose(0, 1)
-    l_q = ((traj["center"][1:] - q_ref["center"]) ** 2).sum(-1).mean() + ((traj["theta"][1:] - q_ref["theta"]) ** 2).mean() \
-        + ((traj["scale"][1:] - q_ref["scale"]) ** 2).mean()
-    l_v = ((traj["p_center"][1:] / model.params.mass_center - v_ref) ** 2).sum(-1).mean()
-    mu_ref = torch.as_tensor([s["coeff_ref"]["mu"] for s in samples], dtype=DTYPE)
-    l_mu = ((out["mu"] - mu_ref) ** 2).mean()
-    l_multi = torch.zeros((), dtype=DTYPE)
+    n_max = batch.world.n_max
+    alpha = torch.full((len(samples), n_max), E2_DEFAULTS["alpha"], dtype=DTYPE)
+    rows, cols, src = [], [], []
+    for b, s in enumerate(samples):
+        idx = np.asarray(s["token_true_index"], dtype=np.int64)[:cap]
+        for j in np.nonzero(idx >= 0)[0]:
+            rows.append(b), cols.append(int(idx[j])), src.append(int(j))
+    if rows:
+        alpha = alpha.index_put((torch.as_tensor(rows), torch.as_tensor(cols)), out["alpha"][rows, src])
+    zeta = {"beta": out["beta"], "lam": out["lam"], "mu": out["mu"], "port": out["port"], "alpha": alpha}
+    return zeta, out
+
+
+def _coefficient_losses(out, samples, cap: int) -> dict:
+    """Squared errors against the teacher's coefficients, each over its box width (alpha in log space)."""
+    losses = {}
+    for k in ("beta", "lam", "mu", "port"):
+        ref = torch.as_tensor([float(s["coeff_ref"][k]) for s in samples], dtype=DTYPE)
+        losses[k] = (((out[k] - ref) / box_width(k)) ** 2).mean()
+    ref = torch.full(out["alpha"].shape, np.nan, dtype=DTYPE)
+    for b, s in enumerate(samples):
+        a = np.asarray(s["coeff_ref"]["alpha_tokens"], dtype=np.float64)[:cap]
+        ref[b, : len(a)] = torch.as_tensor(a)
+    have = torch.isfinite(ref)
+    lo, hi = BOX["alpha"]
+    err = (torch.log(out["alpha"].clamp_min(lo)) - torch.log(torch.nan_to_num(ref, nan=1.0))) / np.log(hi / lo)
+    losses["alpha"] = (err ** 2 * have).sum() / have.sum().clamp_min(1)
+    return losses
+
+
+def _multi_start_loss(model, batch: WindowBatch, zeta, multi_starts: int, rng: np.random.Generator) -> torch.Tensor:
+    """L_multi (Algorithm 2 lines 7-14): starts next to the nearest true circle, moving towards it."""
     params = model.params
+    l_multi = torch.zeros((), dtype=DTYPE)
+    circles = [np.asarray(w["true_circles"]).reshape(-1, 3) for w in batch.windows]
     for _ in range(multi_starts):
-        m_init = {k: v.clone() for k, v in init.items()}
+        m_init = {k: v.clone() for k, v in batch.init.items()}
         keep = []
         for b, c in enumerate(circles):
             if not len(c):
                 continue
-            x = init["center"][b].numpy()
+            x = batch.init["center"][b].numpy()
             k = int(np.argmin(np.linalg.norm(c[:, :2] - x, axis=1) - c[:, 2]))
             ang = rng.uniform(0, 2 * np.pi)
             gap = params.r_min + rng.uniform(0.0, 0.2)
@@ -107,15 +171,38 @@ def batch_loss(net, samples, weights, model, multi_starts: int, rng: np.random.G
             keep.append(b)
         if not keep:
             continue
-        mt = warp_rollout(engine, m_init, ctrl)
-        d_soft = -torch.log(mt["soft_sum"]) / params.soft_kappa       # (T, B) soft clearance per step
-        clr = -torch.logsumexp(-params.soft_kappa * d_soft, dim=0) / params.soft_kappa  # soft min over time
+        # a re-roll driven into an obstacle can end in the barrier's deep-penetration branch, whose
+        # adjoint is not finite: such a re-roll contributes its loss but no gradient
+        ctrl = {k: v.clone() for k, v in batch.controls(zeta).items()}
+        for v in ctrl.values():
+            if v.requires_grad:
+                v.register_hook(lambda g: torch.nan_to_num(g, nan=0.0, posinf=0.0, neginf=0.0))
+        mt = warp_rollout(batch.engine, m_init, ctrl)
+        d_soft = soft_clearance(model, mt["soft_sum"])                                   # (T, B)
+        clr = -torch.logsumexp(-params.soft_kappa * d_soft, dim=0) / params.soft_kappa   # soft min over time
         idx = torch.as_tensor(keep)
         l_multi = l_multi + torch.nn.functional.softplus((params.r_min - clr[idx]) / params.dhat).mean() / multi_starts
-    w = weights
-    loss = w["q"] * l_q + w["v"] * l_v + w["mu"] * l_mu + w["multi"] * l_multi
-    parts = {"loss": loss, "q": l_q, "v": l_v, "mu": l_mu, "multi": l_multi}
-    return loss, {k: float(v.detach()) for k, v in parts.items()}
+    return l_multi
+
+
+def batch_loss(net, samples, rasters, weights, model, multi_starts: int, rng: np.random.Generator) -> tuple[torch.Tensor, dict]:
+    """Eq. 48 with coefficient supervision, on one batch of teacher-solved windows:
+      w_q ||q - q_ref||^2 + w_v ||v - v_ref||^2 + sum_k w_k ((zeta_k - zeta_k,ref) / width_k)^2 + w_d L_multi,
+    k in beta, lambda, alpha (log space), mu, u_f; the rollout is Warp's, on the teacher's world."""
+    T = int(samples[0]["T"])
+    batch = WindowBatch(model, samples, rasters, T)
+    zeta, out = student_zeta(net, samples, batch)
+    traj = batch.rollout(zeta)
+    q_ref = {k: _stack(samples, lambda s, k=k: s["q_ref"][k]).transpose(0, 1) for k in ("center", "theta", "scale")}
+    v_ref = _stack(samples, lambda s: s["v_ref"]).transpose(0, 1)
+    parts = {"q": ((traj["center"][1:] - q_ref["center"]) ** 2).sum(-1).mean()
+             + ((traj["theta"][1:] - q_ref["theta"]) ** 2).mean() + ((traj["scale"][1:] - q_ref["scale"]) ** 2).mean(),
+             "v": ((traj["p_center"][1:] / model.params.mass_center - v_ref) ** 2).sum(-1).mean()}
+    parts |= _coefficient_losses(out, samples, net.config.max_obstacles)
+    parts["multi"] = _multi_start_loss(model, batch, zeta, multi_starts, rng) if weights.get("multi", 0) > 0 \
+        else torch.zeros((), dtype=DTYPE)
+    loss = sum(float(weights.get(k, 0.0)) * parts[k] for k in WEIGHT_KEYS)
+    return loss, {"loss": float(loss.detach())} | {k: float(v.detach()) for k, v in parts.items()}
 
 
 def _batches_by_T(samples):
@@ -132,15 +219,60 @@ def draw_batch(samples, by_T, batch_size, seed, step):
     return [samples[i] for i in idx], np.random.default_rng([seed, step, 1])
 
 
+def _load_train_state(ckpt: Path) -> dict:
+    try:
+        payload = torch.load(ckpt, weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - a damaged or foreign file is bad input
+        raise GrlsnamInputError("checkpoint", str(ckpt), f"cannot load ({type(exc).__name__}); delete it to start over") from None
+    if not isinstance(payload, dict) or payload.get("format") != "grlsnam-train-state/2":
+        raise GrlsnamInputError("checkpoint.format", payload.get("format") if isinstance(payload, dict) else None,
+                                "expected 'grlsnam-train-state/2'")
+    return payload
+
+
+def plot_loss_curve(log_path: Path, out_png: Path) -> Path:
+    """The training and held-out loss against the step (a PNG beside the log)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with open(log_path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    steps = np.array([int(r["step"]) for r in rows])
+    loss = np.array([float(r["loss"]) for r in rows])
+    val = [(int(r["step"]), float(r["val_loss"])) for r in rows if r["val_loss"] not in ("", None)]
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot(steps, loss, lw=0.6, alpha=0.5, label="train (batch)")
+    k = max(1, len(loss) // 30)
+    if len(loss) >= k:
+        ax.plot(steps[k - 1:], np.convolve(loss, np.ones(k) / k, mode="valid"), lw=1.5, label=f"train ({k}-step mean)")
+    if val:
+        ax.plot(*zip(*val), "o-", lw=1.5, label="held-out (validation scenes, without the random L_multi)")
+    ax.set_yscale("log")
+    ax.set_xlabel("step")
+    ax.set_ylabel("loss (eq. 48 + coefficient terms)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    tmp = out_png.with_name(out_png.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, out_png)
+    return out_png
+
+
 def train(config: dict, out_dir, resume: bool = False, progress: bool = True) -> dict:
+    validate_config(config)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(config["seed"])
-    data_dir = out / "dataset"
-    samples = ds.load_or_build(data_dir, config["dataset"], progress)["samples"]
-    vsamples = ds.load_or_build(out / "validation", config["validation"], progress)["samples"]
+    t_data = time.perf_counter()
+    data = ds.load_or_build(out / "dataset", ds.dataset_config(config["dataset"]), progress)
+    vdata = ds.load_or_build(out / "validation", ds.dataset_config(config["validation"], "validation"), progress)
+    data_s = time.perf_counter() - t_data
+    samples, vsamples = data["samples"], vdata["samples"]
     if not samples:
-        raise GrlsnamInputError("dataset", str(data_dir), "no samples (no successful navigator run)")
+        raise GrlsnamInputError("dataset", str(out / "dataset"), "no windows (no navigator state to start from)")
     net_cfg = MetaPolicyConfig(**config["network"])
     net = SetEncoderMetaPolicy(net_cfg).to(DTYPE)
     opt = torch.optim.Adam(net.parameters(), lr=config["lr"])
@@ -148,7 +280,7 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
     start = 0
     ckpt = out / "checkpoint.pt"
     if resume and ckpt.exists():
-        payload = torch.load(ckpt, weights_only=True)
+        payload = _load_train_state(ckpt)
         if payload.get("version") != __version__:
             raise GrlsnamInputError("checkpoint.version", payload.get("version"), f"this is grlsnam {__version__}")
         if payload.get("train_config") != json.loads(json.dumps(config)):
@@ -176,16 +308,18 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
     bar = tqdm(range(start, config["steps"]), desc="train", unit="step", disable=not progress, initial=start,
                total=config["steps"])
     last = {}
+    record = {"dataset_windows": len(samples), "validation_windows": len(vsamples),
+              "teacher_on_windows": data["manifest"].get("scores_on_windows", {})}
     for step in bar:
         batch, rng = draw_batch(samples, by_T, config["batch_size"], config["seed"], step)
-        loss, parts = batch_loss(net, batch, config["weights"], model, config["multi_starts"], rng)
+        loss, parts = batch_loss(net, batch, data["rasters"], config["weights"], model, config["multi_starts"], rng)
         opt.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
         opt.step()
         row = {"step": step, **parts, "val_loss": ""}
-        if vsamples and ((step + 1) % config["validate_every"] == 0 or step + 1 == config["steps"]):
-            row["val_loss"] = validate(net, vsamples, config, model)
+        if vsamples and ((step + 1) % config["validate_every"] == 0 or step + 1 == config["steps"] or step == 0):
+            row["val_loss"] = validate(net, vsamples, vdata["rasters"], config, model)
         writer.writerow(row)
         fh.flush()
         if tb is not None:
@@ -195,28 +329,34 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
         bar.set_postfix(loss=f"{parts['loss']:.4f}")
         last = row
         if (step + 1) % config["checkpoint_every"] == 0 or step + 1 == config["steps"]:
-            payload = {"format": "grlsnam-train-state/1", "version": __version__, "step": step + 1,
+            # the shipped policy first (a float32 copy: converting the live float64 net would lose
+            # bits), then the train state: a kill in between leaves meta_policy.pt one step ahead,
+            # and the resumed run rewrites it with the same bits
+            save_checkpoint(out / "meta_policy.pt", copy.deepcopy(net).float(),
+                            {"step": step + 1, "seed": config["seed"], "train_wall_s": time.perf_counter() - t0,
+                             "dataset_wall_s": data_s} | record)
+            payload = {"format": "grlsnam-train-state/2", "version": __version__, "step": step + 1,
                        "train_config": json.loads(json.dumps(config)), "state_dict": net.state_dict(),
                        "optimizer": opt.state_dict()}
             tmp = ckpt.with_name(ckpt.name + ".tmp")
             torch.save(payload, tmp)
             os.replace(tmp, ckpt)
-            # the shipped policy: a float32 copy (converting the live float64 net would lose bits)
-            save_checkpoint(out / "meta_policy.pt", copy.deepcopy(net).float(),
-                            {"step": step + 1, "seed": config["seed"], "wall_s": time.perf_counter() - t0})
     fh.close()
     if tb is not None:
         tb.close()
-    return {"steps": config["steps"], "last": last, "wall_s": time.perf_counter() - t0,
-            "samples": len(samples), "validation_samples": len(vsamples)}
+    plot_loss_curve(log_path, out / "loss_curve.png")
+    return {"steps": config["steps"], "last": last, "wall_s": time.perf_counter() - t0, "dataset_wall_s": data_s,
+            "samples": len(samples), "validation_samples": len(vsamples), **record}
 
 
-def validate(net, vsamples, config, model) -> float:
-    by_T = _batches_by_T(vsamples)
-    losses = []
+def validate(net, vsamples, rasters, config, model) -> float:
+    """The held-out loss (no multi-start term: it is random) over every validation window."""
+    weights = {k: v for k, v in config["weights"].items() if k != "multi"}
+    losses, sizes = [], []
     with torch.no_grad():
-        for T in sorted(by_T):
-            batch = [vsamples[i] for i in by_T[T][: config["batch_size"]]]
-            loss, _ = batch_loss(net, batch, config["weights"], model, 0, np.random.default_rng(0))
+        for i in range(0, len(vsamples), 64):
+            batch = vsamples[i:i + 64]
+            loss, _ = batch_loss(net, batch, rasters, weights, model, 0, np.random.default_rng(0))
             losses.append(float(loss))
-    return float(np.mean(losses))
+            sizes.append(len(batch))
+    return float(np.average(losses, weights=sizes))

@@ -1,0 +1,44 @@
+"""Strict JSON for every results file: no ``Infinity`` or ``NaN`` tokens (which jq, JavaScript and
+pyarrow reject), a non-finite number is written as ``null``; and atomic writes."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+
+def strict(obj):
+    """A copy of ``obj`` with numpy scalars and arrays as plain Python values and every
+    non-finite float as None."""
+    if isinstance(obj, dict):
+        return {str(k): strict(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [strict(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return strict(obj.tolist())
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    return obj
+
+
+def dumps(obj, **kw) -> str:
+    """``json.dumps`` of :func:`strict` (``allow_nan=False``: a non-finite number can never slip through)."""
+    return json.dumps(strict(obj), allow_nan=False, **kw)
+
+
+def write(path, obj, **kw) -> Path:
+    """Write ``obj`` as strict JSON to ``path`` atomically (a temporary file, then a rename)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(dumps(obj, **kw) + "\n")
+    os.replace(tmp, path)
+    return path

@@ -1,0 +1,143 @@
+"""Evaluation under interruption and reuse: Ctrl-C stops within seconds and keeps what finished,
+workers die with their parent, resume keys carry a digest of what determines the episode, error
+records are retried, every results file is strict JSON."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from eval.runner import read_done, run_jobs
+from eval.suite import jobs, suite_from_dict
+from grlsnam import jsonio
+
+SUITE = {"format": "grlsnam-suite/1", "name": "intr",
+         "splits": [{"name": "test-id", "family": "test-id", "n": 6, "generators": ["clutter", "gates"]}],
+         "methods": ["grlsnam", "potential-field", "cbf"], "trials": 2}
+
+
+def _children(pid: int) -> list[int]:
+    r = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True)
+    return [int(p) for p in r.stdout.split()]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie is dead too
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+def _start(tmp_path, name="s.json"):
+    (tmp_path / name).write_text(json.dumps(SUITE))
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "grlsnam", "eval", "--suite", str(tmp_path / name), "--out", str(out),
+                             "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    path = out / "episodes.jsonl"
+    t0 = time.time()
+    while time.time() - t0 < 240:  # wait for a few finished episodes
+        if path.exists() and len(path.read_text().splitlines()) >= 3:
+            break
+        time.sleep(0.2)
+    workers = _children(proc.pid)
+    return proc, out, workers
+
+
+def test_ctrl_c_stops_within_seconds_keeps_episodes_and_says_how_to_resume(tmp_path):
+    proc, out, workers = _start(tmp_path)
+    assert workers, "the pool has worker processes"
+    t_sig = time.time()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert time.time() - t_sig < 10, "Ctrl-C must stop the run within seconds"
+    assert proc.returncode == 130
+    lines = [l for l in err.splitlines() if l.strip() and "eval:" not in l and "%|" not in l]
+    assert len(lines) == 1 and "--resume" in lines[0] and "Traceback" not in err, err
+    kept = read_done(out / "episodes.jsonl")
+    assert 3 <= len(kept) < len(jobs(suite_from_dict(SUITE, base=None)))
+    time.sleep(0.5)
+    assert not any(_alive(p) for p in workers), "workers die with the run"
+    # the interrupted run resumes to the end, every job recorded once
+    r = subprocess.run([sys.executable, "-m", "grlsnam", "eval", "--suite", str(tmp_path / "s.json"), "--out", str(out),
+                        "--workers", "2", "--resume"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    done = [json.loads(l) for l in (out / "episodes.jsonl").read_text().splitlines()]
+    assert len(done) == len({d["key"] for d in done}) == len(jobs(suite_from_dict(SUITE, base=None)))
+
+
+def test_sigkill_of_the_main_process_takes_the_workers_with_it(tmp_path):
+    proc, _, workers = _start(tmp_path)
+    assert workers
+    proc.kill()
+    proc.wait(timeout=10)
+    t0 = time.time()
+    while time.time() - t0 < 15 and any(_alive(p) for p in workers):
+        time.sleep(0.25)
+    assert not any(_alive(p) for p in workers), "orphaned workers"
+
+
+def _scene(tmp_path, name, seed):
+    p = tmp_path / name
+    r = subprocess.run([sys.executable, "-m", "grlsnam", "scene", "generate", "--generator", "gates", "--seed", str(seed),
+                        "--out", str(p)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return p
+
+
+def test_resume_keys_identify_the_work_scene_swap(tmp_path):
+    a, b = _scene(tmp_path, "a.json", 5), _scene(tmp_path, "b.json", 6)
+    suite_a = suite_from_dict({"format": "grlsnam-suite/1", "name": "x", "splits": [{"name": "s", "scenes": [str(a)]}],
+                               "methods": ["potential-field"]}, base=None)
+    suite_b = suite_from_dict({"format": "grlsnam-suite/1", "name": "x", "splits": [{"name": "s", "scenes": [str(b)]}],
+                               "methods": ["potential-field"]}, base=None)
+    ja, jb = jobs(suite_a), jobs(suite_b)
+    assert ja[0]["key"] != jb[0]["key"], "the key carries a digest of the scene's content"
+    ra = run_jobs(ja, tmp_path / "r", workers=1, progress=False)
+    rb = run_jobs(jb, tmp_path / "r", workers=1, resume=True, progress=False)
+    assert ra[0]["scene"] != rb[0]["scene"] and rb[0]["scene"] == json.loads(b.read_text())["name"]
+    assert len(read_done(tmp_path / "r" / "episodes.jsonl")) == 1, "the stale record is dropped"
+    # the same content under another path is the same work: reused, not rerun
+    c = tmp_path / "c.json"
+    c.write_bytes(b.read_bytes())
+    suite_c = suite_from_dict({"format": "grlsnam-suite/1", "name": "x", "splits": [{"name": "s", "scenes": [str(c)]}],
+                               "methods": ["potential-field"]}, base=None)
+    rc = run_jobs(jobs(suite_c), tmp_path / "r", workers=1, resume=True, progress=False)
+    assert rc[0]["wall_s"] == rb[0]["wall_s"]
+
+
+def test_error_records_are_retried_on_resume(tmp_path):
+    a = _scene(tmp_path, "a.json", 5)
+    suite = suite_from_dict({"format": "grlsnam-suite/1", "name": "x", "splits": [{"name": "s", "scenes": [str(a)]}],
+                             "methods": ["potential-field"]}, base=None)
+    js = jobs(suite)
+    path = tmp_path / "r" / "episodes.jsonl"
+    path.parent.mkdir()
+    path.write_text(json.dumps({"key": js[0]["key"], "termination": "error", "error": "boom", "method": "potential-field",
+                                "success": False}) + "\n")
+    recs = run_jobs(js, tmp_path / "r", workers=1, resume=True, progress=False)
+    assert recs[0]["error"] is None and recs[0]["termination"] != "error"
+
+
+def test_results_files_are_strict_json(tmp_path):
+    assert jsonio.dumps({"a": float("inf"), "b": [float("nan"), 1.5]}) == '{"a": null, "b": [null, 1.5]}'
+    a = _scene(tmp_path, "a.json", 5)
+    suite = suite_from_dict({"format": "grlsnam-suite/1", "name": "x", "splits": [{"name": "s", "scenes": [str(a)]}],
+                             "methods": ["potential-field", "rigid-astar"]}, base=None)
+    run_jobs(jobs(suite), tmp_path / "r", workers=1, progress=False)
+
+    def no_constants(tok):
+        raise ValueError(f"non-standard JSON constant {tok}")
+
+    for line in (tmp_path / "r" / "episodes.jsonl").read_text().splitlines():
+        json.loads(line, parse_constant=no_constants)
+    with pytest.raises(ValueError):
+        json.loads('{"x": Infinity}', parse_constant=no_constants)
