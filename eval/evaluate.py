@@ -21,14 +21,19 @@ def build_suite(suite: str | None, scenes=None, methods=None, trials=None) -> Su
     for m in methods or []:
         if m not in METHODS:
             raise GrlsnamInputError("--methods", m, f"unknown method; choose from {list(METHODS)}")
+    if methods and len(set(methods)) != len(methods):
+        raise GrlsnamInputError("--methods", ",".join(methods), "names a method twice")
     if scenes and suite:
         raise GrlsnamInputError("--suite", suite, "give --suite or --scenes, not both")
     if trials is not None and trials < 1:
         raise GrlsnamInputError("--trials", trials, "must be >= 1")
     if scenes:
+        from grlsnam.scene import load_scene
+
         for i, p in enumerate(scenes):
-            if not Path(p).exists():
-                raise GrlsnamInputError(f"--scenes[{i}]", p, "file not found")
+            if not Path(p).is_file():
+                raise GrlsnamInputError(f"--scenes[{i}]", p, "not a scene file")
+            load_scene(p)  # a bad scene is bad input (exit 2), not an episode error
         s = Suite("custom", [{"name": "custom", "scenes": [str(Path(p).resolve()) for p in scenes]}],
                   [_method_entry(m, i) for i, m in enumerate(methods or ["grlsnam"])], trials or 1)
         return s
@@ -69,6 +74,9 @@ def main_eval(args) -> int:
     out = args.out or f"results/{suite.name}"
     if args.workers < 1:
         raise GrlsnamInputError("--workers", args.workers, "must be >= 1")
+    for q in (Path(out), *Path(out).parents):
+        if q.exists() and not q.is_dir():
+            raise GrlsnamInputError("--out", out, f"{q} is a file, not a folder")
     command = "grlsnam " + " ".join(sys.argv[1:])
     try:
         rows = run_eval(suite, out, workers=args.workers, resume=args.resume, progress=not args.json, command=command)
@@ -80,5 +88,26 @@ def main_eval(args) -> int:
     if args.json:
         print(json.dumps(rows, indent=1))
     else:
+        print(success_table(rows))
+        multi = len({x["split"] for x in rows}) > 1
+        errors = sum(r["errors"] for r in rows if r["split"] == "all" or not multi)
+        if errors:
+            print(f"{errors} episodes ended in an error: see the report's Errors section")
         print(f"report: {Path(out) / 'report.md'} (tables: summary.csv, figures: fig*.png)")
     return 0
+
+
+def success_table(rows: list[dict]) -> str:
+    """Success rate per method and split (nominal level), as printed at the end of ``grlsnam eval``."""
+    splits = list(dict.fromkeys(r["split"] for r in rows))
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    cell = {(r["method"], r["split"]): r for r in rows if r["perturbation"] == rows[0]["perturbation"]}
+    w = max([len("success rate")] + [len(m) for m in methods])
+    lines = [f"{'success rate':<{w}}  " + "  ".join(f"{s:>10}" for s in splits)]
+    for m in methods:
+        vals = []
+        for s in splits:
+            r = cell.get((m, s))
+            vals.append(f"{str(r['successes']) + '/' + str(r['episodes']):>10}" if r else " " * 10)
+        lines.append(f"{m:<{w}}  " + "  ".join(vals))
+    return "\n".join(lines)

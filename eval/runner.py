@@ -105,7 +105,8 @@ def _prepare(job):
     """The job's scene (start jittered, dynamics perturbed) and its sensing noise."""
     from grlsnam.sensing import SensingNoise
 
-    scene = jitter_start(load_scene_ref(job["scene_ref"]), job["trial"], job["start_jitter"], job["seed"])
+    scene = jitter_start(load_scene_ref(job["scene_ref"]), job["trial"], job["start_jitter"],
+                         job.get("start_seed", job["seed"]))
     pert = job["perturbation"]
     sigma = float(pert.get("noise", 0.0))
     noise = SensingNoise.from_level(sigma)
@@ -117,6 +118,11 @@ def _prepare(job):
     return scene, noise
 
 
+def trace_name(key: str) -> str:
+    """The file stem of an episode's trace in ``traces/``."""
+    return key.replace("|", "__").replace(" ", "_").replace("/", "_")
+
+
 def _finish(job, scene, ep, trace_dir, wall):
     from grlsnam.baselines.astar import reference_length
     from grlsnam.metrics import episode_metrics
@@ -124,7 +130,7 @@ def _finish(job, scene, ep, trace_dir, wall):
     ep.update(episode_metrics(ep, reference_length(scene)))
     if trace_dir and "log" in ep and job["trial"] == 0:
         Path(trace_dir).mkdir(parents=True, exist_ok=True)
-        name = job["key"].replace("|", "__").replace(" ", "_").replace("/", "_")
+        name = trace_name(job["key"])
         trace = {k: ep[k] for k in ("scene", "method", "termination", "steps", "log", "mapping_ratio")}
         tmp = Path(trace_dir) / (name + ".json.tmp")
         tmp.write_text(jsonio.dumps(trace))
@@ -247,6 +253,11 @@ def run_jobs(jobs: list[dict], out_dir, workers: int = 2, resume: bool = False, 
         os.replace(tmp, path)
     todo = [j for j in jobs if j["key"] not in done]
     trace_dir = str(out / "traces")
+    if resume and (out / "traces").is_dir():  # traces of work no longer in the run go with its records
+        keep = {trace_name(k) for k in done}
+        for f in (out / "traces").glob("*.json"):
+            if f.stem not in keep:
+                f.unlink()
     bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="eval", unit="ep", disable=not progress)
     with open(path, "a") as fh:
         def write(rec):

@@ -10,10 +10,13 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
+import re
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from grlsnam import jsonio
 from grlsnam.baselines.registry import METHODS
 from grlsnam.errors import GrlsnamInputError
 from grlsnam.families import FAMILIES
@@ -34,6 +37,24 @@ class Suite:
     description: str = ""
 
 
+MAX_SCENES, MAX_TRIALS = 10_000, 1_000
+NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]*")
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _str_list(v, field: str) -> list:
+    if not isinstance(v, list) or not v or not all(isinstance(x, str) for x in v):
+        raise GrlsnamInputError(field, v, "must be a non-empty list of strings")
+    return v
+
+
 def _method_entry(m, i, base: Path | None = None):
     if isinstance(m, str):
         if m not in METHODS:
@@ -41,22 +62,94 @@ def _method_entry(m, i, base: Path | None = None):
         return {"name": m, "method": m, "navigator": {}, "meta_policy": None}
     if not isinstance(m, dict) or "name" not in m or "method" not in m:
         raise GrlsnamInputError(f"methods[{i}]", m, "must be a method name or {name, method, navigator}")
+    if not isinstance(m["name"], str) or not m["name"]:
+        raise GrlsnamInputError(f"methods[{i}].name", m["name"], "must be a non-empty string")
+    unknown = sorted(set(m) - {"name", "method", "navigator", "meta_policy"})
+    if unknown:
+        raise GrlsnamInputError(f"methods[{i}].{unknown[0]}", m[unknown[0]], "unknown key")
     if m["method"] not in METHODS:
         raise GrlsnamInputError(f"methods[{i}].method", m["method"], f"unknown method; choose from {list(METHODS)}")
     nav = m.get("navigator", {})
+    if not isinstance(nav, dict):
+        raise GrlsnamInputError(f"methods[{i}].navigator", nav, "must be an object of switches")
     bad = sorted(set(nav) - NAV_SWITCHES)
     if bad:
         raise GrlsnamInputError(f"methods[{i}].navigator.{bad[0]}", nav[bad[0]], f"unknown switch; choose from {sorted(NAV_SWITCHES)}")
+    for k, v in nav.items():
+        if not isinstance(v, bool):
+            raise GrlsnamInputError(f"methods[{i}].navigator.{k}", v, "must be true or false")
     mp = m.get("meta_policy")
     if mp is not None:
+        if not isinstance(mp, str):
+            raise GrlsnamInputError(f"methods[{i}].meta_policy", mp, "must be a checkpoint path")
         p = Path(mp) if Path(mp).is_absolute() or base is None else (base / mp).resolve()
-        if not p.exists():
+        if not p.is_file():
             raise GrlsnamInputError(f"methods[{i}].meta_policy", mp, "checkpoint not found")
+        from grlsnam.meta_policy_net import load_checkpoint
+
+        load_checkpoint(p)  # a bad checkpoint is bad input now, not an error in every episode
         mp = str(p)
-    return {"name": str(m["name"]), "method": m["method"], "navigator": dict(nav), "meta_policy": mp}
+    return {"name": m["name"], "method": m["method"], "navigator": dict(nav), "meta_policy": mp}
+
+
+def _paths(s: dict, key: str, i: int, base: Path | None) -> list:
+    out = []
+    for j, p in enumerate(_str_list(s[key], f"splits[{i}].{key}")):
+        q = Path(p) if Path(p).is_absolute() or base is None else (base / p).resolve()
+        if not q.is_file():
+            raise GrlsnamInputError(f"splits[{i}].{key}[{j}]", p, "file not found")
+        out.append(str(q))
+    return out
+
+
+def _split(s, i: int, base: Path | None) -> dict:
+    from grlsnam.dungeon import load_dungeon
+    from grlsnam.scene import load_scene
+
+    if not isinstance(s, dict) or not isinstance(s.get("name"), str) or not s["name"]:
+        raise GrlsnamInputError(f"splits[{i}]", s, "must be an object with a name")
+    if "family" in s:
+        if s["family"] not in FAMILIES:
+            raise GrlsnamInputError(f"splits[{i}].family", s["family"], f"unknown family; choose from {sorted(FAMILIES)}")
+        n = s.get("n", 10)
+        if not _is_int(n) or not 1 <= n <= MAX_SCENES:
+            raise GrlsnamInputError(f"splits[{i}].n", n, f"must be an integer in [1, {MAX_SCENES}]")
+        first = s.get("first", 0)
+        if not _is_int(first) or first < 0:
+            raise GrlsnamInputError(f"splits[{i}].first", first, "must be an integer >= 0 (index of the first scene)")
+        gens = s.get("generators")
+        if gens is not None:
+            known = FAMILIES[s["family"]]["configs"]
+            for g in _str_list(gens, f"splits[{i}].generators"):
+                if g not in known:
+                    raise GrlsnamInputError(f"splits[{i}].generators", g, f"unknown generator; choose from {sorted(known)}")
+        return {"name": s["name"], "family": s["family"], "n": n, "generators": gens, "first": first}
+    if "dungeon" in s:
+        res = s.get("resolution", 0.05)
+        if not _is_number(res) or not 0.005 <= res <= 1.0:
+            raise GrlsnamInputError(f"splits[{i}].resolution", res, "must be a number in [0.005, 1] m per pixel")
+        paths = _paths(s, "dungeon", i, base)
+        for p in paths:
+            load_dungeon(p, float(res))  # a bad map is bad input, not an episode error
+        return {"name": s["name"], "dungeon": paths, "resolution": float(res)}
+    if "scenes" in s:
+        paths = _paths(s, "scenes", i, base)
+        for p in paths:
+            load_scene(p)
+        return {"name": s["name"], "scenes": paths}
+    raise GrlsnamInputError(f"splits[{i}]", s, "needs 'family', 'dungeon' or 'scenes'")
+
+
+def _unique(names: list, field: str):
+    seen = set()
+    for i, n in enumerate(names):
+        if n in seen:
+            raise GrlsnamInputError(f"{field}[{i}]", n, "duplicate name")
+        seen.add(n)
 
 
 def suite_from_dict(d: dict, base: Path) -> Suite:
+    """Validate a suite (every field, every scene file and map it references) and build it."""
     if not isinstance(d, dict):
         raise GrlsnamInputError("suite", type(d).__name__, "must be a JSON object")
     if d.get("format") != FORMAT:
@@ -64,44 +157,40 @@ def suite_from_dict(d: dict, base: Path) -> Suite:
     for key in ("name", "splits", "methods"):
         if key not in d:
             raise GrlsnamInputError(key, None, "missing required field")
-    splits = []
-    for i, s in enumerate(d["splits"]):
-        if not isinstance(s, dict) or "name" not in s:
-            raise GrlsnamInputError(f"splits[{i}]", s, "must be an object with a name")
-        if "family" in s:
-            if s["family"] not in FAMILIES:
-                raise GrlsnamInputError(f"splits[{i}].family", s["family"], f"unknown family; choose from {sorted(FAMILIES)}")
-            n = s.get("n", 10)
-            if not isinstance(n, int) or n < 1:
-                raise GrlsnamInputError(f"splits[{i}].n", n, "must be an integer >= 1")
-            first = s.get("first", 0)
-            if isinstance(first, bool) or not isinstance(first, int) or first < 0:
-                raise GrlsnamInputError(f"splits[{i}].first", first, "must be an integer >= 0 (index of the first scene)")
-            splits.append({"name": s["name"], "family": s["family"], "n": n, "generators": s.get("generators"),
-                           "first": first})
-        elif "dungeon" in s:
-            paths = [str((base / p).resolve()) if not Path(p).is_absolute() else p for p in s["dungeon"]]
-            for j, p in enumerate(paths):
-                if not Path(p).exists():
-                    raise GrlsnamInputError(f"splits[{i}].dungeon[{j}]", p, "file not found")
-            splits.append({"name": s["name"], "dungeon": paths, "resolution": float(s.get("resolution", 0.05))})
-        elif "scenes" in s:
-            paths = [str((base / p).resolve()) if not Path(p).is_absolute() else p for p in s["scenes"]]
-            for j, p in enumerate(paths):
-                if not Path(p).exists():
-                    raise GrlsnamInputError(f"splits[{i}].scenes[{j}]", p, "file not found")
-            splits.append({"name": s["name"], "scenes": paths})
-        else:
-            raise GrlsnamInputError(f"splits[{i}]", s, "needs 'family', 'dungeon' or 'scenes'")
+    unknown = sorted(set(d) - {"format", "name", "description", "splits", "methods", "trials", "start_jitter",
+                               "perturbations"})
+    if unknown:
+        raise GrlsnamInputError(unknown[0], d[unknown[0]], "unknown key")
+    if not isinstance(d["name"], str) or not NAME.fullmatch(d["name"]) or ".." in d["name"]:
+        raise GrlsnamInputError("name", d["name"], "must be a plain name (letters, digits, . _ + -): it names the output folder")
+    if not isinstance(d["splits"], list) or not d["splits"]:
+        raise GrlsnamInputError("splits", d["splits"], "must be a non-empty list")
+    splits = [_split(s, i, base) for i, s in enumerate(d["splits"])]
+    _unique([s["name"] for s in splits], "splits")
+    if not isinstance(d["methods"], list) or not d["methods"]:
+        raise GrlsnamInputError("methods", d["methods"], "must be a non-empty list")
     methods = [_method_entry(m, i, base) for i, m in enumerate(d["methods"])]
+    _unique([m["name"] for m in methods], "methods")
     trials = d.get("trials", 1)
-    if not isinstance(trials, int) or trials < 1:
-        raise GrlsnamInputError("trials", trials, "must be an integer >= 1")
-    perts = d.get("perturbations") or [{"name": "nominal", "noise": 0.0, "dynamics": 1.0}]
+    if not _is_int(trials) or not 1 <= trials <= MAX_TRIALS:
+        raise GrlsnamInputError("trials", trials, f"must be an integer in [1, {MAX_TRIALS}]")
+    jitter = d.get("start_jitter", 0.3)
+    if not _is_number(jitter) or not 0 <= jitter <= 5:
+        raise GrlsnamInputError("start_jitter", jitter, "must be a number in [0, 5] m")
+    perts = d.get("perturbations", [{"name": "nominal", "noise": 0.0, "dynamics": 1.0}])
+    if not isinstance(perts, list) or not perts:
+        raise GrlsnamInputError("perturbations", perts, "must be a non-empty list of {name, noise, dynamics}")
     for i, p in enumerate(perts):
-        if not (0 <= float(p.get("noise", 0.0)) <= 1) or not (0 < float(p.get("dynamics", 1.0)) <= 2):
+        if not isinstance(p, dict) or not isinstance(p.get("name"), str) or set(p) - {"name", "noise", "dynamics"}:
+            raise GrlsnamInputError(f"perturbations[{i}]", p, "must be an object {name, noise, dynamics}")
+        noise, dyn = p.get("noise", 0.0), p.get("dynamics", 1.0)
+        if not (_is_number(noise) and 0 <= noise <= 1) or not (_is_number(dyn) and 0 < dyn <= 2):
             raise GrlsnamInputError(f"perturbations[{i}]", p, "noise in [0, 1], dynamics in (0, 2]")
-    return Suite(d["name"], splits, methods, trials, float(d.get("start_jitter", 0.3)), perts, d.get("description", ""))
+    _unique([p["name"] for p in perts], "perturbations")
+    desc = d.get("description", "")
+    if not isinstance(desc, str):
+        raise GrlsnamInputError("description", desc, "must be a string")
+    return Suite(d["name"], splits, methods, trials, float(jitter), perts, desc)
 
 
 def load_suite(name_or_path: str) -> Suite:
@@ -110,11 +199,7 @@ def load_suite(name_or_path: str) -> Suite:
         p = SUITE_DIR / f"{name_or_path}.json"
     if not p.exists():
         raise GrlsnamInputError("--suite", name_or_path, f"no such suite (built in: {sorted(q.stem for q in SUITE_DIR.glob('*.json'))})")
-    try:
-        d = json.loads(p.read_text())
-    except json.JSONDecodeError as exc:
-        raise GrlsnamInputError("--suite", str(p), f"invalid JSON at line {exc.lineno}") from None
-    return suite_from_dict(d, p.parent)
+    return suite_from_dict(jsonio.read(p, "--suite"), p.parent)
 
 
 def job_seed(key: str) -> int:
@@ -137,8 +222,10 @@ def job_digest(job: dict, files: dict) -> str:
     from grlsnam import __version__
 
     ref = job["scene_ref"]
-    parts = {"scene": ref, "method": job["method"], "perturbation": job["perturbation"], "trial": job["trial"],
-             "start_jitter": job["start_jitter"], "seed": job["seed"], "version": __version__}
+    method = {k: v for k, v in job["method"].items() if k != "meta_policy"}  # the checkpoint counts by its bytes
+    parts = {"scene": ref, "method": method, "perturbation": job["perturbation"], "trial": job["trial"],
+             "start_jitter": job["start_jitter"], "seed": job["seed"], "start_seed": job["start_seed"],
+             "version": __version__}
     for k in ("scene_file", "dungeon"):
         if k in ref:
             parts["scene"] = {k: _file_digest(ref[k], files)} | {a: b for a, b in ref.items() if a != k}
@@ -165,7 +252,10 @@ def jobs(suite: Suite) -> list[dict]:
                 for trial in range(suite.trials):
                     for pert in suite.perturbations:
                         name = f"{sp['name']}|{si}|{m['name']}|{trial}|{pert['name']}"
-                        job = {"seed": job_seed(name), "split": sp["name"], "scene_index": si, "scene_ref": ref,
+                        # the jittered start depends on the scene and trial only: every method of
+                        # a trial starts from the same place (like for like)
+                        job = {"seed": job_seed(name), "start_seed": job_seed(f"{sp['name']}|{si}|{trial}|start"),
+                               "split": sp["name"], "scene_index": si, "scene_ref": ref,
                                "method": m, "trial": trial, "perturbation": pert, "start_jitter": suite.start_jitter}
                         job["digest"] = job_digest(job, files)
                         out.append({"key": f"{name}|{job['digest']}", **job})

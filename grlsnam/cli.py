@@ -26,6 +26,39 @@ from pathlib import Path
 from . import jsonio
 from .errors import GrlsnamInputError
 
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pdf", ".svg")
+
+
+def _check_number(field: str, value, lo=None, hi=None, integer=False):
+    """One-line error unless ``value`` is finite (an integer if asked) and within [lo, hi]."""
+    import math
+
+    if value is None:
+        return
+    if not math.isfinite(value) or (integer and int(value) != value):
+        raise GrlsnamInputError(field, value, "must be a finite " + ("integer" if integer else "number"))
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise GrlsnamInputError(field, value, f"must be in [{lo}, {hi}]" if hi is not None else f"must be >= {lo}")
+
+
+def _check_out_dir(field: str, path) -> Path:
+    """An output folder that can be created: not an existing file, not below one (checked before any work)."""
+    p = Path(path)
+    for q in (p, *p.parents):
+        if q.exists() and not q.is_dir():
+            raise GrlsnamInputError(field, str(path), f"{q} is a file, not a folder")
+    return p
+
+
+def _check_out_image(field: str, path) -> Path:
+    p = Path(path)
+    if p.suffix.lower() not in IMAGE_SUFFIXES:
+        raise GrlsnamInputError(field, str(path), f"needs an image extension ({', '.join(IMAGE_SUFFIXES)})")
+    if p.is_dir():
+        raise GrlsnamInputError(field, str(path), "is a folder")
+    _check_out_dir(field, p.parent)
+    return p
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2
@@ -44,6 +77,7 @@ def _load_any_scene(path: str, resolution: float):
 def cmd_demo(args) -> int:
     from .demo import write_demo
 
+    _check_out_dir("--out", args.out)
     summary = write_demo(args.out, steps=args.steps, progress=not args.quiet)
     print(json.dumps(summary, indent=1))
     print(f"wrote {Path(args.out) / 'rollout.png'}, {Path(args.out) / 'trace.png'}, {Path(args.out) / 'demo.json'}")
@@ -54,9 +88,16 @@ def cmd_scene_show(args) -> int:
     from .grid_path import feasible_path
     from .render import scene_figure
 
+    _check_number("--resolution", args.resolution, 0.005, 1.0)
+    _check_out_image("--out", args.out)
     scene = _load_any_scene(args.file, args.resolution)
     path = None
     if args.path:
+        w, h = scene.size
+        cells = (w / args.resolution) * (h / args.resolution)
+        if cells > 2e7:
+            raise GrlsnamInputError("--path", f"{w:.0f} x {h:.0f} m at {args.resolution} m",
+                                    f"the path grid would have {cells:.2g} cells (limit 2e7): use a coarser --resolution")
         p = feasible_path(scene, scene.robot.r_min, args.resolution)
         path = None if p is None else p.points
     out = scene_figure(scene, args.out, path=path)
@@ -82,6 +123,13 @@ def cmd_scene_generate(args) -> int:
 def cmd_scene_dungeon(args) -> int:
     from .dungeon import load_dungeon
 
+    _check_number("--resolution", args.resolution, 0.005, 1.0)
+    out_json = Path(args.out)
+    if out_json.suffix.lower() != ".json":
+        raise GrlsnamInputError("--out", args.out, "the scene is JSON: give a .json path (its raster goes beside it)")
+    if out_json.with_suffix(".png").resolve() == Path(args.map).resolve():
+        raise GrlsnamInputError("--out", args.out, "would overwrite the map itself with its raster")
+    _check_out_dir("--out", out_json.parent)
     scene = load_dungeon(args.map, args.resolution)
     out = scene.save(args.out)
     print(f"wrote {out} and {Path(out).with_suffix('.png')}")
@@ -127,6 +175,9 @@ def cmd_navigate(args) -> int:
     from .render_nav import rollout_figure, rollout_gif, trace_figure
     from .sensing import SensingNoise
 
+    _check_number("--episode-seed", args.seed, 0, 2**31 - 1, integer=True)
+    _check_number("--t-max", args.t_max, 1, 10**6, integer=True)
+    out = _check_out_dir("--out", args.out)  # before the episode, not after it
     scene = _scene_from_args(args)
     meta = _meta_policy(args.meta_policy)
     noise = SensingNoise(args.noise_position, args.noise_radius, args.noise_miss, args.noise_false_positive)
@@ -139,8 +190,9 @@ def cmd_navigate(args) -> int:
         from .baselines.local import LocalConfig
 
         ep = run_method(args.method, scene, seed=args.seed, local_config=LocalConfig(t_max=args.t_max, noise=noise))
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    for stale in ("trace.png", "rollout.gif"):  # an earlier episode's figures must not pass for this one's
+        (out / stale).unlink(missing_ok=True)
     jsonio.write(out / "episode.json", ep)
     rollout_figure(scene, ep, out / "rollout.png")
     if "log" in ep:  # the navigator's per-step log (baselines have none)
@@ -157,8 +209,16 @@ def cmd_navigate(args) -> int:
 def cmd_field(args) -> int:
     from .field import field_figure
 
+    _check_number("--n", args.n, 2, 400, integer=True)
+    _check_number("--half", args.half, 0.05, 50.0)
+    _check_out_image("--out", args.out)
+    try:
+        at = None if args.at is None else [float(v) for v in args.at]
+    except ValueError:
+        raise GrlsnamInputError("--at", args.at, "needs two numbers X Y") from None
+    for v in at or []:
+        _check_number("--at", v)
     scene = _scene_from_args(args)
-    at = None if args.at is None else [float(v) for v in args.at]
     out = field_figure(scene, args.out, center=at, half=args.half, n=args.n)
     print(f"wrote {out}")
     return 0
@@ -180,7 +240,7 @@ def cmd_train(args) -> int:
     from training.train import load_config, train
 
     cfg = load_config(args.config)
-    out = args.out or "results/train"
+    out = str(_check_out_dir("--out", args.out or "results/train"))
     summary = train(cfg, out, resume=args.resume, progress=not args.quiet)
     print(json.dumps(summary, indent=1))
     print(f"wrote {Path(out) / 'meta_policy.pt'} (use: grlsnam navigate --meta-policy {Path(out) / 'meta_policy.pt'})")
@@ -224,6 +284,7 @@ def cmd_bench_kernels(args) -> int:
 
     if any(b < 1 for b in args.batches):
         raise GrlsnamInputError("--batches", args.batches, "batch sizes must be >= 1")
+    _check_number("--repeats", args.repeats, 1, 1000, integer=True)
     print(bench_kernels.format_rows([]))
     bench_kernels.run(args.batches, args.out, args.repeats)
     print(f"wrote {args.out}")
@@ -291,7 +352,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("eval", help="evaluate methods on a suite; writes report.md, summary.csv and figures")
     p.add_argument("--suite", default=None, help="built-in suite name (default, full, dungeon, robustness, "
-                   "robustness-train, ablation, learned) or a JSON file")
+                   "robustness-train, ablation, learned, learned-train) or a JSON file")
     p.add_argument("--scenes", nargs="+", help="scene JSON files instead of a suite")
     p.add_argument("--methods", help="comma-separated method names")
     p.add_argument("--trials", type=int, help="trials per scene (trial 0 keeps the start; later ones jitter it)")

@@ -42,3 +42,25 @@ def write(path, obj, **kw) -> Path:
     tmp.write_text(dumps(obj, **kw) + "\n")
     os.replace(tmp, path)
     return path
+
+
+def read(path, field: str):
+    """Parse a JSON input file; every way it can be unreadable is a one-line :class:`GrlsnamInputError`
+    naming ``field`` (missing, a directory, not UTF-8, invalid or too deeply nested JSON, I/O error)."""
+    from .errors import GrlsnamInputError
+
+    p = Path(path)
+    try:
+        return json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise GrlsnamInputError(field, str(p), "file not found") from None
+    except IsADirectoryError:
+        raise GrlsnamInputError(field, str(p), "is a directory, not a file") from None
+    except UnicodeDecodeError:
+        raise GrlsnamInputError(field, str(p), "is not UTF-8 text") from None
+    except json.JSONDecodeError as exc:
+        raise GrlsnamInputError(field, str(p), f"invalid JSON at line {exc.lineno}") from None
+    except RecursionError:
+        raise GrlsnamInputError(field, str(p), "JSON nested too deeply") from None
+    except OSError as exc:
+        raise GrlsnamInputError(field, str(p), f"cannot read ({exc.strerror or type(exc).__name__})") from None

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .coefficients import E2_DEFAULTS
+from .coefficients import BOX, E2_DEFAULTS
 
 
 OBSTACLE_FEATURES, ROBOT_FEATURES, GOAL_FEATURES = 5, 5, 3
@@ -52,6 +52,17 @@ class Proposal:
     alpha: np.ndarray       # one per obstacle token
     mu: float
     port: float             # scalar port along the heading to the stage exit
+
+    def clipped(self) -> "Proposal":
+        """The proposal in the adaptation's box; a non-finite value becomes E.2's (so no NaN or inf
+        from a policy can reach the physics)."""
+        def fix(name, v):
+            v = np.where(np.isfinite(v), v, E2_DEFAULTS[name])
+            return np.clip(v, *BOX[name])
+
+        return Proposal(float(fix("beta", self.beta)), float(fix("lam", self.lam)),
+                        fix("alpha", np.asarray(self.alpha, dtype=np.float64)), float(fix("mu", self.mu)),
+                        float(fix("port", self.port)))
 
 
 def wall_points(center, bounds, reach: float = WALL_REACH) -> np.ndarray:

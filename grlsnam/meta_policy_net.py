@@ -41,10 +41,10 @@ class MetaPolicyConfig:
     dropout: float = 0.0
 
     def __post_init__(self):
-        for name in ("width", "layers", "heads", "max_obstacles"):
+        for name, top in (("width", 1024), ("layers", 16), ("heads", 64), ("max_obstacles", 256)):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise GrlsnamInputError(f"network.{name}", v, "must be an integer >= 1")
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= top:
+                raise GrlsnamInputError(f"network.{name}", v, f"must be an integer in [1, {top}]")
         if self.width % self.heads:
             raise GrlsnamInputError("network.heads", self.heads, f"must divide width {self.width}")
         if isinstance(self.dropout, bool) or not isinstance(self.dropout, (int, float)) or not 0 <= self.dropout < 1:

@@ -204,6 +204,7 @@ class Navigator:
         self.slot_ids = np.full((B, N), -1, dtype=np.int64)
         self.slot_circles = np.zeros((B, N, 3))
         self.active_ids = np.full((B, cfg.adaptation.max_active), -1, dtype=np.int64)
+        self._alpha_pending = set()      # robots with physics-set obstacles that have no alpha yet
         self.stage_index = np.zeros(B, dtype=np.int64)
         self.n_known = np.zeros(B, dtype=np.int64)
         # beta, lambda, mu, port: set from the meta-policy at every stage start (the first at t = 0)
@@ -238,12 +239,23 @@ class Navigator:
         if len(bm.known) > self.alpha_val.shape[1]:
             grow = max(self.alpha_val.shape[1], len(bm.known) - self.alpha_val.shape[1])
             self.alpha_val = np.concatenate([self.alpha_val, np.full((self.B, grow), np.nan)], axis=1)
-        is_new = np.isnan(self.alpha_val[b, ids])
-        if is_new.any():  # the proposal sees every circle in the physics, as the training dataset does
-            tok = self.tokens(b, center, circles)
-            alpha = tok.circle_alpha(self.meta.propose(tok).alpha, len(ids))
-            self.alpha_val[b, ids[is_new]] = alpha[is_new]
+        if np.isnan(self.alpha_val[b, ids]).any():
+            self._alpha_pending.add(b)  # proposed after the stage update (:meth:`_propose_alpha`)
         return circles
+
+    def _propose_alpha(self, center: np.ndarray):
+        """alpha for the physics-set obstacles that have none yet (Algorithm 3 line 15), asked after
+        the stage update so that the goal token is the *current* stage exit, as in training; the
+        proposal sees every circle in the physics, as the training dataset does."""
+        for b in sorted(self._alpha_pending):
+            ids = self.slot_ids[b][self.slot_ids[b] >= 0]
+            is_new = np.isnan(self.alpha_val[b, ids])
+            if is_new.any():
+                tok = self.tokens(b, center[b], self.slot_circles[b, : len(ids)])
+                alpha = tok.circle_alpha(self.meta.propose(tok).clipped().alpha, len(ids))
+                self.alpha_val[b, ids[is_new]] = alpha[is_new]
+        self._alpha_pending.clear()
+        self._write_alpha()
 
     def tokens(self, b: int, center: np.ndarray, circles: np.ndarray):
         """Robot b's E.8 tokens for the meta-policy (the builder the training dataset uses too):
@@ -332,6 +344,7 @@ class Navigator:
 
             # 1. sensor policy
             t0 = time.perf_counter()
+            sensed_now = False
             if t % cfg.T_y == 0:
                 goal_now = self.controls.goal.numpy()
                 for b in range(B):
@@ -363,7 +376,7 @@ class Navigator:
                 self._write_world(phys, self.world)
                 self._truth_np = self._write_world(truth, self.truth)
                 self.n_known = np.array([len(bm.known) for bm in self.beliefs], dtype=np.int64)
-                self._write_alpha()
+                sensed_now = True
             tm["sensing"] += time.perf_counter() - t0
 
             # 2. stages (+ meta-policy proposal at stage starts)
@@ -385,8 +398,10 @@ class Navigator:
                 if stage.index != prev:
                     slots = self.slot_list(b)
                     prop = self.meta.propose(self.tokens(b, center[b], self.beliefs[b].known[slots] if slots
-                                                         else np.zeros((0, 3))))
+                                                         else np.zeros((0, 3)))).clipped()
                     self.beta[b], self.lam[b], self.mu[b], self.port[b] = prop.beta, prop.lam, prop.mu, prop.port
+            if sensed_now or self._alpha_pending:
+                self._propose_alpha(center)
             self.controls.goal.assign(goals)
             self.controls.beta.assign(self.beta)
             self.controls.lam.assign(self.lam)

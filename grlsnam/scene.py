@@ -334,13 +334,7 @@ def scene_from_dict(data, base_dir: Path | None = None) -> Scene:
 
 
 def load_scene(path) -> Scene:
+    from .jsonio import read
+
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise GrlsnamInputError("scene", str(path), f"cannot read file ({exc.strerror})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise GrlsnamInputError("scene", str(path), f"invalid JSON at line {exc.lineno}") from None
-    return scene_from_dict(data, path.parent)
+    return scene_from_dict(read(path, "scene"), path.parent)

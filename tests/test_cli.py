@@ -37,14 +37,41 @@ def test_dungeon_convert(tmp_path):
     (["scene", "generate", "--generator", "gates", "--seed", "-1"], "seed"),
     (["scene", "show", "MISSING.json"], "scene"),
     (["scene", "dungeon", str(DATA / "dungeon" / "1.png"), "--resolution", "-2"], "resolution"),
+    (["navigate", "--generator", "gates", "--seed", "1", "--episode-seed", "-1"], "--episode-seed"),
+    (["navigate", "--generator", "gates", "--seed", "1", "--t-max", "0"], "--t-max"),
+    (["navigate", "--scene", str(DATA / "dungeon" / "1.png")], "scene"),
+    (["field", "--generator", "gates", "--seed", "1", "--n", "5000"], "--n"),
+    (["field", "--generator", "gates", "--seed", "1", "--half", "nan"], "--half"),
+    (["field", "--generator", "gates", "--seed", "1", "--at", "1", "x"], "--at"),
+    (["scene", "show", str(DATA / "dungeon" / "1.png"), "--path", "--resolution", "nan"], "--resolution"),
+    (["bench", "kernels", "--repeats", "0"], "--repeats"),
 ])
 def test_bad_input_one_line_exit_2_nothing_written(tmp_path, args, field):
-    out = tmp_path / "out.file"
+    out = tmp_path / ("out.png" if args[0] in ("field", "scene") and args[1:2] != ["dungeon"] else "out.file")
     r = run(*args, "--out", str(out))
     assert r.returncode == 2
     lines = [l for l in r.stderr.splitlines() if l.strip()]
     assert len(lines) == 1 and field in lines[0], r.stderr
     assert not out.exists()
+
+
+def test_outputs_are_checked_before_any_work(tmp_path):
+    afile = tmp_path / "a.txt"
+    afile.write_text("x")
+    for args in (["navigate", "--generator", "gates", "--seed", "1", "--out", str(afile)],
+                 ["navigate", "--generator", "gates", "--seed", "1", "--out", str(afile / "sub")],
+                 ["field", "--generator", "gates", "--seed", "1", "--out", str(tmp_path / "noext")],
+                 ["eval", "--scenes", str(afile), "--out", str(tmp_path / "e")],
+                 ["train", "--out", str(afile)]):
+        r = run(*args)
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, (args, r.stderr)
+        assert "--out" in r.stderr or "scene" in r.stderr
+    assert afile.read_text() == "x" and not (tmp_path / "noext").exists() and not (tmp_path / "e").exists()
+    # a dungeon conversion never overwrites its own map with the raster
+    m = tmp_path / "m.png"
+    m.write_bytes((DATA / "dungeon" / "1.png").read_bytes())
+    r = run("scene", "dungeon", str(m), "--out", str(tmp_path / "m.json"))
+    assert r.returncode == 2 and "overwrite" in r.stderr and m.read_bytes() == (DATA / "dungeon" / "1.png").read_bytes()
 
 
 def test_bad_scene_file_exit_2(tmp_path):

@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -107,3 +108,50 @@ def test_family_split_can_start_at_a_scene_index():
     d["splits"][0]["first"] = -1
     with pytest.raises(GrlsnamInputError, match=r"splits\[0\]\.first"):
         suite_from_dict(d, base=None)
+
+
+GOOD = {"format": "grlsnam-suite/1", "name": "ok", "splits": [{"name": "s", "family": "train", "n": 1}], "methods": ["cbf"]}
+
+
+@pytest.mark.parametrize("change, field", [
+    ({"splits": {"name": "s"}}, "splits"), ({"splits": []}, "splits"),
+    ({"splits": [{"name": "s", "family": "train", "n": 1e9}]}, "splits[0].n"),
+    ({"splits": [{"name": "s", "family": "train", "n": True}]}, "splits[0].n"),
+    ({"splits": [{"name": "s", "family": "train", "generators": ["maze"]}]}, "splits[0].generators"),
+    ({"splits": [{"name": "s", "family": "train"}, {"name": "s", "family": "test-id"}]}, "splits[1]"),
+    ({"splits": [{"name": "s", "dungeon": ["../../tests/data/dungeon/1.png"], "resolution": "0.05"}]}, "splits[0].resolution"),
+    ({"splits": [{"name": "s", "scenes": ["missing.json"]}]}, "splits[0].scenes[0]"),
+    ({"methods": []}, "methods"), ({"methods": ["cbf", "cbf"]}, "methods[1]"),
+    ({"methods": [{"name": "g", "method": "grlsnam", "navigator": {"adapt": "no"}}]}, "methods[0].navigator.adapt"),
+    ({"trials": -1}, "trials"), ({"trials": True}, "trials"), ({"start_jitter": "0.3"}, "start_jitter"),
+    ({"perturbations": {"noise": 0.1}}, "perturbations"), ({"perturbations": [{"name": "p", "noise": "high"}]}, "perturbations[0]"),
+    ({"name": "../../etc"}, "name"), ({"colour": "red"}, "colour"),
+])
+def test_every_malformed_suite_field_is_named(change, field):
+    from eval.suite import SUITE_DIR
+
+    with pytest.raises(GrlsnamInputError) as err:
+        suite_from_dict(dict(GOOD, **change), base=SUITE_DIR)
+    assert err.value.field == field
+
+
+def test_bad_input_files_are_one_line_errors(tmp_path):
+    (tmp_path / "latin1.json").write_bytes(b'{"name": "\xe9"}')
+    (tmp_path / "deep.json").write_text("[" * 100000 + "]" * 100000)
+    (tmp_path / "dir.json").mkdir()
+    bad_scene = tmp_path / "scene.json"
+    bad_scene.write_text('{"format": "grlsnam-scene/1"}')
+    for f, why in (("latin1.json", "UTF-8"), ("deep.json", "nested"), ("dir.json", "directory")):
+        with pytest.raises(GrlsnamInputError, match=why):
+            load_suite(str(tmp_path / f))
+    # a suite that references a bad scene, and --scenes given a PNG or a folder: exit 2, nothing written
+    suite = tmp_path / "s.json"
+    suite.write_text(json.dumps(dict(GOOD, splits=[{"name": "s", "scenes": [str(bad_scene)]}])))
+    png = Path(__file__).parent / "data" / "dungeon" / "1.png"
+    for args in (["--suite", str(suite)], ["--scenes", str(png)], ["--scenes", str(tmp_path)],
+                 ["--scenes", str(bad_scene), "--suite", "default"], ["--suite", "default", "--trials", "0"]):
+        r = subprocess.run([sys.executable, "-m", "grlsnam", "eval", *args, "--out", str(tmp_path / "out")],
+                           capture_output=True, text=True)
+        assert r.returncode == 2, (args, r.stderr)
+        assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr, r.stderr
+        assert not (tmp_path / "out").exists()

@@ -43,7 +43,7 @@ def test_outputs_start_at_the_constant_policy_inside_the_adaptation_box():
             p.mul_(50.0)  # saturate the heads: outputs reach the box edges, never beyond
         sat = net(*tokens_to_tensors([random_tokens(rng, 3)], 8))
     assert float(sat["beta"].max()) <= c.beta_box[1] and float(sat["beta"].min()) >= c.beta_box[0]
-    assert float(sat["alpha"][0, :3].max()) <= c.alpha_box[1] and abs(float(sat["port"].max())) <= c.u_max
+    assert float(sat["alpha"][0, :3].max()) <= c.alpha_box[1] and float(sat["port"].abs().max()) <= c.u_max
 
 
 def test_permuting_obstacles_permutes_alpha_only():

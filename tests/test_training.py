@@ -22,7 +22,7 @@ from training.train import load_config, train, validate_config
 
 FAST_TEACHER = {"iterations": 8, "horizon": 30}
 CONFIG = {"format": "grlsnam-train/2",
-          "dataset": {"n_scenes": 2, "first_scene": 0, "stride": 40, "seed": 0, "generators": ["gates", "clutter"],
+          "dataset": {"n_scenes": 4, "first_scene": 0, "stride": 60, "seed": 0, "generators": ["gates", "clutter"],
                       "noise_levels": [0.0, 0.1], "max_obstacles": 8, "teacher": FAST_TEACHER},
           "validation": {"n_scenes": 1, "first_scene": 1000, "stride": 60, "seed": 1, "generators": ["clutter"],
                          "max_obstacles": 8, "teacher": FAST_TEACHER},
@@ -48,7 +48,7 @@ def test_teacher_beats_the_constant_policy_on_its_own_windows(small_dataset):
     assert sum(x["teacher_success"] for x in s) >= sum(x["constant_success"] for x in s)
 
 
-def test_teacher_coefficients_lie_in_the_box_and_unconstrained_map_inverts():
+def test_unconstrained_map_inverts_in_every_box():
     from grlsnam.coefficients import BOX
 
     for name, (lo, hi) in BOX.items():
@@ -69,7 +69,9 @@ def test_dataset_is_deterministic_from_train_scenes_and_round_trips(small_datase
     T = FAST_TEACHER["horizon"]
     assert s["q_ref"]["center"].shape == (T, 2) and s["v_ref"].shape == (T, 2)
     assert len(s["coeff_ref"]["alpha_tokens"]) == len(s["tokens"]["obstacles"])
-    assert {x["noise"] for x in a["samples"]} == {0.0, 0.1}, "both noise levels of the config are visited"
+    # every generator at every noise level (a level tied to one generator would confound the two)
+    assert {(x["scene"].split("-")[1], x["noise"]) for x in a["samples"]} == \
+        {("gates", 0.0), ("clutter", 0.0), ("gates", 0.1), ("clutter", 0.1)}
     ds.save(a, tmp_path / "d")
     back = ds.load(tmp_path / "d")
     assert back["manifest"] == json.loads(json.dumps(a["manifest"]))
@@ -78,31 +80,45 @@ def test_dataset_is_deterministic_from_train_scenes_and_round_trips(small_datase
 
 
 def test_dataset_and_navigator_build_identical_tokens():
-    """The same state, tokens built by the navigator (deployment) and by the dataset (training)."""
-    scenes = family_scenes("train", 2, generators=("clutter",))
-    nav = Navigator(scenes, NavigatorConfig(noise=SensingNoise.from_level(0.05), velocity_noise=0.05), seeds=[0, 1])
-    seen = []
+    """The tokens the navigator really hands its meta-policy (at stage starts and when obstacles
+    enter the physics) equal the dataset's builder applied to the same state."""
+    from grlsnam.meta_policy import ConstantMetaPolicy
 
-    class Recorder(ds._WindowRecorder):
-        def __call__(self, t, nav, active):
-            before = len(self.windows)
-            super().__call__(t, nav, active)
-            for w in self.windows[before:]:
-                b = w["scene"]
-                seen.append((w, nav.tokens(b, nav.sim.state.center.numpy()[b].astype(np.float64), w["sensed_circles"])))
+    scene = family_scenes("train", 1, generators=("clutter",))[0]
+    asked = []
 
-    rec = Recorder(nav, 30, 0.8, 0.05, [0, 1])
-    nav.cfg = NavigatorConfig(noise=SensingNoise.from_level(0.05), velocity_noise=0.05, t_max=150)
-    nav.t_max = 150
-    nav.run(on_step=rec)
-    assert len(seen) >= 4 and any(len(w["sensed_circles"]) for w, _ in seen)
-    for w, live in seen:
-        built = ds.window_tokens(w, scenes[w["scene"]])
+    class Recording(ConstantMetaPolicy):
+        def propose(self, tokens):
+            st = nav.sim.state.numpy()
+            ids = nav.slot_list(0)
+            window = {"q0": {k: st[k][0].astype(np.float64) for k in st}, "noise": 0.05,
+                      "exit": (nav.stage_exit[0] if np.all(np.isfinite(nav.stage_exit[0])) else scene.goal).copy(),
+                      "sensed_circles": nav.beliefs[0].known[ids] if ids else np.zeros((0, 3))}
+            window["had_stage"] = bool(np.all(np.isfinite(nav.stage_exit[0])))
+            asked.append((tokens, window))
+            return super().propose(tokens)
+
+    nav = Navigator([scene], NavigatorConfig(noise=SensingNoise.from_level(0.05), velocity_noise=0.05, t_max=300),
+                    Recording(), seeds=[0])
+    nav.run()
+    assert len(asked) >= 4 and any(len(w["sensed_circles"]) for _, w in asked)
+    assert len({tuple(np.round(t.goal, 6)) for t, _ in asked}) >= 2, "several stage exits were asked about"
+    # every proposal (alpha ones included) comes after the stage update: its goal token is the
+    # current stage exit, as in the training windows, never the scene-goal fallback
+    assert all(w["had_stage"] for _, w in asked)
+    for live, w in asked:
+        built = ds.window_tokens(w, scene)
         np.testing.assert_allclose(built.obstacles, live.obstacles, rtol=0, atol=1e-6)
         np.testing.assert_allclose(built.robot, live.robot, rtol=0, atol=1e-6)
         np.testing.assert_allclose(built.goal, live.goal, rtol=0, atol=1e-6)
         assert np.array_equal(built.circle_order, live.circle_order)
         assert built.robot[4] == 0.05 and np.any(built.obstacles[:, 4] == 1.0), "noise level and wall tokens"
+    # the recorder the dataset uses sees the same: its windows' tokens use the stage exit it planned
+    rec_scene = family_scenes("train", 2, generators=("clutter",))
+    nav2 = Navigator(rec_scene, NavigatorConfig(t_max=120), seeds=[0, 1])
+    rec = ds._WindowRecorder(nav2, 30, 0.6, 0.0, [0, 1])
+    nav2.run(on_step=rec)
+    assert rec.windows and all(np.all(np.isfinite(w["exit"])) for w in rec.windows)
 
 
 def test_training_lowers_the_held_out_loss(tmp_path):

@@ -3,7 +3,7 @@ solved by the teacher (:mod:`training.teacher`), not copied from the navigator.
 
 1. The online navigator (constant policy of E.2) runs on the scenes, a third of them at each
    sensing-noise level of ``noise_levels`` (Table 6 levels: sensing noise sigma and velocity kicks
-   sigma), only to visit realistic states. Every ``stride`` steps of every episode (successful or
+   sigma; every generator at every level), only to visit realistic states. Every ``stride`` steps of every episode (successful or
    not) a window is cut: the state (q0, p0), the stage path's point ``lead`` m ahead (the target
    x*), the clearance the sensed passage allows there, the circles its physics had (sensed,
    possibly noisy) and the true circles near it.
@@ -169,8 +169,11 @@ def collect_windows(config: DatasetConfig, progress: bool = False, scenes=None, 
         scenes = family_scenes(config.family, config.n_scenes, generators=config.generators, start=config.first_scene)
     windows = []
     levels = config.noise_levels
+    # scene i uses generator i % 3: cycle the noise level by i // 3 so that every generator is
+    # seen at every level (i % 3 would tie each level to one generator)
+    n_gen = max(1, len(config.generators))
     for li, sigma in enumerate(levels):
-        idx = [i for i in range(len(scenes)) if i % len(levels) == li]
+        idx = [i for i in range(len(scenes)) if (i // n_gen) % len(levels) == li]
         if not idx:
             continue
         nav = Navigator([scenes[i] for i in idx],
@@ -269,7 +272,8 @@ def load_or_build(out_dir, config: DatasetConfig, progress: bool = False) -> dic
     man = Path(out_dir) / "manifest.json"
     if man.exists():
         data = load(out_dir)
-        if data["manifest"].get("config") == json.loads(json.dumps(asdict(config))):
+        m = data["manifest"]
+        if m.get("config") == json.loads(json.dumps(asdict(config))) and m.get("version") == __version__:
             return data
     data = build(config, progress=progress)
     save(data, out_dir)
@@ -296,7 +300,26 @@ def summary(data: dict) -> dict:
     coeff = {k: float(np.mean([x["coeff_ref"][k] for x in s])) for k in ("beta", "lam", "mu", "port")} if s else {}
     if len(alpha):
         coeff |= {"alpha_mean": float(alpha.mean()), "alpha_median": float(np.median(alpha))}
-    return {"windows": len(s), "scores_on_windows": data["manifest"].get("scores_on_windows"), "teacher_mean": coeff}
+    from grlsnam.coefficients import near_bound
+
+    at_bound = {k: float(np.mean(near_bound(k, [x["coeff_ref"][k] for x in s]))) for k in ("beta", "lam", "mu", "port")} \
+        if s else {}
+    # the teacher's alpha of circle tokens by the token's surface distance (10th, 50th, 90th percentile)
+    a_tok, dist = [], []
+    for x in s:
+        a = np.asarray(x["coeff_ref"]["alpha_tokens"], dtype=np.float64)
+        ok = np.isfinite(a)
+        a_tok.append(a[ok])
+        dist.append(np.asarray(x["tokens"]["obstacles"]).reshape(-1, 5)[: len(a)][ok, 3])
+    a_tok = np.concatenate(a_tok) if a_tok else np.zeros(0)
+    dist = np.concatenate(dist) if dist else np.zeros(0)
+    bands = {}
+    for lo, hi in ((0.0, 0.3), (0.3, 0.6), (0.6, 1.0), (1.0, np.inf)):
+        m = (dist >= lo) & (dist < hi)
+        if m.any():
+            bands[f"{lo}-{hi} m"] = {"tokens": int(m.sum()), "p10_p50_p90": np.percentile(a_tok[m], [10, 50, 90]).tolist()}
+    return {"windows": len(s), "scores_on_windows": data["manifest"].get("scores_on_windows"), "teacher_mean": coeff,
+            "teacher_within_1pct_of_a_bound": at_bound, "teacher_alpha_by_distance": bands}
 
 
 def policy_fit(data: dict, checkpoint) -> dict:

@@ -159,11 +159,14 @@ def table5_lines(base: dict, out: Path, workers: int, n_scenes: int) -> list:
     lines = ["# Table 5 — loss-term ablation (trained by training.train, evaluated by the harness)", "",
              "| variant | success | collisions | min clearance (m) | barrier violations | SPL | smoothness (rad/m) |",
              "|---|---|---|---|---|---|---|"]
-    ms = lambda v: f"{np.mean(v):.3f} ± {np.std(v):.3f}" if len(v) else "—"
+    def ms(vals):  # mean +- std of the finite values (strict JSON writes a non-finite one as null)
+        v = [x for x in vals if x is not None and np.isfinite(x)]
+        return f"{np.mean(v):.3f} ± {np.std(v):.3f}" if v else "—"
+
     for m in methods:
         rs = [r for r in recs if r["method"] == m["name"] and r.get("error") is None]
         succ = [r for r in rs if r["success"]]
-        lines.append(f"| {m['name']} | {np.mean([r['success'] for r in rs]):.2f} | {ms([r['collisions'] for r in rs])} | "
+        lines.append(f"| {m['name']} | {np.mean([r['success'] for r in rs]) if rs else float('nan'):.2f} | {ms([r['collisions'] for r in rs])} | "
                      f"{ms([r['min_clearance'] for r in succ])} | {ms([r.get('barrier_violations', 0) for r in rs])} | "
                      f"{ms([r['spl'] for r in rs])} | {ms([r['smoothness'] for r in succ])} |")
     return lines

@@ -24,7 +24,7 @@ import torch
 import warp as wp
 from tqdm import tqdm
 
-from grlsnam import __version__
+from grlsnam import __version__, jsonio
 from grlsnam import physics as ph
 from grlsnam.bridge import warp_rollout
 from grlsnam.coefficients import BOX, E2_DEFAULTS, box_width
@@ -41,22 +41,6 @@ LOG_FIELDS = ["step", "loss", *WEIGHT_KEYS, "val_loss"]
 CONFIG_KEYS = {"format", "dataset", "validation", "network", "steps", "batch_size", "lr", "seed", "weights",
                "multi_starts", "checkpoint_every", "validate_every"}
 DTYPE = torch.float64
-
-
-def _read_json(path, field: str):
-    p = Path(path)
-    try:
-        return json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise GrlsnamInputError(field, str(p), "file not found") from None
-    except IsADirectoryError:
-        raise GrlsnamInputError(field, str(p), "is a directory") from None
-    except UnicodeDecodeError:
-        raise GrlsnamInputError(field, str(p), "is not UTF-8 text") from None
-    except json.JSONDecodeError as exc:
-        raise GrlsnamInputError(field, str(p), f"invalid JSON at line {exc.lineno}") from None
-    except (OSError, RecursionError) as exc:
-        raise GrlsnamInputError(field, str(p), f"cannot read ({type(exc).__name__})") from None
 
 
 def _is_number(v) -> bool:
@@ -105,7 +89,7 @@ def validate_config(cfg) -> dict:
 
 
 def load_config(path) -> dict:
-    return validate_config(_read_json(path, "--config"))
+    return validate_config(jsonio.read(path, "--config"))
 
 
 def _stack(samples, get):
@@ -124,9 +108,12 @@ def student_zeta(net, samples, batch: WindowBatch) -> tuple[dict, dict]:
     rows, cols, src = [], [], []
     for b, s in enumerate(samples):
         idx = np.asarray(s["token_true_index"], dtype=np.int64)[:cap]
+        taken = set()
         for j in np.nonzero(idx >= 0)[0]:
-            rows.append(b), cols.append(int(idx[j])), src.append(int(j))
-    if rows:
+            if int(idx[j]) not in taken:
+                taken.add(int(idx[j]))
+                rows.append(b), cols.append(int(idx[j])), src.append(int(j))
+    if rows:  # (rows, cols) are unique: a circle sensed as two tokens takes the nearer one's alpha
         alpha = alpha.index_put((torch.as_tensor(rows), torch.as_tensor(cols)), out["alpha"][rows, src])
     zeta = {"beta": out["beta"], "lam": out["lam"], "mu": out["mu"], "port": out["port"], "alpha": alpha}
     return zeta, out
@@ -287,7 +274,13 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
             raise GrlsnamInputError("checkpoint.config", str(ckpt), "was written with another training config")
         net.load_state_dict(payload["state_dict"])
         opt.load_state_dict(payload["optimizer"])
+        if isinstance(payload.get("torch_rng"), torch.Tensor):  # dropout draws continue where they stopped
+            torch.set_rng_state(payload["torch_rng"])
         start = int(payload["step"])
+        # a kill between the two writes can leave meta_policy.pt one checkpoint ahead: derive it
+        # from the train state again, so the two always describe the same step
+        save_checkpoint(out / "meta_policy.pt", copy.deepcopy(net).float(),
+                        {"step": start, "seed": config["seed"], "resumed": True})
     by_T = _batches_by_T(samples)
     log_path = out / "train_log.csv"
     kept = []
@@ -308,6 +301,7 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
     bar = tqdm(range(start, config["steps"]), desc="train", unit="step", disable=not progress, initial=start,
                total=config["steps"])
     last = {}
+    skipped = 0
     record = {"dataset_windows": len(samples), "validation_windows": len(vsamples),
               "teacher_on_windows": data["manifest"].get("scores_on_windows", {})}
     for step in bar:
@@ -315,8 +309,12 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
         loss, parts = batch_loss(net, batch, data["rasters"], config["weights"], model, config["multi_starts"], rng)
         opt.zero_grad()
         loss.backward()
-        torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
-        opt.step()
+        finite = torch.isfinite(loss) and all(p.grad is None or bool(torch.isfinite(p.grad).all()) for p in net.parameters())
+        if finite:
+            torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
+            opt.step()
+        else:  # a rollout that blew up moves nothing (the step is logged with its non-finite loss)
+            skipped += 1
         row = {"step": step, **parts, "val_loss": ""}
         if vsamples and ((step + 1) % config["validate_every"] == 0 or step + 1 == config["steps"] or step == 0):
             row["val_loss"] = validate(net, vsamples, vdata["rasters"], config, model)
@@ -330,14 +328,14 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
         last = row
         if (step + 1) % config["checkpoint_every"] == 0 or step + 1 == config["steps"]:
             # the shipped policy first (a float32 copy: converting the live float64 net would lose
-            # bits), then the train state: a kill in between leaves meta_policy.pt one step ahead,
-            # and the resumed run rewrites it with the same bits
+            # bits), then the train state; a kill in between leaves meta_policy.pt one checkpoint
+            # ahead, and --resume derives it from the train state again
             save_checkpoint(out / "meta_policy.pt", copy.deepcopy(net).float(),
                             {"step": step + 1, "seed": config["seed"], "train_wall_s": time.perf_counter() - t0,
-                             "dataset_wall_s": data_s} | record)
+                             "skipped_steps": skipped, "dataset_wall_s": data_s} | record)
             payload = {"format": "grlsnam-train-state/2", "version": __version__, "step": step + 1,
                        "train_config": json.loads(json.dumps(config)), "state_dict": net.state_dict(),
-                       "optimizer": opt.state_dict()}
+                       "optimizer": opt.state_dict(), "torch_rng": torch.get_rng_state()}
             tmp = ckpt.with_name(ckpt.name + ".tmp")
             torch.save(payload, tmp)
             os.replace(tmp, ckpt)
@@ -345,7 +343,8 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
     if tb is not None:
         tb.close()
     plot_loss_curve(log_path, out / "loss_curve.png")
-    return {"steps": config["steps"], "last": last, "wall_s": time.perf_counter() - t0, "dataset_wall_s": data_s,
+    return {"steps": config["steps"], "skipped_steps": skipped, "last": last, "wall_s": time.perf_counter() - t0,
+            "dataset_wall_s": data_s,
             "samples": len(samples), "validation_samples": len(vsamples), **record}
 
 
@@ -353,10 +352,12 @@ def validate(net, vsamples, rasters, config, model) -> float:
     """The held-out loss (no multi-start term: it is random) over every validation window."""
     weights = {k: v for k, v in config["weights"].items() if k != "multi"}
     losses, sizes = [], []
+    net.eval()  # no dropout in the held-out loss
     with torch.no_grad():
         for i in range(0, len(vsamples), 64):
             batch = vsamples[i:i + 64]
             loss, _ = batch_loss(net, batch, rasters, weights, model, 0, np.random.default_rng(0))
             losses.append(float(loss))
             sizes.append(len(batch))
+    net.train()
     return float(np.average(losses, weights=sizes))
