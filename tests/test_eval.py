@@ -21,7 +21,7 @@ def small_suite():
 
 
 def test_builtin_suites_load_and_jobs_are_deterministic():
-    for name in ("default", "full", "robustness", "ablation"):
+    for name in ("default", "full", "robustness", "ablation", "dungeon", "learned", "learned-train", "robustness-train"):
         s = load_suite(name)
         js = jobs(s)
         assert js and [j["seed"] for j in js] == [j["seed"] for j in jobs(load_suite(name))]
