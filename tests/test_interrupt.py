@@ -43,8 +43,11 @@ def _alive(pid: int) -> bool:
 def _start(tmp_path, name="s.json"):
     (tmp_path / name).write_text(json.dumps(SUITE))
     out = tmp_path / "out"
+    # a shell's background job inherits SIGINT ignored (and Python then keeps it ignored): give the
+    # run the default disposition, as an interactive terminal would
     proc = subprocess.Popen([sys.executable, "-m", "grlsnam", "eval", "--suite", str(tmp_path / name), "--out", str(out),
-                             "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     path = out / "episodes.jsonl"
     t0 = time.time()
     while time.time() - t0 < 240:  # wait for a few finished episodes
