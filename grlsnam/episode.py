@@ -36,11 +36,16 @@ def summarize(scene, method: str, trajectory, clearance_true, termination: str, 
         ct = np.array([np.inf])
     straight = float(np.linalg.norm(scene.goal - scene.start))
     success = termination == "success"
+    collisions, min_clear = int(np.sum(ct < 0)), float(ct.min())
+    if termination == "collision":
+        # a ring that wrapped round an obstacle (its centre inside it) collided with every boundary
+        # sample outside: the fields must say so too (at least one collision, clearance <= 0)
+        collisions, min_clear = max(collisions, 1), min(min_clear, 0.0)
     rec = {
         "scene": scene.name, "method": method, "success": bool(success), "termination": termination,
         "steps": int(steps), "time_s": float(steps * dt), "path_length": path,
-        "min_clearance": float(ct.min()), "mean_clearance": float(ct.mean()),
-        "mapping_ratio": float(mapping_ratio), "collisions": int(np.sum(ct < 0)),
+        "min_clearance": min_clear, "mean_clearance": float(ct.mean()),
+        "mapping_ratio": float(mapping_ratio), "collisions": collisions,
         "smoothness": heading_change_per_metre(traj),
         "spl_straight": float(success * straight / max(straight, path)) if path > 0 else 0.0,
         "straight_length": straight, "trajectory": traj.tolist(),

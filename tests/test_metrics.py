@@ -42,5 +42,9 @@ def test_episode_record_counts_collisions_and_clearance():
     assert ep["path_length"] == pytest.approx(3.0) and ep["spl_straight"] == 0.0
     ok = summarize(scene, "m", traj, [0.3], "success", 10, 0.03, 0.4)
     assert ok["spl_straight"] == pytest.approx(1.0)
+    # wrapped round an obstacle: every boundary sample outside, yet a collision; the fields agree
+    wrapped = summarize(scene, "m", traj, [0.3, 0.05, 0.02], "collision", 3, 0.03, 0.4)
+    assert wrapped["collisions"] == 1 and wrapped["min_clearance"] == 0.0
+    assert ok["collisions"] == 0 and ok["min_clearance"] == pytest.approx(0.3)
     with pytest.raises(ValueError):
         summarize(scene, "m", traj, [], "exploded", 1, 0.03, 0.0)
