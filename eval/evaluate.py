@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from grlsnam.errors import GrlsnamInputError
+from grlsnam.errors import GrlsnamInputError, check_output_folder
 
 from . import figures
 from .report import write_tables
@@ -74,9 +74,7 @@ def main_eval(args) -> int:
     out = args.out or f"results/{suite.name}"
     if args.workers < 1:
         raise GrlsnamInputError("--workers", args.workers, "must be >= 1")
-    for q in (Path(out), *Path(out).parents):
-        if q.exists() and not q.is_dir():
-            raise GrlsnamInputError("--out", out, f"{q} is a file, not a folder")
+    check_output_folder("--out", out)
     command = "grlsnam " + " ".join(sys.argv[1:])
     try:
         rows = run_eval(suite, out, workers=args.workers, resume=args.resume, progress=not args.json, command=command)

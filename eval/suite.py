@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import re
 import zlib
 from dataclasses import dataclass, field
@@ -18,7 +17,7 @@ from pathlib import Path
 
 from grlsnam import jsonio
 from grlsnam.baselines.registry import METHODS
-from grlsnam.errors import GrlsnamInputError
+from grlsnam.errors import GrlsnamInputError, is_int, is_number
 from grlsnam.families import FAMILIES
 
 FORMAT = "grlsnam-suite/1"
@@ -39,14 +38,6 @@ class Suite:
 
 MAX_SCENES, MAX_TRIALS = 10_000, 1_000
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]*")
-
-
-def _is_int(v) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def _str_list(v, field: str) -> list:
@@ -112,10 +103,10 @@ def _split(s, i: int, base: Path | None) -> dict:
         if s["family"] not in FAMILIES:
             raise GrlsnamInputError(f"splits[{i}].family", s["family"], f"unknown family; choose from {sorted(FAMILIES)}")
         n = s.get("n", 10)
-        if not _is_int(n) or not 1 <= n <= MAX_SCENES:
+        if not is_int(n) or not 1 <= n <= MAX_SCENES:
             raise GrlsnamInputError(f"splits[{i}].n", n, f"must be an integer in [1, {MAX_SCENES}]")
         first = s.get("first", 0)
-        if not _is_int(first) or first < 0:
+        if not is_int(first) or first < 0:
             raise GrlsnamInputError(f"splits[{i}].first", first, "must be an integer >= 0 (index of the first scene)")
         gens = s.get("generators")
         if gens is not None:
@@ -126,7 +117,7 @@ def _split(s, i: int, base: Path | None) -> dict:
         return {"name": s["name"], "family": s["family"], "n": n, "generators": gens, "first": first}
     if "dungeon" in s:
         res = s.get("resolution", 0.05)
-        if not _is_number(res) or not 0.005 <= res <= 1.0:
+        if not is_number(res) or not 0.005 <= res <= 1.0:
             raise GrlsnamInputError(f"splits[{i}].resolution", res, "must be a number in [0.005, 1] m per pixel")
         paths = _paths(s, "dungeon", i, base)
         for p in paths:
@@ -172,10 +163,10 @@ def suite_from_dict(d: dict, base: Path) -> Suite:
     methods = [_method_entry(m, i, base) for i, m in enumerate(d["methods"])]
     _unique([m["name"] for m in methods], "methods")
     trials = d.get("trials", 1)
-    if not _is_int(trials) or not 1 <= trials <= MAX_TRIALS:
+    if not is_int(trials) or not 1 <= trials <= MAX_TRIALS:
         raise GrlsnamInputError("trials", trials, f"must be an integer in [1, {MAX_TRIALS}]")
     jitter = d.get("start_jitter", 0.3)
-    if not _is_number(jitter) or not 0 <= jitter <= 5:
+    if not is_number(jitter) or not 0 <= jitter <= 5:
         raise GrlsnamInputError("start_jitter", jitter, "must be a number in [0, 5] m")
     perts = d.get("perturbations", [{"name": "nominal", "noise": 0.0, "dynamics": 1.0}])
     if not isinstance(perts, list) or not perts:
@@ -184,7 +175,7 @@ def suite_from_dict(d: dict, base: Path) -> Suite:
         if not isinstance(p, dict) or not isinstance(p.get("name"), str) or set(p) - {"name", "noise", "dynamics"}:
             raise GrlsnamInputError(f"perturbations[{i}]", p, "must be an object {name, noise, dynamics}")
         noise, dyn = p.get("noise", 0.0), p.get("dynamics", 1.0)
-        if not (_is_number(noise) and 0 <= noise <= 1) or not (_is_number(dyn) and 0 < dyn <= 2):
+        if not (is_number(noise) and 0 <= noise <= 1) or not (is_number(dyn) and 0 < dyn <= 2):
             raise GrlsnamInputError(f"perturbations[{i}]", p, "noise in [0, 1], dynamics in (0, 2]")
     _unique([p["name"] for p in perts], "perturbations")
     desc = d.get("description", "")

@@ -24,7 +24,7 @@ import sys
 from pathlib import Path
 
 from . import jsonio
-from .errors import GrlsnamInputError
+from .errors import GrlsnamInputError, check_output_folder
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pdf", ".svg")
 
@@ -41,22 +41,13 @@ def _check_number(field: str, value, lo=None, hi=None, integer=False):
         raise GrlsnamInputError(field, value, f"must be in [{lo}, {hi}]" if hi is not None else f"must be >= {lo}")
 
 
-def _check_out_dir(field: str, path) -> Path:
-    """An output folder that can be created: not an existing file, not below one (checked before any work)."""
-    p = Path(path)
-    for q in (p, *p.parents):
-        if q.exists() and not q.is_dir():
-            raise GrlsnamInputError(field, str(path), f"{q} is a file, not a folder")
-    return p
-
-
 def _check_out_image(field: str, path) -> Path:
     p = Path(path)
     if p.suffix.lower() not in IMAGE_SUFFIXES:
         raise GrlsnamInputError(field, str(path), f"needs an image extension ({', '.join(IMAGE_SUFFIXES)})")
     if p.is_dir():
         raise GrlsnamInputError(field, str(path), "is a folder")
-    _check_out_dir(field, p.parent)
+    check_output_folder(field, p.parent)
     return p
 
 
@@ -77,7 +68,7 @@ def _load_any_scene(path: str, resolution: float):
 def cmd_demo(args) -> int:
     from .demo import write_demo
 
-    _check_out_dir("--out", args.out)
+    check_output_folder("--out", args.out)
     summary = write_demo(args.out, steps=args.steps, progress=not args.quiet)
     print(json.dumps(summary, indent=1))
     print(f"wrote {Path(args.out) / 'rollout.png'}, {Path(args.out) / 'trace.png'}, {Path(args.out) / 'demo.json'}")
@@ -129,7 +120,7 @@ def cmd_scene_dungeon(args) -> int:
         raise GrlsnamInputError("--out", args.out, "the scene is JSON: give a .json path (its raster goes beside it)")
     if out_json.with_suffix(".png").resolve() == Path(args.map).resolve():
         raise GrlsnamInputError("--out", args.out, "would overwrite the map itself with its raster")
-    _check_out_dir("--out", out_json.parent)
+    check_output_folder("--out", out_json.parent)
     scene = load_dungeon(args.map, args.resolution)
     out = scene.save(args.out)
     print(f"wrote {out} and {Path(out).with_suffix('.png')}")
@@ -177,7 +168,7 @@ def cmd_navigate(args) -> int:
 
     _check_number("--episode-seed", args.seed, 0, 2**31 - 1, integer=True)
     _check_number("--t-max", args.t_max, 1, 10**6, integer=True)
-    out = _check_out_dir("--out", args.out)  # before the episode, not after it
+    out = check_output_folder("--out", args.out)  # before the episode, not after it
     scene = _scene_from_args(args)
     meta = _meta_policy(args.meta_policy)
     noise = SensingNoise(args.noise_position, args.noise_radius, args.noise_miss, args.noise_false_positive)
@@ -240,7 +231,7 @@ def cmd_train(args) -> int:
     from training.train import load_config, train
 
     cfg = load_config(args.config)
-    out = str(_check_out_dir("--out", args.out or "results/train"))
+    out = str(check_output_folder("--out", args.out or "results/train"))
     summary = train(cfg, out, resume=args.resume, progress=not args.quiet)
     print(json.dumps(summary, indent=1))
     print(f"wrote {Path(out) / 'meta_policy.pt'} (use: grlsnam navigate --meta-policy {Path(out) / 'meta_policy.pt'})")

@@ -102,6 +102,16 @@ def build_tokens(center, velocity, scale, psi_rms, goal, circles: np.ndarray, bo
                   np.array([g[0], g[1], np.linalg.norm(g)]), order.astype(np.int64))
 
 
+def state_tokens(center, p_center, scale, psi, mass_center: float, goal, circles: np.ndarray, bounds=None,
+                 noise_sigma: float = 0.0, max_tokens: int | None = None) -> Tokens:
+    """:func:`build_tokens` from one robot's ring state: velocity p_center / M_o, shape summary the
+    RMS of the shape offsets psi."""
+    psi = np.asarray(psi, dtype=np.float64)
+    return build_tokens(center, np.asarray(p_center, dtype=np.float64) / mass_center, float(scale),
+                        float(np.sqrt(np.mean(psi ** 2))), goal, circles, bounds=bounds, noise_sigma=noise_sigma,
+                        max_tokens=max_tokens)
+
+
 class MetaPolicy:
     """Interface: subclasses return a :class:`Proposal` for one robot's tokens."""
 

@@ -24,7 +24,7 @@ import torch
 from torch import nn
 
 from . import __version__
-from .errors import GrlsnamInputError
+from .errors import GrlsnamInputError, is_int, is_number
 from .coefficients import E2_DEFAULTS, from_unconstrained, to_unconstrained
 from .meta_policy import GOAL_FEATURES, OBSTACLE_FEATURES, ROBOT_FEATURES, MetaPolicy, Proposal, Tokens
 
@@ -43,11 +43,11 @@ class MetaPolicyConfig:
     def __post_init__(self):
         for name, top in (("width", 1024), ("layers", 16), ("heads", 64), ("max_obstacles", 256)):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= top:
+            if not is_int(v) or not 1 <= v <= top:
                 raise GrlsnamInputError(f"network.{name}", v, f"must be an integer in [1, {top}]")
         if self.width % self.heads:
             raise GrlsnamInputError("network.heads", self.heads, f"must divide width {self.width}")
-        if isinstance(self.dropout, bool) or not isinstance(self.dropout, (int, float)) or not 0 <= self.dropout < 1:
+        if not is_number(self.dropout) or not 0 <= self.dropout < 1:
             raise GrlsnamInputError("network.dropout", self.dropout, "must be in [0, 1)")
 
 

@@ -24,7 +24,7 @@ from . import physics as ph
 from .adaptation import AdaptationConfig, SecantAdapter
 from .episode import summarize
 from .errors import GrlsnamInputError
-from .meta_policy import ConstantMetaPolicy, MetaPolicy, build_tokens
+from .meta_policy import ConstantMetaPolicy, MetaPolicy, state_tokens
 from .policies import PolicyQuery, SensorConfig, SensorPolicy, frame_policy, shape_policy
 from .scene import Scene, grid_sdf
 from .sensing import BeliefMap, SensingNoise
@@ -263,10 +263,9 @@ class Navigator:
         the world walls and the configured sensing noise level."""
         st = self.sim.state
         goal = self.stage_exit[b] if np.all(np.isfinite(self.stage_exit[b])) else self.scenes[b].goal
-        psi = st.psi.numpy()[b].astype(np.float64)
-        return build_tokens(center, st.p_center.numpy()[b].astype(np.float64) / self.robot.mass_center,
-                            float(st.scale.numpy()[b]), float(np.sqrt(np.mean(psi ** 2))), goal, circles,
-                            bounds=self.scenes[b].bounds, noise_sigma=self.cfg.noise.position_sigma)
+        return state_tokens(center, st.p_center.numpy()[b], st.scale.numpy()[b], st.psi.numpy()[b],
+                            self.robot.mass_center, goal, circles, bounds=self.scenes[b].bounds,
+                            noise_sigma=self.cfg.noise.position_sigma)
 
     def slot_list(self, b: int) -> list:
         """Obstacle ids in robot b's physics slots."""
@@ -344,7 +343,6 @@ class Navigator:
 
             # 1. sensor policy
             t0 = time.perf_counter()
-            sensed_now = False
             if t % cfg.T_y == 0:
                 goal_now = self.controls.goal.numpy()
                 for b in range(B):
@@ -376,7 +374,6 @@ class Navigator:
                 self._write_world(phys, self.world)
                 self._truth_np = self._write_world(truth, self.truth)
                 self.n_known = np.array([len(bm.known) for bm in self.beliefs], dtype=np.int64)
-                sensed_now = True
             tm["sensing"] += time.perf_counter() - t0
 
             # 2. stages (+ meta-policy proposal at stage starts)
@@ -396,11 +393,10 @@ class Navigator:
                 self.stage_exit[b], self.stage_is_last[b] = stage.exit, stage.is_last
                 self.free_clear.refresh(b)
                 if stage.index != prev:
-                    slots = self.slot_list(b)
-                    prop = self.meta.propose(self.tokens(b, center[b], self.beliefs[b].known[slots] if slots
-                                                         else np.zeros((0, 3)))).clipped()
+                    n_slots = len(self.slot_list(b))
+                    prop = self.meta.propose(self.tokens(b, center[b], self.slot_circles[b, :n_slots])).clipped()
                     self.beta[b], self.lam[b], self.mu[b], self.port[b] = prop.beta, prop.lam, prop.mu, prop.port
-            if sensed_now or self._alpha_pending:
+            if t % cfg.T_y == 0 or self._alpha_pending:  # sensing rewrote the slots: alpha follows them
                 self._propose_alpha(center)
             self.controls.goal.assign(goals)
             self.controls.beta.assign(self.beta)

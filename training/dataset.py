@@ -32,9 +32,9 @@ import warp as wp
 from grlsnam import __version__
 from grlsnam import physics as ph
 from grlsnam.bridge import STATE_INPUTS
-from grlsnam.errors import GrlsnamInputError
+from grlsnam.errors import GrlsnamInputError, is_int
 from grlsnam.families import GENERATOR_ORDER, family_scenes
-from grlsnam.meta_policy import CIRCLE, build_tokens
+from grlsnam.meta_policy import CIRCLE, Tokens, state_tokens
 from grlsnam.navigator import Navigator, NavigatorConfig, world_raster
 from grlsnam.sensing import SensingNoise
 
@@ -61,11 +61,11 @@ class DatasetConfig:
         object.__setattr__(self, "noise_levels", tuple(float(v) for v in self.noise_levels))
         for name in ("n_scenes", "stride", "max_obstacles"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            if not is_int(v) or v < 1:
                 raise GrlsnamInputError(f"dataset.{name}", v, "must be an integer >= 1")
         for name in ("first_scene", "seed"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            if not is_int(v) or v < 0:
                 raise GrlsnamInputError(f"dataset.{name}", v, "must be an integer >= 0")
         if self.family.startswith("test"):
             raise GrlsnamInputError("dataset.family", self.family, "training never uses test-* scenes")
@@ -155,9 +155,25 @@ def window_tokens(window: dict, scene, max_tokens: int | None = None):
     """The student's input at a window: the navigator's own token builder on the recorded state,
     the circles its physics had, the stage exit, the walls and the noise level."""
     q0 = window["q0"]
-    return build_tokens(q0["center"], q0["p_center"] / scene.robot.mass_center, float(q0["scale"]),
-                        float(np.sqrt(np.mean(q0["psi"] ** 2))), window["exit"], window["sensed_circles"],
-                        bounds=scene.bounds, noise_sigma=window["noise"], max_tokens=max_tokens)
+    return state_tokens(q0["center"], q0["p_center"], q0["scale"], q0["psi"], scene.robot.mass_center, window["exit"],
+                        window["sensed_circles"], bounds=scene.bounds, noise_sigma=window["noise"], max_tokens=max_tokens)
+
+
+def circle_token_pairs(sample: dict, n_tokens: int) -> list[tuple[int, int]]:
+    """(token j, true circle k) for the first ``n_tokens`` tokens of a sample that were sensed from a
+    true circle; a circle sensed as two tokens pairs with the first (nearer) one only."""
+    pairs, taken = [], set()
+    for j, k in enumerate(np.asarray(sample["token_true_index"], dtype=np.int64)[:n_tokens]):
+        if k >= 0 and int(k) not in taken:
+            taken.add(int(k))
+            pairs.append((j, int(k)))
+    return pairs
+
+
+def sample_tokens(sample: dict) -> Tokens:
+    """The stored tokens of a dataset sample (window) as :class:`Tokens`."""
+    t = sample["tokens"]
+    return Tokens(np.asarray(t["obstacles"]).reshape(-1, 5), np.asarray(t["robot"]), np.asarray(t["goal"]))
 
 
 def collect_windows(config: DatasetConfig, progress: bool = False, scenes=None, stage: bool = False,
@@ -327,12 +343,11 @@ def policy_fit(data: dict, checkpoint) -> dict:
     spread and correlation per coefficient (alpha in log space, circle tokens the teacher solved),
     and the fraction of outputs within 1 % of a bound of the box."""
     from grlsnam.coefficients import near_bound
-    from grlsnam.meta_policy import Tokens
     from grlsnam.meta_policy_net import load_checkpoint, tokens_to_tensors
 
     net, _ = load_checkpoint(checkpoint)
     s = data["samples"]
-    toks = [Tokens(np.asarray(x["tokens"]["obstacles"]).reshape(-1, 5), x["tokens"]["robot"], x["tokens"]["goal"]) for x in s]
+    toks = [sample_tokens(x) for x in s]
     cap = net.config.max_obstacles
     with torch.no_grad():
         ob, mask, robot, goal = tokens_to_tensors(toks, cap)

@@ -43,19 +43,16 @@ TABLE2_DUNGEONS = ("1.png", "2.png")                                         # t
 def proposal_zeta(policy, windows, batch) -> dict:
     """A meta-policy's proposal on each window's tokens, as the coefficients of the teacher's world
     (a true circle gets the alpha of the token it was sensed as, E.2's where it was not sensed)."""
-    from grlsnam.meta_policy import Tokens
+    from training.dataset import circle_token_pairs, sample_tokens
     from training.teacher import SCALAR_COEFFS, constant_zeta
 
     z = constant_zeta(batch)
     for b, w in enumerate(windows):
-        tok = Tokens(np.asarray(w["tokens"]["obstacles"]).reshape(-1, 5), np.asarray(w["tokens"]["robot"]),
-                     np.asarray(w["tokens"]["goal"]))
-        prop = policy.propose(tok)
+        prop = policy.propose(sample_tokens(w))
         for k in SCALAR_COEFFS:
             z[k][b] = float(getattr(prop, k))
-        idx = np.asarray(w["token_true_index"], dtype=np.int64)
-        for j in np.nonzero(idx[: len(prop.alpha)] >= 0)[0]:
-            z["alpha"][b, idx[j]] = float(prop.alpha[j])
+        for j, circle in circle_token_pairs(w, len(prop.alpha)):
+            z["alpha"][b, circle] = float(prop.alpha[j])
     return z
 
 

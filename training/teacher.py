@@ -35,7 +35,7 @@ from tqdm import tqdm
 from grlsnam import physics as ph
 from grlsnam.bridge import STATE_INPUTS, RolloutEngine, warp_rollout
 from grlsnam.coefficients import E2_DEFAULTS, box_width, from_unconstrained, to_unconstrained
-from grlsnam.errors import GrlsnamInputError
+from grlsnam.errors import GrlsnamInputError, is_int
 
 DTYPE = torch.float64
 SCALAR_COEFFS = ("beta", "lam", "mu", "port")
@@ -62,7 +62,7 @@ class TeacherConfig:
     def __post_init__(self):
         for name in ("horizon", "iterations", "batch", "max_true_obstacles"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            if not is_int(v) or v < 1:
                 raise GrlsnamInputError(f"teacher.{name}", v, "must be an integer >= 1")
         for name, v in asdict(self).items():
             if isinstance(v, float) and (not np.isfinite(v) or v < 0):

@@ -28,8 +28,7 @@ from grlsnam import __version__, jsonio
 from grlsnam import physics as ph
 from grlsnam.bridge import warp_rollout
 from grlsnam.coefficients import BOX, E2_DEFAULTS, box_width
-from grlsnam.errors import GrlsnamInputError
-from grlsnam.meta_policy import Tokens
+from grlsnam.errors import GrlsnamInputError, is_int, is_number
 from grlsnam.meta_policy_net import MetaPolicyConfig, SetEncoderMetaPolicy, save_checkpoint, tokens_to_tensors
 
 from . import dataset as ds
@@ -41,10 +40,6 @@ LOG_FIELDS = ["step", "loss", *WEIGHT_KEYS, "val_loss"]
 CONFIG_KEYS = {"format", "dataset", "validation", "network", "steps", "batch_size", "lr", "seed", "weights",
                "multi_starts", "checkpoint_every", "validate_every"}
 DTYPE = torch.float64
-
-
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and bool(np.isfinite(v))
 
 
 def validate_config(cfg) -> dict:
@@ -62,9 +57,9 @@ def validate_config(cfg) -> dict:
     for key in ("steps", "batch_size", "checkpoint_every", "validate_every", "multi_starts", "seed"):
         v = cfg[key]
         low = 0 if key in ("multi_starts", "seed") else 1
-        if isinstance(v, bool) or not isinstance(v, int) or v < low:
+        if not is_int(v) or v < low:
             raise GrlsnamInputError(key, v, f"must be an integer >= {low}")
-    if not (_is_number(cfg["lr"]) and 0 < cfg["lr"] <= 1):
+    if not (is_number(cfg["lr"]) and 0 < cfg["lr"] <= 1):
         raise GrlsnamInputError("lr", cfg["lr"], "must be a finite number in (0, 1]")
     w = cfg["weights"]
     if not isinstance(w, dict):
@@ -72,7 +67,7 @@ def validate_config(cfg) -> dict:
     for k, v in w.items():
         if k not in WEIGHT_KEYS:
             raise GrlsnamInputError(f"weights.{k}", v, f"unknown loss term; choose from {list(WEIGHT_KEYS)}")
-        if not (_is_number(v) and v >= 0):
+        if not (is_number(v) and v >= 0):
             raise GrlsnamInputError(f"weights.{k}", v, "must be a finite number >= 0")
     if not isinstance(cfg["network"], dict):
         raise GrlsnamInputError("network", cfg["network"], "must be an object")
@@ -100,19 +95,13 @@ def student_zeta(net, samples, batch: WindowBatch) -> tuple[dict, dict]:
     """The network's proposal on the samples' tokens, as the teacher's world's coefficients:
     alpha of each true circle is the alpha of the token it was sensed as (E.2's where unsensed)."""
     cap = net.config.max_obstacles
-    toks = [Tokens(np.asarray(s["tokens"]["obstacles"]).reshape(-1, 5), s["tokens"]["robot"], s["tokens"]["goal"])
-            for s in samples]
-    out = net(*tokens_to_tensors(toks, cap, DTYPE))
+    out = net(*tokens_to_tensors([ds.sample_tokens(s) for s in samples], cap, DTYPE))
     n_max = batch.world.n_max
     alpha = torch.full((len(samples), n_max), E2_DEFAULTS["alpha"], dtype=DTYPE)
     rows, cols, src = [], [], []
     for b, s in enumerate(samples):
-        idx = np.asarray(s["token_true_index"], dtype=np.int64)[:cap]
-        taken = set()
-        for j in np.nonzero(idx >= 0)[0]:
-            if int(idx[j]) not in taken:
-                taken.add(int(idx[j]))
-                rows.append(b), cols.append(int(idx[j])), src.append(int(j))
+        for j, k in ds.circle_token_pairs(s, cap):
+            rows.append(b), cols.append(k), src.append(j)
     if rows:  # (rows, cols) are unique: a circle sensed as two tokens takes the nearer one's alpha
         alpha = alpha.index_put((torch.as_tensor(rows), torch.as_tensor(cols)), out["alpha"][rows, src])
     zeta = {"beta": out["beta"], "lam": out["lam"], "mu": out["mu"], "port": out["port"], "alpha": alpha}
