@@ -1,1 +1,1 @@
-"""Evaluation: benchmarks (and, later, suites, runner, tables and figures)."""
+"""Evaluation: suites, the runner, reports, figures, Tables 2 and 5, and the benchmarks."""

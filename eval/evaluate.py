@@ -12,7 +12,7 @@ from grlsnam.errors import GrlsnamInputError, check_output_folder
 from . import figures
 from .report import write_tables
 from .runner import EvalInterrupted, load_scene_ref, run_jobs
-from .suite import Suite, _method_entry, jobs, load_suite
+from .suite import Suite, _method_entry, check_scene, jobs, load_suite
 
 
 def build_suite(suite: str | None, scenes=None, methods=None, trials=None) -> Suite:
@@ -33,7 +33,7 @@ def build_suite(suite: str | None, scenes=None, methods=None, trials=None) -> Su
         for i, p in enumerate(scenes):
             if not Path(p).is_file():
                 raise GrlsnamInputError(f"--scenes[{i}]", p, "not a scene file")
-            load_scene(p)  # a bad scene is bad input (exit 2), not an episode error
+            check_scene(load_scene(p))  # a bad scene is bad input (exit 2), not an episode error
         s = Suite("custom", [{"name": "custom", "scenes": [str(Path(p).resolve()) for p in scenes]}],
                   [_method_entry(m, i) for i, m in enumerate(methods or ["grlsnam"])], trials or 1)
         return s
@@ -48,7 +48,7 @@ def build_suite(suite: str | None, scenes=None, methods=None, trials=None) -> Su
 
 
 def run_eval(suite: Suite, out_dir, workers: int = 2, resume: bool = False, progress: bool = True,
-             command: str = "grlsnam eval") -> list[dict]:
+             command: str = "grlsnam eval", figures_too: bool = True) -> list[dict]:
     out = Path(out_dir)
     js = jobs(suite)
     if not resume and out.is_dir():  # a fresh run's figures are its own: none of an earlier run stays
@@ -57,7 +57,7 @@ def run_eval(suite: Suite, out_dir, workers: int = 2, resume: bool = False, prog
     records = run_jobs(js, out, workers=workers, resume=resume, progress=progress)
     rows = write_tables(records, out, suite.name, command)
     ok = [r for r in records if r.get("error") is None]
-    if ok:
+    if ok and figures_too:
         figures.fig9(ok, out)
         split = next((s["name"] for s in suite.splits if "ood" in s["name"]), suite.splits[0]["name"])
         job0 = next(j for j in js if j["split"] == split)

@@ -24,8 +24,10 @@ PAPER_TABLE6 = [("Nominal (0.0, 1.0)", 98.7, 0.82, 0.36, 0.3), ("Mild Noise (0.0
                 ("Severe Noise (0.10, 0.7)", 87.1, 0.72, 0.29, 1.1)]
 
 COLUMNS = ("split", "method", "perturbation", "episodes", "successes", "errors", "success_rate", "spl_all", "spl", "detour",
-           "min_clearance", "mean_clearance", "mapping_pct", "smoothness", "ompl_smoothness", "collisions",
-           "spl_straight", "steps", "wall_s")
+           "min_clearance", "mean_clearance", "mapping_pct", "smoothness", "ompl_smoothness", "collisions", "contact_events",
+           "spl_straight", "steps", "wall_s",
+           # the authors' definitions beside ours (docs/metrics.md, "Both sets of definitions")
+           "paper_success_rate", "paper_spl", "paper_detour", "paper_min_clearance", "paper_mapping_pct")
 
 
 def _mean(vals):
@@ -51,8 +53,16 @@ def aggregate(records: list[dict], split: str | None, method: str, perturbation:
            "smoothness": _mean([r["smoothness"] for r in succ]),
            "ompl_smoothness": _mean([r["ompl_smoothness"] for r in succ]),
            "collisions": _mean([r["collisions"] for r in ok]),
+           "contact_events": _mean([r.get("contact_events") for r in ok]),
            "spl_straight": _mean([r["spl_straight"] for r in succ]),
            "steps": _mean([r["steps"] for r in succ]), "wall_s": _mean([r.get("wall_s") for r in rs])}
+    # the authors' definitions: their success (within 0.30 m), quality over their successful runs
+    have = [r for r in ok if "paper_success" in r]
+    psucc = [r for r in have if r["paper_success"]]
+    row.update({"paper_success_rate": _mean([float(r["paper_success"]) for r in have]),
+                "paper_spl": _mean([r["paper_spl"] for r in psucc]), "paper_detour": _mean([r["paper_detour"] for r in psucc]),
+                "paper_min_clearance": _mean([r["paper_min_clearance"] for r in psucc]),
+                "paper_mapping_pct": _mean([100 * r["paper_mapping_ratio"] for r in psucc])})
     return row
 
 
@@ -139,7 +149,20 @@ def write_tables(records: list[dict], out_dir, suite_name: str, command: str) ->
                  f"{_fmt(a['success_rate'])} | {a['successes']} / {a['episodes']} | {_fmt(a['spl_all'])} |")
     L += ["", "`SPL (all episodes)` is SPL as Anderson et al. define it: the mean over every episode, a failed "
           "one counting 0."]
-    L += ["", "**The paper's Table 1 (as printed; not measured here):**", "",
+    L += ["", "**Table 1 under the authors' definitions** (measured here; success within 0.30 m of the goal, SPL and "
+          "detour against the straight line, clearance of the robot centre to the obstacle surfaces, mapping ratio over "
+          "a 0.1 m lattice of the obstacles' extent plus 2 m within 1 m of the centre; their successful runs):", "",
+          "| method | SPL ↑ | detour ↓ | min clearance, centre (m) ↑ | mapping ratio (%) ↓ | success (0.30 m) |",
+          "|---|---|---|---|---|---|"]
+    for m in methods:
+        a = aggregate(records, None, m, nominal)
+        L.append(f"| {m} | {_fmt(a['paper_spl'])} | {_fmt(a['paper_detour'])} | {_fmt(a['paper_min_clearance'], 3)} | "
+                 f"{_fmt(a['paper_mapping_pct'], 1)} | {_fmt(a['paper_success_rate'])} |")
+    L += ["", "Our mapping ratio is the sensed area over the whole world (our strips are narrow, so windows cover much "
+          "of them); theirs counts a 1 m disc round the centre over the obstacles' extent plus 2 m, a larger area "
+          "than the robot ever passes near. The two clearances differ by the ring's radius (ours measures its "
+          "boundary).", "",
+          "**The paper's Table 1 (as printed; not measured here):**", "",
           "| method (paper) | SPL | detour | min clearance (m) | mapping ratio (%) |", "|---|---|---|---|---|"]
     for m, v in PAPER_TABLE1.items():
         L.append(f"| {m} | {v['spl']} | {v['detour']} | {v['min_clearance']} | {v['mapping_pct']} |")
@@ -166,19 +189,23 @@ def write_tables(records: list[dict], out_dir, suite_name: str, command: str) ->
 
     if len(perts) > 1:
         L += ["## Table 6 — robustness", "",
-              "| method | perturbation | success (%) | SPL | min clearance (m) | collisions / episode | episodes |",
-              "|---|---|---|---|---|---|---|"]
+              "| method | perturbation | success (%) | SPL | min clearance (m) | collisions / episode | contact events / episode | episodes |",
+              "|---|---|---|---|---|---|---|---|"]
         for m in methods:
             for p in perts:
                 a = aggregate(records, None, m, p)
                 if a["episodes"]:
                     L.append(f"| {m} | {p} | {_fmt(100 * a['success_rate'] if a['success_rate'] is not None else None, 1)} | "
-                             f"{_fmt(a['spl_all'])} | {_fmt(a['min_clearance'], 3)} | {_fmt(a['collisions'])} | {a['episodes']} |")
+                             f"{_fmt(a['spl_all'])} | {_fmt(a['min_clearance'], 3)} | {_fmt(a['collisions'])} | "
+                             f"{_fmt(a['contact_events'])} | {a['episodes']} |")
         L += ["", "**The paper's Table 6 (as printed):**", "", "| perturbation | success (%) | SPL | min clearance | collisions |",
               "|---|---|---|---|---|"]
         for row in PAPER_TABLE6:
             L.append("| " + " | ".join(str(v) for v in row) + " |")
-        L += ["", "Levels here: (σ, k) = sensing noise σ (position jitter σ m, radius error ±σ, miss "
+        L += ["", "Collisions / episode counts the steps in contact, contact events how many times a contact began. "
+              "A method run `through contact` (the paper's Table 6 way) counts its contacts and goes on, so its success "
+              "is reaching the goal at all; without it the first contact ends the episode.",
+              "", "Levels here: (σ, k) = sensing noise σ (position jitter σ m, radius error ±σ, miss "
               "probability σ, 2σ false positives per query), a velocity perturbation of σ m/s per step, and "
               "damping scaled by k.", ""]
 

@@ -39,7 +39,7 @@ def load_scene_ref(ref: dict):
 
 def jitter_start(scene, trial: int, radius: float, seed: int):
     """Trial 0 keeps the start; later trials move it up to ``radius`` m (seeded, kept feasible)."""
-    from grlsnam.baselines.sensed_world import true_clearance
+    from grlsnam.generators import START_MARGIN
     from grlsnam.scene import Scene
 
     if trial == 0 or radius <= 0:
@@ -47,7 +47,7 @@ def jitter_start(scene, trial: int, radius: float, seed: int):
     rng = np.random.default_rng(seed)
     for _ in range(50):
         p = scene.start + rng.uniform(-radius, radius, 2)
-        if true_clearance(scene, p, scene.robot.rest_radius)[0] > 0.02:
+        if scene.clearance(p)[0] - scene.robot.rest_radius > START_MARGIN:
             return Scene(scene.name, scene.bounds, p, scene.goal, scene.obstacles, scene.occupancy, scene.robot,
                          meta=dict(scene.meta))
     return scene
@@ -125,9 +125,10 @@ def trace_name(key: str) -> str:
 
 def _finish(job, scene, ep, trace_dir, wall):
     from grlsnam.baselines.astar import reference_length
-    from grlsnam.metrics import episode_metrics
+    from grlsnam.metrics import episode_metrics, paper_metrics
 
     ep.update(episode_metrics(ep, reference_length(scene)))
+    ep.update(paper_metrics(ep, scene))
     if trace_dir and "log" in ep and job["trial"] == 0:
         Path(trace_dir).mkdir(parents=True, exist_ok=True)
         name = trace_name(job["key"])
@@ -167,7 +168,8 @@ def run_job(job: dict, trace_dir: str | None = None) -> dict:
         sigma = float(job["perturbation"].get("noise", 0.0))
         ep = run_method(job["method"]["method"], scene, seed=job["seed"],
                         navigator_config=NavigatorConfig(noise=noise, velocity_noise=sigma, **job["method"]["navigator"]),
-                        local_config=LocalConfig(noise=noise), meta_policy=_meta_policy(job))
+                        local_config=LocalConfig(noise=noise), meta_policy=_meta_policy(job),
+                        controller_params=job["method"].get("params"))
         return _finish(job, scene, ep, trace_dir, time.perf_counter() - t0)
     except Exception as exc:  # noqa: BLE001 - the suite goes on
         return _error(job, exc, t0)

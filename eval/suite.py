@@ -22,7 +22,7 @@ from grlsnam.families import FAMILIES
 
 FORMAT = "grlsnam-suite/1"
 SUITE_DIR = Path(__file__).parent / "suites"
-NAV_SWITCHES = {"adapt", "port", "deform", "sensor_adapt"}
+NAV_SWITCHES = {"adapt", "port", "deform", "sensor_adapt", "through_contact"}
 
 
 @dataclass
@@ -55,7 +55,7 @@ def _method_entry(m, i, base: Path | None = None):
         raise GrlsnamInputError(f"methods[{i}]", m, "must be a method name or {name, method, navigator}")
     if not isinstance(m["name"], str) or not m["name"]:
         raise GrlsnamInputError(f"methods[{i}].name", m["name"], "must be a non-empty string")
-    unknown = sorted(set(m) - {"name", "method", "navigator", "meta_policy"})
+    unknown = sorted(set(m) - {"name", "method", "navigator", "meta_policy", "params"})
     if unknown:
         raise GrlsnamInputError(f"methods[{i}].{unknown[0]}", m[unknown[0]], "unknown key")
     if m["method"] not in METHODS:
@@ -80,7 +80,31 @@ def _method_entry(m, i, base: Path | None = None):
 
         load_checkpoint(p)  # a bad checkpoint is bad input now, not an error in every episode
         mp = str(p)
-    return {"name": m["name"], "method": m["method"], "navigator": dict(nav), "meta_policy": mp}
+    entry = {"name": m["name"], "method": m["method"], "navigator": dict(nav), "meta_policy": mp}
+    if "params" in m:  # only when given: the digests of entries without it stay as they were
+        entry["params"] = _controller_params(m["params"], m["method"], i)
+    return entry
+
+
+def _controller_params(params, method: str, i: int) -> dict:
+    """A local method's controller parameters (the fields of its dataclass), e.g. for a sweep."""
+    import dataclasses
+
+    from grlsnam.baselines.registry import controller_class
+
+    where = f"methods[{i}].params"
+    cls = controller_class(method)
+    if cls is None:
+        raise GrlsnamInputError(where, params, f"only the local methods take params, not {method!r}")
+    if not isinstance(params, dict):
+        raise GrlsnamInputError(where, params, "must be an object of controller parameters")
+    kinds = {f.name: f.type for f in dataclasses.fields(cls) if f.name != "name"}
+    for k, v in params.items():
+        if k not in kinds:
+            raise GrlsnamInputError(f"{where}.{k}", v, f"unknown parameter of {cls.__name__}; choose from {sorted(kinds)}")
+        if not is_number(v) or (kinds[k] in (int, "int") and not is_int(v)):
+            raise GrlsnamInputError(f"{where}.{k}", v, "must be a finite " + ("integer" if kinds[k] in (int, "int") else "number"))
+    return dict(params)
 
 
 def _paths(s: dict, key: str, i: int, base: Path | None) -> list:
@@ -91,6 +115,15 @@ def _paths(s: dict, key: str, i: int, base: Path | None) -> list:
             raise GrlsnamInputError(f"splits[{i}].{key}[{j}]", p, "file not found")
         out.append(str(q))
     return out
+
+
+def check_scene(scene):
+    """Refuse, before any episode, a scene whose planning raster (A*, SPL reference) would not fit
+    in memory: bad input, not an episode error."""
+    from grlsnam.baselines.astar import AStarConfig
+
+    scene.grid_shape(AStarConfig().resolution)
+    return scene
 
 
 def _split(s, i: int, base: Path | None) -> dict:
@@ -121,12 +154,12 @@ def _split(s, i: int, base: Path | None) -> dict:
             raise GrlsnamInputError(f"splits[{i}].resolution", res, "must be a number in [0.005, 1] m per pixel")
         paths = _paths(s, "dungeon", i, base)
         for p in paths:
-            load_dungeon(p, float(res))  # a bad map is bad input, not an episode error
+            check_scene(load_dungeon(p, float(res)))  # a bad map is bad input, not an episode error
         return {"name": s["name"], "dungeon": paths, "resolution": float(res)}
     if "scenes" in s:
         paths = _paths(s, "scenes", i, base)
         for p in paths:
-            load_scene(p)
+            check_scene(load_scene(p))
         return {"name": s["name"], "scenes": paths}
     raise GrlsnamInputError(f"splits[{i}]", s, "needs 'family', 'dungeon' or 'scenes'")
 

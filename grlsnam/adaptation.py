@@ -160,6 +160,12 @@ class SecantAdapter:
                 ii = ids[bb, ss]
                 acol = dyv[bb] * (dz_alpha[bb, ss] * scale[bb])[:, None]
                 self.J_alpha[bb, ii] = c.rho * self.J_alpha[bb, ii] + (1 - c.rho) * acol
+        # a secant estimate that overflowed (a deep penetration run through contact) carries no
+        # information: that robot's Jacobians restart from the prior instead of breaking the solve
+        broken = ~(np.all(np.isfinite(self.J_base), axis=(1, 2)) & np.all(np.isfinite(self.J_alpha), axis=(1, 2)))
+        if broken.any():
+            self.J_base[broken] = PRIOR_BASE
+            self.J_alpha[broken] = PRIOR_ALPHA
         self.prev_valid |= active_mask
         self.prev_base = np.where(active_mask[:, None], base, self.prev_base)
         self.prev_ids = np.where(active_mask[:, None], np.where(valid, ids, -1), self.prev_ids)
@@ -185,6 +191,12 @@ class SecantAdapter:
         J = J * mask[:, None, :]
         A = np.einsum("bij,bik->bjk", J, J) + c.lambda_zeta * np.eye(P)[None]
         rhs = np.einsum("bij,bi->bj", J, dy_des)
+        # a non-finite or overflowing system (a ring thrown out of a deep penetration run through
+        # contact): no update for that robot this step, and its secant Jacobians restart next step
+        ok = (np.all(np.isfinite(A), axis=(1, 2)) & np.all(np.isfinite(rhs), axis=1)
+              & (np.abs(A).max(axis=(1, 2)) < 1e12) & (np.abs(rhs).max(axis=1) < 1e12))
+        A[~ok], rhs[~ok] = np.eye(P), 0.0
+        self.J_base[~ok], self.J_alpha[~ok] = PRIOR_BASE, PRIOR_ALPHA
         dz = np.linalg.solve(A, rhs[..., None])[..., 0] * mask
         new = np.where(mask, np.clip(zeta + kappa * dz, lo, hi), zeta)
         residual = dy_des - np.einsum("bij,bj->bi", J, dz)

@@ -13,7 +13,8 @@
     grlsnam bench navigator [--batches 1 16 128]          navigator env-steps per second
     grlsnam bench eval                                    evaluation episodes per minute, 1 and 2 workers
 
-Bad input: one line on stderr and exit code 2, nothing written.
+Bad input: one line on stderr and exit code 2, nothing written (a mistyped option also prints the
+usage, as argparse does).
 """
 
 from __future__ import annotations
@@ -51,11 +52,6 @@ def _check_out_image(field: str, path) -> Path:
     return p
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2
-        self.exit(2, f"{self.prog}: error: {message}\n")
-
-
 def _load_any_scene(path: str, resolution: float):
     from .dungeon import load_dungeon
     from .scene import load_scene
@@ -84,11 +80,7 @@ def cmd_scene_show(args) -> int:
     scene = _load_any_scene(args.file, args.resolution)
     path = None
     if args.path:
-        w, h = scene.size
-        cells = (w / args.resolution) * (h / args.resolution)
-        if cells > 2e7:
-            raise GrlsnamInputError("--path", f"{w:.0f} x {h:.0f} m at {args.resolution} m",
-                                    f"the path grid would have {cells:.2g} cells (limit 2e7): use a coarser --resolution")
+        scene.grid_shape(args.resolution)  # refuses a path grid that would not fit before allocating it
         p = feasible_path(scene, scene.robot.r_min, args.resolution)
         path = None if p is None else p.points
     out = scene_figure(scene, args.out, path=path)
@@ -252,8 +244,10 @@ def cmd_bench_eval(args) -> int:
 
 
 def _add_scene_args(p):
+    from .generators import GENERATORS
+
     p.add_argument("--scene", help="scene JSON")
-    p.add_argument("--generator", choices=["gates", "clutter", "sine-corridor"])
+    p.add_argument("--generator", choices=list(GENERATORS), help="scene generator (with --seed)")
     p.add_argument("--seed", dest="seed_scene", type=int, help="generator seed (with --generator)")
     p.add_argument("--dungeon", help="dungeon map PNG")
     p.add_argument("--resolution", type=float, default=0.05, help="m/px for --dungeon")
@@ -283,72 +277,86 @@ def cmd_bench_kernels(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = _Parser(prog="grlsnam", description="GRL-SNAM on NVIDIA Warp")
-    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    from .baselines.registry import METHODS
+    from .generators import GENERATORS
+
+    ap = argparse.ArgumentParser(
+        prog="grlsnam", description="GRL-SNAM on NVIDIA Warp",
+        epilog="Bad input: a one-line error naming the field and value, exit code 2, nothing written (a mistyped "
+               "option also prints the usage). Docs: README.md and docs/.")
+    sub = ap.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("demo", help="physics demo: a ring squeezes through a gap narrower than its rest diameter")
-    p.add_argument("--out", default="results/demo")
-    p.add_argument("--steps", type=int, default=900)
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--out", default="results/demo", help="output folder (default: %(default)s)")
+    p.add_argument("--steps", type=int, default=900, help="integration steps of tau = 0.03 s (default: %(default)s)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_demo)
 
     scene = sub.add_parser("scene", help="draw, generate or convert scenes")
-    ssub = scene.add_subparsers(dest="scene_command", required=True, parser_class=_Parser)
+    ssub = scene.add_subparsers(dest="scene_command", required=True)
     p = ssub.add_parser("show", help="draw a scene JSON or dungeon PNG")
-    p.add_argument("file")
-    p.add_argument("--out", required=True)
-    p.add_argument("--resolution", type=float, default=0.05, help="m/px for dungeon PNGs and the path grid")
+    p.add_argument("file", help="scene JSON or dungeon map PNG")
+    p.add_argument("--out", required=True, help="image file (.png, .jpg, .pdf, .svg)")
+    p.add_argument("--resolution", type=float, default=0.05,
+                   help="m/px for dungeon PNGs and the path grid, in [0.005, 1] (default: %(default)s)")
     p.add_argument("--path", action="store_true", help="draw the shortest feasible path at minimum scale")
     p.set_defaults(func=cmd_scene_show)
     p = ssub.add_parser("generate", help="write a procedurally generated scene")
-    p.add_argument("--generator", required=True, choices=["gates", "clutter", "sine-corridor"])
-    p.add_argument("--seed", type=int, required=True)
+    p.add_argument("--generator", required=True, choices=list(GENERATORS), help="scene generator")
+    p.add_argument("--seed", type=int, required=True, help="generator seed, >= 0 (same seed, same scene)")
     p.add_argument("--family", help="use a family's generator settings (train, test-id, test-ood)")
-    p.add_argument("--out", required=True)
+    p.add_argument("--out", required=True, help="scene JSON file to write")
     p.set_defaults(func=cmd_scene_generate)
     p = ssub.add_parser("dungeon", help="convert a dungeon map PNG to a scene JSON")
-    p.add_argument("map")
-    p.add_argument("--out", required=True)
-    p.add_argument("--resolution", type=float, default=0.05)
+    p.add_argument("map", help="dungeon map PNG (grey walls, yellow start, red target)")
+    p.add_argument("--out", required=True, help="scene JSON file to write (its raster goes beside it as .png)")
+    p.add_argument("--resolution", type=float, default=0.05, help="m per pixel, in [0.005, 1] (default: %(default)s)")
     p.set_defaults(func=cmd_scene_dungeon)
 
     p = sub.add_parser("navigate", help="run the GRL-SNAM navigator (Algorithm 3) on one scene")
     _add_scene_args(p)
-    p.add_argument("--out", required=True)
+    p.add_argument("--out", required=True, help="output folder: episode.json, rollout.png, trace.png")
     p.add_argument("--method", default="grlsnam",
-                   choices=["grlsnam", "rigid-astar", "deform-astar", "potential-field", "cbf", "dwa"])
+                   choices=list(METHODS),
+                   help="navigator or baseline (default: %(default)s)")
     p.add_argument("--meta-policy", default="constant",
                    help="'constant' (E.2, the default), 'learned' (the shipped checkpoint) or a checkpoint file")
     p.add_argument("--episode-seed", dest="seed", type=int, default=0, help="seed of the sensing noise")
-    p.add_argument("--t-max", type=int, default=None)
+    p.add_argument("--t-max", type=int, default=None,
+                   help="episode length limit in steps of tau = 0.03 s (default: the navigator allows max(2000, 3 x straight distance / (v_min tau)) steps)")
     p.add_argument("--animate", action="store_true", help="also write rollout.gif")
     p.add_argument("--no-adapt", action="store_true", help="ablation: online adaptation off")
     p.add_argument("--no-port", action="store_true", help="ablation: port correction off")
     p.add_argument("--rigid", action="store_true", help="ablation: rigid ring (no deformation)")
     p.add_argument("--fixed-sensor", action="store_true", help="ablation: sensor adaptation off")
-    p.add_argument("--noise-position", type=float, default=0.0)
-    p.add_argument("--noise-radius", type=float, default=0.0)
-    p.add_argument("--noise-miss", type=float, default=0.0)
-    p.add_argument("--noise-false-positive", type=float, default=0.0)
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--noise-position", type=float, default=0.0,
+                   help="sensing noise: std (m) of a sensed obstacle's centre, >= 0 (default: 0)")
+    p.add_argument("--noise-radius", type=float, default=0.0,
+                   help="sensing noise: relative radius error e, a sensed radius is r (1 + U(-e, e)), >= 0 (default: 0)")
+    p.add_argument("--noise-miss", type=float, default=0.0,
+                   help="sensing noise: probability in [0, 1] that an obstacle in range is missed by a query (default: 0)")
+    p.add_argument("--noise-false-positive", type=float, default=0.0,
+                   help="sensing noise: expected phantom circles per sensing query, >= 0 (default: 0)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_navigate)
 
     p = sub.add_parser("field", help="Fig. 4: goal, barrier and composed force fields")
     _add_scene_args(p)
-    p.add_argument("--out", required=True)
-    p.add_argument("--at", nargs=2, metavar=("X", "Y"), help="grid centre (default: the start)")
-    p.add_argument("--half", type=float, default=1.5)
-    p.add_argument("--n", type=int, default=21)
+    p.add_argument("--out", required=True, help="image file (.png, .jpg, .pdf, .svg)")
+    p.add_argument("--at", nargs=2, metavar=("X", "Y"), help="grid centre in m (default: the start)")
+    p.add_argument("--half", type=float, default=1.5, help="half width of the grid in m, in [0.05, 50] (default: %(default)s)")
+    p.add_argument("--n", type=int, default=21, help="grid points per side, in [2, 400] (default: %(default)s)")
     p.set_defaults(func=cmd_field)
 
     p = sub.add_parser("eval", help="evaluate methods on a suite; writes report.md, summary.csv and figures")
-    p.add_argument("--suite", default=None, help="built-in suite name (default, full, dungeon, robustness, "
-                   "robustness-train, ablation, learned, learned-train) or a JSON file")
+    suites = sorted(q.stem for q in (Path(__file__).resolve().parent.parent / "eval" / "suites").glob("*.json"))
+    p.add_argument("--suite", default=None, help=f"built-in suite name ({', '.join(suites)}) or a suite JSON file "
+                   "(default: default)")
     p.add_argument("--scenes", nargs="+", help="scene JSON files instead of a suite")
     p.add_argument("--methods", help="comma-separated method names")
     p.add_argument("--trials", type=int, help="trials per scene (trial 0 keeps the start; later ones jitter it)")
     p.add_argument("--out", help="output folder (default results/<suite name>)")
-    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--workers", type=int, default=2, help="worker processes, >= 1 (default: %(default)s)")
     p.add_argument("--resume", action="store_true",
                    help="reuse the episodes in episodes.jsonl of this very work (same scene, method config and seed: "
                         "the key's digest); run the rest, and errors, again")
@@ -356,33 +364,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_eval)
 
     p = sub.add_parser("train", help="train the meta-policy g_xi (Algorithm 2) with gradients from Warp rollouts")
-    p.add_argument("--config", default=str(Path(__file__).resolve().parent.parent / "training" / "configs" / "default.json"),
+    from training.configs import DEFAULT_CONFIG
+
+    p.add_argument("--config", default=str(DEFAULT_CONFIG),
                    help="training config JSON (default: the shipped training/configs/default.json)")
     p.add_argument("--out", help="output folder (default results/train)")
     p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("gradcheck", help="tape gradients against finite differences (float64)")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print the rows as JSON instead of a table")
     p.set_defaults(func=cmd_gradcheck)
 
     bench = sub.add_parser("bench", help="benchmarks")
-    bsub = bench.add_subparsers(dest="bench_command", required=True, parser_class=_Parser)
+    bsub = bench.add_subparsers(dest="bench_command", required=True)
     p = bsub.add_parser("kernels", help="Warp vs torch: one step and a 6-step forward+backward")
-    p.add_argument("--batches", type=int, nargs="+", default=[1, 16, 64, 256, 1024])
-    p.add_argument("--repeats", type=int, default=7)
-    p.add_argument("--out", default="results/bench/kernels.json")
+    p.add_argument("--batches", type=int, nargs="+", default=[1, 16, 64, 256, 1024],
+                   help="batch sizes (robots per launch), each >= 1 (default: %(default)s)")
+    p.add_argument("--repeats", type=int, default=7, help="timed repeats per case, in [1, 1000]; the median counts (default: %(default)s)")
+    p.add_argument("--out", default="results/bench/kernels.json", help="JSON file to write (default: %(default)s)")
     p.set_defaults(func=cmd_bench_kernels)
     p = bsub.add_parser("navigator", help="navigator env-steps per second and where the time goes")
-    p.add_argument("--batches", type=int, nargs="+", default=[1, 16, 128])
-    p.add_argument("--steps", type=int, default=300)
+    p.add_argument("--batches", type=int, nargs="+", default=[1, 16, 128],
+                   help="scenes run side by side, each >= 1 (default: %(default)s)")
+    p.add_argument("--steps", type=int, default=300, help="navigator steps per run, >= 1 (default: %(default)s)")
     p.add_argument("--repeats", type=int, default=3, help="runs per batch size, taking turns; the best counts")
-    p.add_argument("--out", default="results/bench/navigator.json")
+    p.add_argument("--out", default="results/bench/navigator.json", help="JSON file to write (default: %(default)s)")
     p.set_defaults(func=cmd_bench_navigator)
     p = bsub.add_parser("eval", help="evaluation episodes per minute per method, one and two workers")
-    p.add_argument("--scenes", type=int, default=4)
-    p.add_argument("--out", default="results/bench/eval.json")
+    p.add_argument("--scenes", type=int, default=4, help="test-id scenes per method, >= 1 (default: %(default)s)")
+    p.add_argument("--out", default="results/bench/eval.json", help="JSON file to write (default: %(default)s)")
     p.set_defaults(func=cmd_bench_eval)
     return ap
 

@@ -1,4 +1,4 @@
-"""Physics demo (until the evaluation harness exists): a ring driven only by a goal force
+"""Physics demo (`grlsnam demo`): a ring driven only by a goal force
 squeezes through a doorway narrower than its rest diameter.
 
 The ring feels the goal attraction beta ||c - x_g||^2, the IPC barrier of the door posts and

@@ -16,6 +16,8 @@ from .errors import GrlsnamInputError
 from .physics import RingParams
 from .scene import Occupancy, Scene, read_png
 
+SHIPPED_MAPS = Path(__file__).resolve().parent / "data" / "dungeon"  # test/1-3.png, train/1-2.png (MIT)
+
 
 def _marker_centroid(mask: np.ndarray, name: str, path, resolution: float) -> np.ndarray:
     if mask.sum() < 4:
@@ -39,5 +41,7 @@ def load_dungeon(path, resolution: float = 0.05, robot: RingParams | None = None
     h, w = grid.shape
     occ = Occupancy(grid, float(resolution), np.zeros(2), png=str(path))
     name = f"dungeon-{Path(path).stem}"
-    return Scene(name, np.array([0.0, 0.0, w * resolution, h * resolution]), start, goal,
-                 np.zeros((0, 3)), occ, robot or RingParams(), meta={"source": str(path)})
+    scene = Scene(name, np.array([0.0, 0.0, w * resolution, h * resolution]), start, goal,
+                  np.zeros((0, 3)), occ, robot or RingParams(), meta={"source": str(path)})
+    scene.check_start()
+    return scene

@@ -2,7 +2,8 @@
 
 Fields: success, termination (success | collision | timeout | stuck | numerical | no-path),
 steps, time_s, path_length, min_clearance / mean_clearance (ring boundary to the *true* map),
-mapping_ratio, collisions (steps in penetration), smoothness (mean |heading change| per metre),
+mapping_ratio, collisions (steps in penetration), contact_events (how many times a contact
+began: 0 or 1 when the first contact ends the episode, more with ``through_contact``), smoothness (mean |heading change| per metre),
 spl_straight (SPL against the straight line, as the authors' code does), trajectory.
 """
 
@@ -11,6 +12,28 @@ from __future__ import annotations
 import numpy as np
 
 TERMINATIONS = ("success", "collision", "timeout", "stuck", "numerical", "no-path")
+
+
+STUCK_PATH = 0.1  # m: a robot that travelled this far in the stuck window is moving, not stuck
+
+
+def is_stuck(window: np.ndarray, distance: float, path: float | None = STUCK_PATH) -> np.ndarray:
+    """The stuck rule (E.3) every method shares, on the positions of the last window (W+1, ..., 2):
+    net displacement below ``distance`` *and* a travelled path below ``path`` (a ring that U-turns
+    after a re-plan, or backs out of a dead end, moves far while its net displacement is small).
+    ``path=None``: the net displacement alone (the rule before this one)."""
+    w = np.asarray(window, dtype=np.float64)
+    net = np.linalg.norm(w[-1] - w[0], axis=-1)
+    if path is None:
+        return net < distance
+    travelled = np.sum(np.linalg.norm(np.diff(w, axis=0), axis=-1), axis=0)
+    return (net < distance) & (travelled < path)
+
+
+def default_t_max(straight: float, dt: float, v_min: float) -> int:
+    """The episode length limit (E.3) every method shares: max(2000, 3 x the straight start-goal
+    distance / (v_min tau)) steps."""
+    return int(max(2000, np.ceil(3 * straight / (v_min * dt))))
 
 
 def heading_change_per_metre(traj: np.ndarray) -> float:
@@ -37,15 +60,17 @@ def summarize(scene, method: str, trajectory, clearance_true, termination: str, 
     straight = float(np.linalg.norm(scene.goal - scene.start))
     success = termination == "success"
     collisions, min_clear = int(np.sum(ct < 0)), float(ct.min())
+    inside = ct < 0
+    events = int(inside[0]) + int(np.sum(inside[1:] & ~inside[:-1]))  # contact onsets
     if termination == "collision":
         # a ring that wrapped round an obstacle (its centre inside it) collided with every boundary
         # sample outside: the fields must say so too (at least one collision, clearance <= 0)
-        collisions, min_clear = max(collisions, 1), min(min_clear, 0.0)
+        collisions, min_clear, events = max(collisions, 1), min(min_clear, 0.0), max(events, 1)
     rec = {
         "scene": scene.name, "method": method, "success": bool(success), "termination": termination,
         "steps": int(steps), "time_s": float(steps * dt), "path_length": path,
         "min_clearance": min_clear, "mean_clearance": float(ct.mean()),
-        "mapping_ratio": float(mapping_ratio), "collisions": collisions,
+        "mapping_ratio": float(mapping_ratio), "collisions": collisions, "contact_events": events,
         "smoothness": heading_change_per_metre(traj),
         "spl_straight": float(success * straight / max(straight, path)) if path > 0 else 0.0,
         "straight_length": straight, "trajectory": traj.tolist(),

@@ -2,27 +2,34 @@
 
 * ``train``    - default generator settings, seeds 0 ..
 * ``test-id``  - the same distribution, disjoint seeds (from 100000)
-* ``test-ood`` - denser, narrower, other layouts, seeds from 200000
+* ``test-ood`` - denser, narrower, other layouts, seeds from 200000 (for ``paper``: the authors'
+  "case 2", more intruders and narrower gates)
 Scene i of a family uses generator ``generators[i % len(generators)]`` and seed base + i.
 """
 
 from __future__ import annotations
 
 from .errors import GrlsnamInputError
-from .generators import ClutterConfig, GatesConfig, SineCorridorConfig, generate
+from .generators import ClutterConfig, GatesConfig, PaperConfig, SineCorridorConfig, generate
 from .scene import Scene
 
 FAMILIES = {
     "train": {"seed_base": 0, "configs": {
-        "gates": GatesConfig(), "clutter": ClutterConfig(), "sine-corridor": SineCorridorConfig()}},
+        "gates": GatesConfig(), "clutter": ClutterConfig(), "sine-corridor": SineCorridorConfig(),
+        "paper": PaperConfig()}},
     "test-id": {"seed_base": 100_000, "configs": {
-        "gates": GatesConfig(), "clutter": ClutterConfig(), "sine-corridor": SineCorridorConfig()}},
+        "gates": GatesConfig(), "clutter": ClutterConfig(), "sine-corridor": SineCorridorConfig(),
+        "paper": PaperConfig()}},
     "test-ood": {"seed_base": 200_000, "configs": {
         "gates": GatesConfig(n_gates=(3, 5), narrow_gap=(0.42, 0.55), p_narrow=0.8, width=4.0),
         "clutter": ClutterConfig(n_obstacles=(22, 30), radius=(0.2, 0.7), spacing=0.95, width=4.2),
         "sine-corridor": SineCorridorConfig(amplitude=(1.4, 2.0), wavelength=(3.5, 5.0),
-                                            half_width=(0.45, 0.6), n_clusters=(2, 4))}},
+                                            half_width=(0.45, 0.6), n_clusters=(2, 4)),
+        # the authors' harder "case 2": more intruders, narrower gates (our parameter set)
+        "paper": PaperConfig(gap=(0.42, 0.50), n_intruders=(4, 6))}},
 }
+# the generators a family cycles through unless a split names its own (``paper`` is only drawn
+# when asked for: adding it here would renumber every existing family scene)
 GENERATOR_ORDER = ("gates", "clutter", "sine-corridor")
 
 

@@ -1,11 +1,13 @@
-"""Procedural scene generators: ``gates``, ``clutter``, ``sine-corridor``.
+"""Procedural scene generators: ``gates``, ``clutter``, ``sine-corridor`` and ``paper`` (the
+authors' world distribution).
 
 Every generator is deterministic in its seed and returns only scenes that are
 * solvable for the ring at its minimum scale: a grid path with clearance >= r_min exists on
   the true map (:func:`grlsnam.grid_path.feasible_path`), and
 * not trivially solvable: the straight segment start-goal is blocked for a disc of the rest
-  radius (:func:`grlsnam.grid_path.segment_clear`).
-A draw that fails either check is redrawn from the same seeded generator (bounded tries).
+  radius (:func:`grlsnam.grid_path.segment_clear`), and
+* startable: the ring at rest clears every obstacle and bound at the start by START_MARGIN.
+A draw that fails any check is redrawn from the same seeded generator (bounded tries).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from .scene import Scene
 
 MAX_TRIES = 60
 CHECK_RESOLUTION = 0.05
+START_MARGIN = 0.02  # m of clearance of the ring at rest at its start (also for jittered starts)
 
 
 @dataclass(frozen=True)
@@ -147,10 +150,91 @@ def _draw_sine_corridor(rng: np.random.Generator, cfg: SineCorridorConfig, robot
     return np.array([0, 0, cfg.length, cfg.width]), start, goal, circles, {"amplitude": amp, "wavelength": lam}
 
 
+@dataclass(frozen=True)
+class PaperConfig:
+    """The authors' world (the facts of their generator; our code): circles of radius U(0.25, 0.80)
+    placed in x in [-0.5, 9], y in [-1.8, 1.8]; 12-22 obstacles, of which 3-5 gates (two circles
+    each, a gap of 0.50-0.59 m between their surfaces, across a wiggly corridor from the start to
+    the goal) and 2-4 intruders into that corridor; the rest is clutter outside the corridor. Start
+    (9, 0.2), goal (-1, -0.5). No walls: the bounds are the obstacles' extent plus 2 m on each side."""
+
+    n_obstacles: tuple = (12, 22)
+    n_gates: tuple = (3, 5)
+    gap: tuple = (0.50, 0.59)
+    n_intruders: tuple = (2, 4)
+    radius: tuple = (0.25, 0.80)
+    x_range: tuple = (-0.5, 9.0)
+    y_range: tuple = (-1.8, 1.8)
+    start: tuple = (9.0, 0.2)
+    goal: tuple = (-1.0, -0.5)
+    amplitude: tuple = (0.2, 0.6)      # m, lateral wiggle of the corridor line
+    wavelength: tuple = (4.0, 8.0)     # m
+    corridor_half_width: float = 0.6   # clutter surfaces stay this far from the corridor line
+    intrusion: tuple = (-0.15, 0.25)   # m, intruder surface to the corridor line (< 0: it covers the line)
+    margin: float = 2.0                # m of free space around the obstacles' extent
+
+
+def _corridor(rng: np.random.Generator, cfg: PaperConfig, n: int = 400):
+    """The wiggly corridor line from start to goal: points (n, 2) and unit normals (n, 2)."""
+    a, b = np.asarray(cfg.start, float), np.asarray(cfg.goal, float)
+    t = np.linspace(0.0, 1.0, n)
+    amp, lam, phase = rng.uniform(*cfg.amplitude), rng.uniform(*cfg.wavelength), rng.uniform(0, 2 * np.pi)
+    length = float(np.linalg.norm(b - a))
+    u = (b - a) / length
+    nrm0 = np.array([-u[1], u[0]])
+    pts = a + t[:, None] * (b - a) + (amp * np.sin(np.pi * t) * np.sin(2 * np.pi * t * length / lam + phase))[:, None] * nrm0
+    tan = np.gradient(pts, axis=0)
+    tan /= np.linalg.norm(tan, axis=1, keepdims=True)
+    return pts, np.stack([-tan[:, 1], tan[:, 0]], 1)
+
+
+def _draw_paper(rng: np.random.Generator, cfg: PaperConfig, robot: RingParams):
+    line, nrm = _corridor(rng, cfg)
+    n = len(line)
+    n_gates = int(rng.integers(cfg.n_gates[0], cfg.n_gates[1] + 1))
+    n_intr = int(rng.integers(cfg.n_intruders[0], cfg.n_intruders[1] + 1))
+    n_total = int(rng.integers(max(cfg.n_obstacles[0], 2 * n_gates + n_intr), max(cfg.n_obstacles[1], 2 * n_gates + n_intr) + 1))
+    circles, gates = [], []
+    at = np.linspace(0.12, 0.88, n_gates) + rng.uniform(-0.03, 0.03, n_gates)
+    for tg in at:
+        i = int(tg * (n - 1))
+        gap = rng.uniform(*cfg.gap)
+        for side in (-1.0, 1.0):
+            r = rng.uniform(*cfg.radius)
+            circles.append([*(line[i] + side * (gap / 2 + r) * nrm[i]), r])
+        gates.append({"x": float(line[i, 0]), "y": float(line[i, 1]), "gap": float(gap)})
+    free_t = [t for t in np.linspace(0.08, 0.92, 200) if np.min(np.abs(at - t)) > 0.06]
+    for tg in rng.choice(free_t, size=n_intr, replace=False):
+        i = int(tg * (n - 1))
+        r = rng.uniform(*cfg.radius)
+        side = rng.choice([-1.0, 1.0])
+        circles.append([*(line[i] + side * (r + rng.uniform(*cfg.intrusion)) * nrm[i]), r])
+    ends = np.array([cfg.start, cfg.goal], float)
+    for _ in range(400):
+        if len(circles) >= n_total:
+            break
+        r = rng.uniform(*cfg.radius)
+        c = np.array([rng.uniform(*cfg.x_range), rng.uniform(*cfg.y_range)])
+        if np.min(np.linalg.norm(line - c, axis=1)) < r + cfg.corridor_half_width:
+            continue
+        if np.min(np.linalg.norm(ends - c, axis=1)) < r + robot.rest_radius + 0.3:
+            continue
+        cs = np.array(circles)
+        if np.min(np.linalg.norm(cs[:, :2] - c, axis=1) - cs[:, 2]) < r + 0.1:
+            continue
+        circles.append([c[0], c[1], r])
+    circles = np.array(circles)
+    lo = (circles[:, :2] - circles[:, 2:3]).min(axis=0) - cfg.margin  # the authors' metric workspace
+    hi = (circles[:, :2] + circles[:, 2:3]).max(axis=0) + cfg.margin
+    return (np.concatenate([lo, hi]), ends[0].copy(), ends[1].copy(), circles,
+            {"gates": gates, "n_intruders": n_intr, "no_walls": True})
+
+
 GENERATORS = {
     "gates": (_draw_gates, GatesConfig),
     "clutter": (_draw_clutter, ClutterConfig),
     "sine-corridor": (_draw_sine_corridor, SineCorridorConfig),
+    "paper": (_draw_paper, PaperConfig),
 }
 
 
@@ -174,6 +258,8 @@ def generate(name: str, seed: int, config=None, robot: RingParams | None = None,
             continue
         if not check:
             return scene
+        if not segment_clear(scene, start, start, robot.rest_radius + START_MARGIN):
+            continue
         path = feasible_path(scene, r_min, CHECK_RESOLUTION)
         if path is None:
             continue

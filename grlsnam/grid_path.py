@@ -174,7 +174,4 @@ def segment_clear(scene: Scene, a, b, radius: float, step: float = 0.02) -> bool
     a, b = np.asarray(a, float), np.asarray(b, float)
     n = max(2, int(np.ceil(np.linalg.norm(b - a) / step)) + 1)
     pts = a + np.linspace(0, 1, n)[:, None] * (b - a)
-    d, _ = scene.signed_distance(pts) if (len(scene.obstacles) or scene.occupancy is not None) else (np.full(n, np.inf), None)
-    lo, hi = scene.bounds[:2], scene.bounds[2:]
-    wall = np.minimum((pts - lo).min(axis=1), (hi - pts).min(axis=1))
-    return bool(np.all(np.minimum(d, wall) >= radius))
+    return bool(np.all(scene.clearance(pts) >= radius))

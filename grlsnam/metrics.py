@@ -9,6 +9,10 @@
 * smoothness: mean |heading change| per metre, and OMPL's PathGeometric::smoothness.
 * collisions: number of steps in penetration.
 * mapping ratio: union of the sensing windows over the world, on a 0.05 m raster (episode).
+* the authors' definitions, side by side with ours (``paper_*``, :func:`paper_metrics`): success
+  within 0.30 m of the goal, SPL and detour against the straight line up to that point, minimum
+  clearance of the robot *centre* to the obstacle surfaces, and mapping ratio as the fraction of a
+  0.1 m lattice over the obstacles' extent plus 2 m that came within 1 m of the centre.
 * sample efficiency (learned methods): normalised AUC of a curve against training steps, and the
   first step at which it reaches a threshold (80 % success, SPL >= 0.7).
 """
@@ -81,4 +85,66 @@ def episode_metrics(ep: dict, shortest: float | None) -> dict:
         "detour": detour(ep["success"], shortest, ep["path_length"]),
         "ompl_smoothness": ompl_smoothness(ep["trajectory"]),
         "reference_length": shortest,
+    }
+
+
+# The authors' definitions (their evaluation code's conventions, written from those facts).
+PAPER_REACH = 0.30     # m: success when the centre comes this close to the goal
+PAPER_LATTICE = 0.1    # m: spacing of the mapping lattice
+PAPER_SENSE = 1.0      # m: a lattice point is mapped when the centre came this close
+PAPER_MARGIN = 2.0     # m: the mapping workspace is the obstacles' extent plus this on each side
+
+
+def paper_workspace(scene) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper corners of the authors' metric workspace: the obstacles' extent (circles,
+    occupied raster cells) plus PAPER_MARGIN on each side; the scene bounds when it has none."""
+    lo, hi = [], []
+    if len(scene.obstacles):
+        c = np.asarray(scene.obstacles, dtype=np.float64)
+        lo.append((c[:, :2] - c[:, 2:3]).min(axis=0))
+        hi.append((c[:, :2] + c[:, 2:3]).max(axis=0))
+    occ = scene.occupancy
+    if occ is not None and occ.grid.any():
+        iy, ix = np.nonzero(occ.grid)
+        lo.append(occ.origin + np.array([ix.min(), iy.min()]) * occ.resolution)
+        hi.append(occ.origin + np.array([ix.max() + 1, iy.max() + 1]) * occ.resolution)
+    if not lo:
+        return scene.bounds[:2].copy(), scene.bounds[2:].copy()
+    return np.min(lo, axis=0) - PAPER_MARGIN, np.max(hi, axis=0) + PAPER_MARGIN
+
+
+def paper_mapping_ratio(scene, trajectory) -> float:
+    """Fraction of a PAPER_LATTICE lattice over :func:`paper_workspace` within PAPER_SENSE of a
+    trajectory point (centre positions)."""
+    from scipy.spatial import cKDTree
+
+    traj = np.asarray(trajectory, dtype=np.float64).reshape(-1, 2)
+    lo, hi = paper_workspace(scene)
+    xs = np.arange(lo[0] + PAPER_LATTICE / 2, hi[0], PAPER_LATTICE)
+    ys = np.arange(lo[1] + PAPER_LATTICE / 2, hi[1], PAPER_LATTICE)
+    lattice = np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2)
+    if len(traj) == 0 or len(lattice) == 0:
+        return 0.0
+    d, _ = cKDTree(traj).query(lattice, distance_upper_bound=PAPER_SENSE)
+    return float(np.mean(d <= PAPER_SENSE))
+
+
+def paper_metrics(ep: dict, scene) -> dict:
+    """The authors' definitions for one episode record (``paper_`` fields). Their episode ends when
+    the centre first comes within PAPER_REACH of the goal: path length, clearance and mapping are
+    taken up to that point (the whole run when it never does)."""
+    traj = np.asarray(ep["trajectory"], dtype=np.float64).reshape(-1, 2)
+    near = np.nonzero(np.linalg.norm(traj - scene.goal, axis=1) <= PAPER_REACH)[0]
+    success = bool(len(near))
+    upto = traj[: near[0] + 1] if success else traj
+    p = float(np.sum(np.linalg.norm(np.diff(upto, axis=0), axis=1))) if len(upto) > 1 else 0.0
+    straight = float(np.linalg.norm(scene.goal - scene.start))
+    has_obstacles = len(scene.obstacles) or (scene.occupancy is not None and scene.occupancy.grid.any())
+    clearance = float(scene.signed_distance(upto)[0].min()) if has_obstacles and len(upto) else None
+    return {
+        "paper_success": success,
+        "paper_spl": float(straight / max(straight, p)) if success and p > 0 else 0.0,
+        "paper_detour": float(p / straight) if success and straight > 0 else None,
+        "paper_min_clearance": clearance,
+        "paper_mapping_ratio": paper_mapping_ratio(scene, upto),
     }

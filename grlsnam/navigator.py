@@ -7,7 +7,8 @@ Per step t (the Python loop runs over time only; robots advance through the same
   4. meta-policy proposal at each stage start and for obstacles entering C_t                      (lines 13-15)
   5. port-Hamiltonian symplectic Euler of the full ring state under the surrogate Hamiltonian     (lines 16-20)
   6. observables y_t, secant Gauss-Newton update of zeta and the port correction                  (lines 21-32)
-  7. termination (E.3): success, collision with a *true* obstacle, timeout, stuck, numerical.
+  7. termination (E.3): success, collision with a *true* obstacle, timeout, stuck, numerical
+     (``through_contact``: a contact is counted and the run goes on, the paper's Table 6 way).
 Finished episodes are masked out (``active = 0``: their state is frozen in the kernels).
 """
 
@@ -22,7 +23,7 @@ from tqdm import tqdm
 
 from . import physics as ph
 from .adaptation import AdaptationConfig, SecantAdapter
-from .episode import summarize
+from .episode import STUCK_PATH, default_t_max, is_stuck, summarize
 from .errors import GrlsnamInputError
 from .meta_policy import ConstantMetaPolicy, MetaPolicy, state_tokens
 from .policies import PolicyQuery, SensorConfig, SensorPolicy, frame_policy, shape_policy
@@ -42,7 +43,8 @@ class NavigatorConfig:
     goal_tolerance: float = 0.05
     stuck_window: int = 50
     stuck_distance: float = 0.01
-    dhat: float = 0.5                   # activation distance of C_t
+    stuck_path: float | None = STUCK_PATH  # and a path shorter than this in the window (None: net displacement only)
+    dhat: float | None = None           # activation distance of C_t; None: the robot's d_hat (one source)
     physics_margin: float = 0.4         # obstacles within dhat + margin of the ring enter the physics
     max_obstacles: int = 48
     alpha_raster: float = 1.5
@@ -50,6 +52,7 @@ class NavigatorConfig:
     port: bool = True                   # ablation: port off
     deform: bool = True                 # ablation: rigid ring
     sensor_adapt: bool = True           # ablation: fixed sensor window
+    through_contact: bool = False       # the paper's Table 6 way: a contact is counted, the run goes on
     log_every: int = 1
     ring_log_every: int = 10
     energy_log_every: int = 5
@@ -67,8 +70,10 @@ class NavigatorConfig:
                 raise GrlsnamInputError(f"navigator.{name}", v, "must be an integer >= 1")
         if not np.isfinite(self.velocity_noise) or self.velocity_noise < 0:
             raise GrlsnamInputError("navigator.velocity_noise", self.velocity_noise, "must be finite and >= 0")
-        for name in ("goal_tolerance", "dhat", "stuck_distance"):
+        for name in ("goal_tolerance", "dhat", "stuck_distance", "stuck_path"):
             v = getattr(self, name)
+            if name in ("dhat", "stuck_path") and v is None:
+                continue
             if not np.isfinite(v) or v <= 0:
                 raise GrlsnamInputError(f"navigator.{name}", v, "must be > 0")
         if self.t_max is not None and (not isinstance(self.t_max, int) or self.t_max < 1):
@@ -174,6 +179,8 @@ class Navigator:
         self.robot = robot
         N = cfg.max_obstacles
         self.extent0 = robot.rest_radius * robot.shrink
+        # d_hat: the barrier's activation distance, the active set's reach and the sensor's first margin
+        self.dhat = robot.dhat if cfg.dhat is None else float(cfg.dhat)
 
         # sensed world (physics) and true world (collision checks); raster slot: walls (+ raster)
         sensed_r = [world_raster(s, true_map=False) for s in scenes]
@@ -187,7 +194,7 @@ class Navigator:
         self.controls.alpha_raster.assign(np.full(B, cfg.alpha_raster))
         self.sim = ph.RingSimulator(model, self.world, self.controls)
         self.sim.state.assign(center=np.array([s.start for s in scenes]))
-        self.sensor = SensorPolicy(B, cfg.sensor, adapt=cfg.sensor_adapt)
+        self.sensor = SensorPolicy(B, cfg.sensor, adapt=cfg.sensor_adapt, dhat=self.dhat)
         self.frame = frame_policy(model, self.world, cfg.T_f)
         self.shape = shape_policy(model, self.world, cfg.T_o)
         self.beliefs = [BeliefMap(s, cfg.noise, np.random.default_rng([seed, 7])) for s, seed in zip(scenes, self.seeds)]
@@ -214,7 +221,7 @@ class Navigator:
         self._truth_np = np.zeros((B, 1, 3)) - np.array([0.0, 0.0, 1.0])
         self._truth_version = -1
         straight = np.array([np.linalg.norm(s.goal - s.start) for s in scenes])
-        self.t_max = cfg.t_max or int(max(2000, np.ceil(3 * straight.max() / (cfg.adaptation.v_min * robot.dt))))
+        self.t_max = cfg.t_max or default_t_max(straight.max(), robot.dt, cfg.adaptation.v_min)
         self.timing = {"sensing": 0.0, "stages": 0.0, "policies": 0.0, "physics": 0.0, "adaptation": 0.0,
                        "bookkeeping": 0.0}
 
@@ -225,7 +232,7 @@ class Navigator:
     def _refresh_physics_obstacles(self, b: int, center: np.ndarray, extent: float):
         """Known circles within d_hat + margin of the ring go into robot b's physics slots."""
         bm = self.beliefs[b]
-        reach = extent + self.cfg.dhat + self.cfg.physics_margin
+        reach = extent + self.dhat + self.cfg.physics_margin
         ids = bm.near(center, reach)
         if len(ids) > self.cfg.max_obstacles:
             d = np.linalg.norm(bm.known[ids, :2] - center, axis=1) - bm.known[ids, 2]
@@ -452,7 +459,7 @@ class Navigator:
                 sc = self.slot_circles
                 gap = (np.linalg.norm(sc[:, :, :2] - new_center[:, None, :], axis=2) - sc[:, :, 2]
                        - self._ring_extent(new_scale)[:, None])
-                gap = np.where((self.slot_ids >= 0) & (gap <= cfg.dhat), gap, np.inf)
+                gap = np.where((self.slot_ids >= 0) & (gap <= self.dhat), gap, np.inf)
                 order = np.argsort(gap, axis=1, kind="stable")[:, : cfg.adaptation.max_active]
                 near = np.isfinite(np.take_along_axis(gap, order, axis=1))
                 ids = np.where(near, np.take_along_axis(self.slot_ids, order, axis=1), -1)
@@ -479,10 +486,11 @@ class Navigator:
             t += 1
             history = np.roll(history, 1, axis=0)
             history[0] = new_center
-            moved = np.linalg.norm(history[0] - history[cfg.stuck_window], axis=1)
+            contact = (clear_true < 0) | center_inside
             reasons = np.select(
-                [numerical, (clear_true < 0) | center_inside, dist < cfg.goal_tolerance,
-                 (t > cfg.stuck_window) & (moved < cfg.stuck_distance), np.full(B, t >= self.t_max)],
+                [numerical, contact & (not cfg.through_contact), dist < cfg.goal_tolerance,
+                 (t > cfg.stuck_window) & is_stuck(history, cfg.stuck_distance, cfg.stuck_path),
+                 np.full(B, t >= self.t_max)],
                 ["numerical", "collision", "success", "stuck", "timeout"], default="")
             ending = active & (reasons != "")
             for b in np.nonzero(ending)[0]:
@@ -518,10 +526,14 @@ class Navigator:
             if on_step is not None:
                 on_step(t, self, active)
             bar.update(1)
-        bar.close()
         for b in range(B):
             if termination[b] is None:
                 termination[b], end_step[b] = "timeout", t
+        # an episode that ends early ends its bar at 100 %: the total becomes the steps taken
+        bar.total = t
+        counts = {k: termination.count(k) for k in dict.fromkeys(termination)}
+        bar.set_postfix_str(", ".join(f"{k}: {v}" if B > 1 else k for k, v in counts.items()), refresh=True)
+        bar.close()
         return [self._episode(b, termination[b], int(end_step[b]), log.episode(b), rings[b]) for b in range(B)]
 
     def _episode(self, b, termination, steps, log, rings) -> dict:
@@ -537,7 +549,8 @@ class Navigator:
             stages=len(self.stages[b].history), replans=self.stages[b].replans,
             known_obstacles=int(len(bm.known)), sensed_true_obstacles=bm.sensed_true_obstacles().tolist(),
             config={"adapt": self.cfg.adapt, "port": self.cfg.port, "deform": self.cfg.deform,
-                    "sensor_adapt": self.cfg.sensor_adapt, "goal_tolerance": self.cfg.goal_tolerance,
+                    "sensor_adapt": self.cfg.sensor_adapt, "through_contact": self.cfg.through_contact,
+                    "goal_tolerance": self.cfg.goal_tolerance,
                     "t_max": self.t_max},
             log=log, rings=rings,
             stage_frames=[{"index": s.index, "corners": s.corners.tolist(), "exit": s.exit.tolist(),

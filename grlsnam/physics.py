@@ -35,6 +35,23 @@ DTYPES = {"float32": wp.float32, "float64": wp.float64}
 NP_DTYPES = {wp.float32: np.float32, wp.float64: np.float64}
 
 
+# Valid range of each RingParams field: (low, high, low end open). Documented in docs/physics.md;
+# the masses reach 1e12 because the rigid ablation freezes the shape with mass_shape = 1e9.
+RING_PARAM_RANGES = {
+    "n_ctrl": (4, 256, False), "n_samples": (4, 4096, False),
+    "rest_radius": (0.0, 5.0, True), "s_min": (0.05, 1.0, False), "s_max": (1.0, 5.0, False),
+    "dhat": (0.0, 5.0, True), "barrier_dc": (0.0, 0.5, True),
+    "k_bulk": (0.0, 1e4, False), "area_alpha": (0.0, 1e4, False), "area_beta": (0.0, 1e4, False),
+    "k_smooth": (0.0, 1e4, False), "k_stretch": (0.0, 1e4, False), "k_target": (0.0, 1e4, False),
+    "soft_kappa": (0.0, 1e4, True), "soft_dclip": (0.0, 10.0, True), "soft_dcap": (0.0, 10.0, True),
+    "mass_center": (0.0, 1e12, True), "inertia": (0.0, 1e12, True), "mass_scale": (0.0, 1e12, True),
+    "mass_shape": (0.0, 1e12, True),
+    "gamma_center": (0.0, 100.0, False), "gamma_theta": (0.0, 100.0, False), "gamma_scale": (0.0, 100.0, False),
+    "gamma_shape": (0.0, 100.0, False), "contact_mu": (0.0, 1.0, False),
+    "dt": (0.0, 0.1, True), "goal_huber": (0.0, 100.0, False),
+}
+
+
 @dataclass(frozen=True)
 class RingParams:
     """Constants of the ring robot; defaults from the paper (App. C, E) and DESIGN.md."""
@@ -70,19 +87,18 @@ class RingParams:
     def __post_init__(self):
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if not np.isfinite(v):
-                raise GrlsnamInputError(f"robot.{f.name}", v, "must be finite")
-        if self.n_ctrl < 4:
-            raise GrlsnamInputError("robot.n_ctrl", self.n_ctrl, "needs at least 4 control points")
+            lo, hi, lo_open = RING_PARAM_RANGES[f.name]
+            integer = f.type in (int, "int")
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v) \
+                    or (integer and int(v) != v):
+                raise GrlsnamInputError(f"robot.{f.name}", v, "must be a finite " + ("integer" if integer else "number"))
+            if v < lo or v > hi or (lo_open and v == lo):
+                raise GrlsnamInputError(f"robot.{f.name}", v, f"must be in {'(' if lo_open else '['}{lo:g}, {hi:g}]")
         if self.n_samples < self.n_ctrl:
             raise GrlsnamInputError("robot.n_samples", self.n_samples, "must be at least n_ctrl")
-        for name in ("rest_radius", "dhat", "dt", "mass_center", "inertia", "mass_scale", "mass_shape", "soft_kappa"):
-            if getattr(self, name) <= 0:
-                raise GrlsnamInputError(f"robot.{name}", getattr(self, name), "must be > 0")
-        if self.goal_huber < 0:
-            raise GrlsnamInputError("robot.goal_huber", self.goal_huber, "must be >= 0 (0: pure quadratic)")
-        if not 0 < self.s_min <= 1.0 <= self.s_max:
-            raise GrlsnamInputError("robot.s_min", self.s_min, "need 0 < s_min <= 1 <= s_max")
+        if self.s_min > 1.0 or self.s_max < 1.0:
+            raise GrlsnamInputError("robot.s_min" if self.s_min > 1.0 else "robot.s_max",
+                                    self.s_min if self.s_min > 1.0 else self.s_max, "need s_min <= 1 <= s_max")
 
     @property
     def shrink(self) -> float:

@@ -51,7 +51,7 @@ class SensorConfig:
     h_max: float = 1.2
     a_min: float = 0.0     # look-ahead along the heading, m
     a_max: float = 0.6
-    h0: float = 0.5        # initial margin (= d_hat)
+    h0: float | None = None  # initial margin; None: d_hat (the robot's, passed by the navigator)
     max_obstacles: int = 64
     max_free: int = 16
 
@@ -59,12 +59,13 @@ class SensorConfig:
 class SensorPolicy:
     """pi_y: adapts y = (h, a) by a short gradient flow of E_y (Warp) and senses the window."""
 
-    def __init__(self, batch: int, config: SensorConfig = SensorConfig(), adapt: bool = True):
+    def __init__(self, batch: int, config: SensorConfig = SensorConfig(), adapt: bool = True, dhat: float = 0.5):
         self.cfg, self.batch, self.adapt = config, batch, adapt
+        h0 = dhat if config.h0 is None else config.h0
         T = wp.float64
         self.kernel = concrete(se.sensor_flow_kernel, T)
         self.prm = wp.array([getattr(config, f) for f in se.SENSOR_FIELDS], dtype=T)
-        self.y = wp.array(np.tile([config.h0, 0.0], (batch, 1)), dtype=T)
+        self.y = wp.array(np.tile([h0, 0.0], (batch, 1)), dtype=T)
         self.obs = wp.zeros((batch, config.max_obstacles), dtype=wp.vec2d)
         self.obs_count = wp.zeros(batch, dtype=wp.int32)
         self.free = wp.zeros((batch, config.max_free), dtype=wp.vec2d)

@@ -23,6 +23,7 @@ from .errors import GrlsnamInputError
 from .physics import RingParams
 
 FORMAT = "grlsnam-scene/1"
+MAX_GRID_CELLS = 20_000_000  # rasters (world grids, maps): about 160 MB per float64 map
 
 
 def _number(value, fieldname: str) -> float:
@@ -140,13 +141,39 @@ class Scene:
             grad = np.where(use[:, None], gr, grad)
         return best, grad
 
+    def clearance(self, points) -> np.ndarray:
+        """Distance (M,) from points (M, 2) to the nearest true obstacle or bound (negative inside)."""
+        pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
+        d = self.signed_distance(pts)[0]
+        wall = np.minimum((pts - self.bounds[:2]).min(axis=1), (self.bounds[2:] - pts).min(axis=1))
+        return np.minimum(d, wall)
+
+    def check_start(self) -> None:
+        """Refuse a start whose ring (a disc of the rest radius) overlaps an obstacle or the bounds:
+        such an episode would be a collision at its first step, not a navigation task."""
+        c = float(self.clearance(self.start)[0]) - self.robot.rest_radius
+        if c <= 0.0:
+            raise GrlsnamInputError("start", [float(v) for v in self.start],
+                                    f"the ring (rest radius {self.robot.rest_radius} m) overlaps an obstacle or "
+                                    f"the bounds by {-c:.3f} m: move the start")
+
+    def grid_shape(self, resolution: float = 0.05) -> tuple[int, int]:
+        """(width, height) in cells of the world raster at ``resolution``; refuses (before any
+        allocation) a raster of more than MAX_GRID_CELLS cells, naming the size and the limit."""
+        if not (np.isfinite(resolution) and resolution > 0):
+            raise GrlsnamInputError("resolution", resolution, "must be a finite number > 0")
+        wf = (self.bounds[2] - self.bounds[0]) / resolution
+        hf = (self.bounds[3] - self.bounds[1]) / resolution
+        if wf * hf > MAX_GRID_CELLS:
+            raise GrlsnamInputError("bounds", [float(v) for v in self.bounds],
+                                    f"a {wf:.3g} x {hf:.3g} raster at {resolution} m/cell has {wf * hf:.3g} cells "
+                                    f"(limit {MAX_GRID_CELLS:.0e}): use smaller bounds or a coarser resolution")
+        return max(1, int(round(wf))), max(1, int(round(hf)))
+
     def occupancy_grid(self, resolution: float = 0.05) -> Occupancy:
         """The true world rasterised over the bounds: a cell is blocked if its centre is inside an
         obstacle (circles exactly; the raster by nearest cell)."""
-        if resolution <= 0:
-            raise GrlsnamInputError("resolution", resolution, "must be > 0")
-        w = max(1, int(round((self.bounds[2] - self.bounds[0]) / resolution)))
-        h = max(1, int(round((self.bounds[3] - self.bounds[1]) / resolution)))
+        w, h = self.grid_shape(resolution)
         xs = self.bounds[0] + (np.arange(w) + 0.5) * resolution
         ys = self.bounds[1] + (np.arange(h) + 0.5) * resolution
         grid = np.zeros((h, w), dtype=bool)
@@ -222,11 +249,24 @@ def validate_scene(scene: Scene) -> None:
 
 # ----------------------------------------------------------------------------- PNG rasters
 def read_png(path) -> np.ndarray:
+    """An image as an (H, W, 3) uint8 array; refuses, from the header alone, an image of more than
+    MAX_GRID_CELLS pixels."""
+    import warnings
+
     from PIL import Image, UnidentifiedImageError
 
+    too_big = f"is over the limit of {MAX_GRID_CELLS / 1e6:.0f} Mpx"
     try:
-        with Image.open(path) as im:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)  # refused below, by our own limit
+            im = Image.open(path)
+        with im:
+            w, h = im.size
+            if w * h > MAX_GRID_CELLS:
+                raise GrlsnamInputError("occupancy.png", str(path), f"{w} x {h} = {w * h / 1e6:.0f} Mpx {too_big}")
             return np.asarray(im.convert("RGB"))
+    except Image.DecompressionBombError:
+        raise GrlsnamInputError("occupancy.png", str(path), f"the image {too_big}") from None
     except (OSError, UnidentifiedImageError) as exc:
         raise GrlsnamInputError("occupancy.png", str(path), f"cannot read PNG ({exc.__class__.__name__})") from None
 
@@ -327,10 +367,10 @@ def scene_from_dict(data, base_dir: Path | None = None) -> Scene:
                     raise GrlsnamInputError(f"robot.{key}", value, "must be an integer")
                 v = int(v)
             kw[key] = v
-        if "rest_radius" in kw and kw["rest_radius"] <= 0:
-            raise GrlsnamInputError("robot.rest_radius", kw["rest_radius"], "must be > 0")
         robot = RingParams(**kw)
-    return Scene(data["name"], np.array(bounds), start, goal, np.array(circles).reshape(-1, 3), occupancy, robot)
+    scene = Scene(data["name"], np.array(bounds), start, goal, np.array(circles).reshape(-1, 3), occupancy, robot)
+    scene.check_start()
+    return scene
 
 
 def load_scene(path) -> Scene:

@@ -109,3 +109,41 @@ def test_frame_distances_known_answers():
     assert np.allclose(np.linalg.norm(g, axis=1), 1.0)
     d_out, _ = frame_distances(sq, np.array([-0.1, 0.5]))
     assert d_out.min() == pytest.approx(-0.1)
+
+
+def test_astar_references_never_collide():
+    """The scale comes from the exact clearance and the path keeps r_min + 1 cm at every cell
+    centre: these test-ood scenes all ended in a 0.1-12 mm penetration with the grid clearance."""
+    from grlsnam.families import family_scenes
+
+    for scene in family_scenes("test-ood", 6, start=1):  # indices 1, 2, 4, 5, 6 collided
+        ep = run_astar(scene, rigid=False)
+        assert ep["termination"] in ("success", "no-path"), (scene.name, ep["termination"])
+        if ep["termination"] == "success":
+            assert ep["collisions"] == 0 and ep["min_clearance"] > 0.005
+    # rigid A* on the exact clearance too: it grazed a circle of this paper-world scene by 0.09 mm
+    rigid = run_astar(family_scenes("test-id", 1, generators=["paper"], start=14)[0], rigid=True)
+    assert rigid["termination"] == "success" and rigid["min_clearance"] > 0.005
+
+
+def test_dwa_keeps_clear_of_what_it_sensed():
+    """test-id 14: DWA used to command a rotation in place at 0.74 m/s; the real velocity lagged
+    the command and the disc grazed a circle (-1.4 mm). It now brakes before turning in place."""
+    from grlsnam.families import family_scenes
+
+    ep = run_method("dwa", family_scenes("test-id", 1, start=14)[0], seed=0)
+    assert ep["termination"] != "collision" and ep["min_clearance"] > 0.005
+    log = ep["controller_log"]
+    speeds = np.linalg.norm(np.diff(np.array(ep["trajectory"]), axis=0), axis=1) / 0.03
+    assert all(s < 0.1 for s, entry in zip(speeds, log) if entry["rotate_in_place"])
+
+
+def test_point_robot_variant_is_a_point_with_a_margin():
+    """The authors' baseline robot: a point keeping 0.105 m passes a doorway the rigid disc of
+    r_rest cannot, and its recorded clearance is the centre's (above the margin's scale here)."""
+    scene = doorway_scene()
+    disc, point = run_method("cbf", scene), run_method("cbf-point", scene)
+    assert not disc["success"] and point["success"] and point["method"] == "cbf-point"
+    assert point["min_clearance"] > 0.1 > disc["min_clearance"]
+    with pytest.raises(GrlsnamInputError, match="local.robot"):
+        LocalConfig(robot="wheel")

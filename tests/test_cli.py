@@ -99,3 +99,44 @@ def test_gradcheck_command_passes():
     assert r.returncode == 0, r.stdout + r.stderr
     rows = json.loads(r.stdout)
     assert len(rows) >= 14 and all(row["passed"] for row in rows)
+
+
+def _all_parsers(parser):
+    import argparse
+
+    yield parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                yield from _all_parsers(sub)
+
+
+def test_every_option_has_help_and_parser_errors_show_usage():
+    from grlsnam.cli import build_parser
+
+    missing = [f"{p.prog} {a.option_strings or a.dest}" for p in _all_parsers(build_parser())
+               for a in p._actions if not a.help and a.dest != "help" and not a.choices]
+    assert missing == []
+    r = run("navigate", "--generator", "gates", "--sed", "1", "--out", "never-written")
+    assert r.returncode == 2
+    assert r.stderr.startswith("usage: grlsnam ") and "error: unrecognized arguments: --sed" in r.stderr
+
+
+def test_oversized_world_is_input_error_not_episode_error(tmp_path):
+    scene = tmp_path / "wide.json"
+    scene.write_text(json.dumps({"format": "grlsnam-scene/1", "name": "wide", "bounds": [0, 0, 1e5, 1e5],
+                                 "start": [1, 1], "goal": [5, 5], "obstacles": []}))
+    for args in (["eval", "--scenes", str(scene), "--out", str(tmp_path / "e")],
+                 ["scene", "show", str(scene), "--path", "--out", str(tmp_path / "w.png")]):
+        r = run(*args)
+        assert r.returncode == 2 and "bounds" in r.stderr and "cells" in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "e").exists() and not (tmp_path / "w.png").exists()
+
+
+def test_navigate_progress_bar_ends_at_100_percent(tmp_path):
+    """An episode that succeeds early ends its bar at 100 % with its termination (it stopped at 28 %)."""
+    r = run("navigate", "--generator", "gates", "--seed", "3", "--out", str(tmp_path / "n"))
+    assert r.returncode == 0, r.stderr
+    last = r.stderr.replace("\r", "\n").strip().splitlines()[-1]
+    assert "100%" in last and "success" in last, last

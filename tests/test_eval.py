@@ -1,5 +1,6 @@
 """The evaluation harness: suites, deterministic jobs, resume, crash records, report and figures."""
 
+import itertools
 import json
 import subprocess
 import sys
@@ -21,7 +22,11 @@ def small_suite():
 
 
 def test_builtin_suites_load_and_jobs_are_deterministic():
-    for name in ("default", "full", "robustness", "ablation", "dungeon", "learned", "learned-train", "robustness-train"):
+    from eval.suite import SUITE_DIR
+
+    names = sorted(q.stem for q in SUITE_DIR.glob("*.json"))
+    assert {"default", "full", "paper", "paper-full", "robustness", "learned"} <= set(names)
+    for name in names:
         s = load_suite(name)
         js = jobs(s)
         assert js and [j["seed"] for j in js] == [j["seed"] for j in jobs(load_suite(name))]
@@ -61,7 +66,13 @@ def test_run_report_and_resume(tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert "paper's Table 1" in report and "Success rate per split" in report
     g = next(r for r in rows if r["method"] == "grlsnam" and r["split"] == "all")
-    assert g["episodes"] == 3 and 0 <= g["success_rate"] <= 1
+    recs = [json.loads(l) for l in lines if json.loads(l)["method"] == "grlsnam"]
+    assert g["episodes"] == 3 and g["successes"] == sum(r["success"] for r in recs)
+    # the authors' definitions beside ours: reaching 0.05 m means having reached 0.30 m
+    assert all(r["paper_success"] for r in recs if r["success"])
+    assert g["paper_success_rate"] >= g["success_rate"] and "authors' definitions" in report
+    header = (tmp_path / "summary.csv").read_text().splitlines()[0].split(",")
+    assert {"paper_success_rate", "paper_spl", "paper_min_clearance", "paper_mapping_pct"} <= set(header)
     # an interrupted run: drop two records (one of them half-written) and resume
     (tmp_path / "episodes.jsonl").write_text("\n".join(lines[:-2]) + "\n" + lines[-2][: len(lines[-2]) // 2])
     before = read_done(tmp_path / "episodes.jsonl")
@@ -155,3 +166,32 @@ def test_bad_input_files_are_one_line_errors(tmp_path):
         assert r.returncode == 2, (args, r.stderr)
         assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr, r.stderr
         assert not (tmp_path / "out").exists()
+
+
+def test_method_params_reach_the_controller_and_the_digest():
+    """A suite's controller parameters change the episode and its resume key; entries without
+    params keep the key they had."""
+    base = {"format": "grlsnam-suite/1", "name": "p",
+            "splits": [{"name": "test-id", "family": "test-id", "n": 1, "generators": ["clutter"]}]}
+    plain = suite_from_dict(dict(base, methods=[{"name": "c", "method": "cbf"}]), base=None)
+    tuned = suite_from_dict(dict(base, methods=[{"name": "c", "method": "cbf", "params": {"k_nom": 3.0}}]), base=None)
+    same = suite_from_dict(dict(base, methods=["cbf"]), base=None)
+    jp, jt = jobs(plain)[0], jobs(tuned)[0]
+    assert jp["key"] != jt["key"]
+    assert jp["digest"] == jobs(suite_from_dict(dict(base, methods=[{"name": "c", "method": "cbf"}]), base=None))[0]["digest"]
+    assert jobs(same)[0]["method"] == {"name": "cbf", "method": "cbf", "navigator": {}, "meta_policy": None}
+    rp, rt = run_job(jp), run_job(jt)
+    assert rp["error"] is None and rt["error"] is None and rp["trajectory"] != rt["trajectory"]
+
+
+def test_baseline_sweep_ranks_by_success_then_spl():
+    from eval.tune_baselines import GRIDS, rank, sweep_suite
+
+    rows = [{"method": "cbf[k_nom=1.0]", "split": "train", "success_rate": 0.5, "spl_all": 0.9},
+            {"method": "cbf[k_nom=3.0]", "split": "train", "success_rate": 0.75, "spl_all": 0.2},
+            {"method": "cbf[k_nom=1.5]", "split": "train", "success_rate": 0.75, "spl_all": 0.4}]
+    assert [r["method"] for r in rank(rows)["cbf"]] == ["cbf[k_nom=1.5]", "cbf[k_nom=3.0]", "cbf[k_nom=1.0]"]
+    suite = sweep_suite(4)
+    assert all(s["family"] == "train" for s in suite["splits"])  # tuned on train scenes only
+    n = sum(len(list(itertools.product(*g.values()))) for g in GRIDS.values())
+    assert len(suite_from_dict(suite, base=None).methods) == n

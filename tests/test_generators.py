@@ -8,7 +8,7 @@ from grlsnam.families import FAMILIES, family_scenes
 from grlsnam.generators import generate
 from grlsnam.grid_path import feasible_path, segment_clear
 
-GENS = ["gates", "clutter", "sine-corridor"]
+GENS = ["gates", "clutter", "sine-corridor", "paper"]
 
 
 @pytest.mark.parametrize("name", GENS)
@@ -56,3 +56,30 @@ def test_bad_generator_and_seed():
         generate("gates", -3)
     with pytest.raises(GrlsnamInputError, match="family"):
         family_scenes("valid", 2)
+
+
+def test_paper_world_follows_the_authors_facts():
+    """Start (9, 0.2), goal (-1, -0.5); 12-22 circles of radius 0.25-0.80, 3-5 gates of 0.50-0.59 m
+    across the corridor and 2-4 intruders; clutter centres in x [-0.5, 9], y [-1.8, 1.8]; no walls
+    (bounds = obstacles' extent + 2 m); case 2 (test-ood) has narrower gates and more intruders."""
+    from grlsnam.generators import PaperConfig
+    from grlsnam.metrics import paper_workspace
+
+    for seed in range(4):
+        s = generate("paper", seed)
+        assert np.allclose(s.start, [9.0, 0.2]) and np.allclose(s.goal, [-1.0, -0.5])
+        c = s.obstacles
+        assert 12 <= len(c) <= 22 and np.all((c[:, 2] >= 0.25) & (c[:, 2] <= 0.80))
+        gates = s.meta["gates"]
+        assert 3 <= len(gates) <= 5 and all(0.50 <= g["gap"] <= 0.59 for g in gates)
+        assert 2 <= s.meta["n_intruders"] <= 4
+        clutter = c[2 * len(gates) + s.meta["n_intruders"]:]
+        assert np.all((clutter[:, 0] >= -0.5) & (clutter[:, 0] <= 9.0) & (np.abs(clutter[:, 1]) <= 1.8))
+        lo, hi = paper_workspace(s)
+        assert np.allclose(np.concatenate([lo, hi]), s.bounds)  # no walls: the bounds are extent + 2 m
+        for g in gates:  # each gate is two circles whose surfaces are the stated gap apart
+            d = np.linalg.norm(c[:, :2] - [g["x"], g["y"]], axis=1) - c[:, 2]
+            assert np.sum(np.abs(d - g["gap"] / 2) < 1e-9) >= 2
+    ood = [g["gap"] for s in family_scenes("test-ood", 3, generators=["paper"]) for g in s.meta["gates"]]
+    assert max(ood) <= PaperConfig(gap=(0.42, 0.50)).gap[1]
+    assert min(s.meta["n_intruders"] for s in family_scenes("test-ood", 3, generators=["paper"])) >= 4

@@ -207,7 +207,9 @@ def test_shipped_checkpoint_learned_something_and_responds_to_its_inputs():
     near = pol.propose(build_tokens(np.zeros(2), np.array([0.4, 0.0]), 1.0, 0.0, np.array([0.3, 0.0]), np.zeros((0, 3))))
     assert abs(far.beta - near.beta) > 0.01 or abs(far.port - near.port) > 0.05
     # on the tokens the navigator really asks about (held-out train scenes, with and without noise),
-    # fewer than 5 % of the outputs sit within 1 % of a bound
+    # fewer than 5 % of the beta, mu, u_f and alpha outputs sit within 1 % of a bound (a collapsed
+    # head sits there). lambda is taught to sit there: the teacher keeps E.2's lambda, the box's
+    # lower bound, on 87 % of the training windows (mean 1.02), so the student's must stay near 1.02
     rec = _Recording(pol)
     scenes = family_scenes("train", 2, start=1000)
     for sigma in (0.0, 0.1):
@@ -216,6 +218,7 @@ def test_shipped_checkpoint_learned_something_and_responds_to_its_inputs():
     with torch.no_grad():
         ob, mask, robot, goal = tokens_to_tensors(rec.asked, net.config.max_obstacles)
         out = net(ob, mask, robot, goal)
-    vals = {k: out[k].numpy() for k in ("beta", "lam", "mu", "port")} | {"alpha": out["alpha"].numpy()[mask.numpy()]}
+    vals = {k: out[k].numpy() for k in ("beta", "mu", "port")} | {"alpha": out["alpha"].numpy()[mask.numpy()]}
     flags = np.concatenate([near_bound(k, v) for k, v in vals.items()])
     assert flags.mean() < 0.05, {k: float(np.mean(v)) for k, v in vals.items()}
+    assert abs(float(np.mean(out["lam"].numpy())) - 1.02) < 0.05

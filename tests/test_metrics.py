@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from grlsnam.episode import heading_change_per_metre, summarize
-from grlsnam.metrics import detour, normalised_auc, ompl_smoothness, spl, steps_to_threshold
+from grlsnam.metrics import (detour, normalised_auc, ompl_smoothness, paper_mapping_ratio, paper_metrics, spl,
+                             steps_to_threshold)
 from grlsnam.scene import Scene
 
 
@@ -48,3 +49,26 @@ def test_episode_record_counts_collisions_and_clearance():
     assert ok["collisions"] == 0 and ok["min_clearance"] == pytest.approx(0.3)
     with pytest.raises(ValueError):
         summarize(scene, "m", traj, [], "exploded", 1, 0.03, 0.0)
+    # through contact (Table 6 the paper's way): steps in contact and contact onsets
+    kept = summarize(scene, "m", traj, [0.1, -0.01, -0.02, 0.05, -0.01], "timeout", 5, 0.03, 0.4)
+    assert kept["collisions"] == 3 and kept["contact_events"] == 2
+    assert ok["contact_events"] == 0 and ep["contact_events"] == 1 and wrapped["contact_events"] == 1
+
+
+def test_paper_definitions_known_answers():
+    """The authors' definitions: success within 0.30 m (ours needs 0.05 m), quality up to that
+    point, centre-to-surface clearance, and a 0.1 m lattice over the obstacles' extent + 2 m."""
+    scene = Scene("p", [-5, -5, 5, 5], [-3.0, 2.0], [3.0, 2.0], np.array([[0.0, 0.0, 1.0]]))
+    # workspace [-3, 3]^2 (36 m^2); a single centre position maps a 1 m disc: pi / 36
+    assert paper_mapping_ratio(scene, [[0.0, 0.0]]) == pytest.approx(np.pi / 36, rel=0.02)
+    # the centre passes 1 m above the circle's top (clearance 1.0) and stops 0.25 m short
+    traj = np.column_stack([np.linspace(-3.0, 2.75, 116), np.full(116, 2.0)])
+    ep = {"trajectory": traj.tolist()}
+    m = paper_metrics(ep, scene)
+    assert m["paper_success"] and m["paper_min_clearance"] == pytest.approx(1.0)
+    first = np.nonzero(np.linalg.norm(traj - scene.goal, axis=1) <= 0.30)[0][0]
+    assert m["paper_spl"] == pytest.approx(6.0 / max(6.0, traj[first, 0] + 3.0))
+    assert m["paper_detour"] == pytest.approx((traj[first, 0] + 3.0) / 6.0)
+    short = paper_metrics({"trajectory": traj[:60].tolist()}, scene)
+    assert not short["paper_success"] and short["paper_spl"] == 0.0 and short["paper_detour"] is None
+    assert short["paper_mapping_ratio"] < m["paper_mapping_ratio"]

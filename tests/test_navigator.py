@@ -310,3 +310,70 @@ def test_clearance_stack_matches_each_stage_manager():
         want = np.array([m.free_clearance(p) for m, p in zip(managers, pos)])
         assert np.array_equal(stack.lookup(pos), want)
     assert stack.shared and np.any(np.isfinite(want))
+
+
+def test_dhat_has_one_source_the_robot():
+    """A scene's robot.dhat sets the barrier's d_hat, the active set's reach and the sensor's first
+    margin alike (NavigatorConfig.dhat and SensorConfig.h0 used to keep their own 0.5)."""
+    from dataclasses import replace
+
+    from grlsnam.navigator import Navigator
+    from grlsnam.scene import Scene
+    from warp_kernels.types import DHAT
+
+    base = Scene("d", [0, 0, 6, 3], [0.6, 1.5], [5.4, 1.5], np.array([[3.0, 0.4, 0.3]]))
+    for dhat in (0.5, 1.0):
+        scene = Scene("d", base.bounds, base.start, base.goal, base.obstacles, robot=replace(base.robot, dhat=dhat))
+        nav = Navigator([scene])
+        assert nav.dhat == dhat and float(nav.model.model.numpy()[DHAT]) == pytest.approx(dhat)
+        assert nav.sensor.y.numpy()[0, 0] == dhat
+
+
+def test_through_contact_counts_contacts_and_goes_on():
+    """The paper's Table 6 way: the same kicked run that ends at its first contact (ours) goes on
+    through it with the switch, counting every step in contact; up to the contact both agree."""
+    scene = doorway_scene()
+    cfg = dict(velocity_noise=0.3, t_max=600)
+    ours = navigate([scene], NavigatorConfig(**cfg), seeds=[1])[0]
+    theirs = navigate([scene], NavigatorConfig(through_contact=True, **cfg), seeds=[1])[0]
+    assert ours["termination"] == "collision" and ours["collisions"] == 1
+    assert theirs["termination"] != "collision" and theirs["steps"] > ours["steps"]
+    assert theirs["collisions"] > 1 and theirs["config"]["through_contact"]
+    n = ours["steps"]
+    assert np.allclose(np.array(theirs["trajectory"])[:n], np.array(ours["trajectory"])[:n])
+
+
+def test_a_moving_ring_is_not_stuck():
+    """The stuck rule needs a small net displacement *and* a short path: a U-turn at speed (net 7 mm,
+    path 0.63 m over the window, as a paper-world run after a re-plan) is not stuck."""
+    from grlsnam.episode import is_stuck
+
+    s = np.linspace(0.0, np.pi, 51)
+    uturn = np.stack([0.3 * np.sin(s), 0.0035 * s / np.pi], 1)  # 0.3 m out and back again
+    assert np.linalg.norm(uturn[-1] - uturn[0]) < 0.01 and np.sum(np.linalg.norm(np.diff(uturn, axis=0), axis=1)) > 0.5
+    still = np.zeros((51, 2)) + np.linspace(0, 0.004, 51)[:, None]
+    assert not is_stuck(uturn, 0.01) and is_stuck(still, 0.01)
+    assert is_stuck(uturn, 0.01, path=None)  # the net displacement alone called it stuck
+    # batched as the navigator keeps it: (W+1, B, 2)
+    both = np.stack([uturn, still], 1)
+    assert is_stuck(both, 0.01).tolist() == [False, True]
+    scene = family_scenes("test-ood", 1, generators=["paper"], start=13)[0]
+    assert navigate([scene])[0]["termination"] == "success"  # ended "stuck" at step 168 while moving
+
+
+def test_secant_adapter_survives_an_overflowing_secant():
+    """A ring thrown out of a deep penetration (run through contact) made the secant Jacobian
+    overflow and np.linalg.solve raise "Singular matrix", ending the episode in an exception.
+    Now that robot gets no update that step, its Jacobians restart from the prior, and the other
+    robot adapts as before."""
+    from grlsnam.adaptation import PRIOR_BASE
+
+    ad, ref = SecantAdapter(2), SecantAdapter(1)
+    ad.J_base[0] = 1e200
+    args = (np.array([0.05, 0.05]), np.array([3.0, 3.0]), np.array([0.2, 0.2]), np.array([2.0, 2.0]),
+            np.ones(2), np.array([0.1, 0.1]), [[7], [7]], [[1.5], [1.5]])
+    beta, lam, mu, alpha, u, r, dy = ad.step(np.array([True, True]), *args)
+    assert beta[0] == 2.0 and alpha[0][0] == 1.5 and np.all(np.isfinite(u))
+    assert np.array_equal(ad.J_base[0], PRIOR_BASE)
+    one = ref.step(np.array([True]), *[a[1:] for a in args])
+    assert beta[1] == one[0][0] and alpha[1][0] == one[3][0][0]

@@ -1,6 +1,7 @@
 """Scenes: JSON format, validation errors naming the field, signed distances, dungeon maps."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -44,6 +45,17 @@ def test_roundtrip(tmp_path):
     (_with(bounds=[0, 0, -1, 2]), "bounds"),
     (_with(robot={"rest_radius": -0.1}), "robot.rest_radius"),
     (_with(robot={"wheels": 4}), "robot.wheels"),
+    (_with(robot={"dt": 0.5}), "robot.dt"),
+    (_with(robot={"n_ctrl": 2_000_000}), "robot.n_ctrl"),
+    (_with(robot={"k_bulk": -1.0}), "robot.k_bulk"),
+    (_with(robot={"gamma_center": -0.5}), "robot.gamma_center"),
+    (_with(robot={"contact_mu": -0.1}), "robot.contact_mu"),
+    (_with(robot={"s_min": 0.001}), "robot.s_min"),
+    (_with(robot={"s_max": 50}), "robot.s_max"),
+    (_with(robot={"n_samples": 10}), "robot.n_samples"),
+    # the ring at rest (radius 0.35) overlaps the left bound / the obstacle at the start
+    (_with(start=[0.2, 1.0]), "start"),
+    (_with(start=[2.0, 0.8]), "start"),
     (_with(occupancy={"png": "missing.png", "resolution": 0.05, "origin": [0, 0]}), "occupancy.png"),
     (_with(occupancy={"png": "a.png", "resolution": -1, "origin": [0, 0]}), "occupancy.resolution"),
 ])
@@ -116,3 +128,48 @@ def test_dungeon_without_markers_is_rejected(tmp_path):
         load_dungeon(tmp_path / "plain.png")
     with pytest.raises(GrlsnamInputError, match="resolution"):
         load_dungeon(DATA / "dungeon" / "1.png", resolution=0.0)
+
+
+def test_valid_robot_ranges_are_the_documented_ones():
+    """docs/physics.md's range table is the one the code enforces (no stale documentation), and
+    each bound is where acceptance flips."""
+    import dataclasses
+    import re
+
+    from grlsnam.physics import RING_PARAM_RANGES, RingParams
+
+    doc = (Path(__file__).resolve().parent.parent / "docs" / "physics.md").read_text()
+    rows = dict(re.findall(r"^\| `(\w+)` \| ([\[(][^|]+\]) \|$", doc, flags=re.M))
+    want = {k: f"{'(' if op else '['}{lo:g}, {hi:g}]" for k, (lo, hi, op) in RING_PARAM_RANGES.items()}
+    assert rows == want
+    assert set(RING_PARAM_RANGES) == {f.name for f in dataclasses.fields(RingParams)}
+    RingParams(dt=0.1, contact_mu=1.0, k_bulk=0.0)  # the closed ends are valid
+    for kw in ({"dt": 0.0}, {"dt": 0.1000001}, {"contact_mu": 1.01}, {"n_ctrl": 257}):
+        with pytest.raises(GrlsnamInputError):
+            RingParams(**kw)
+
+
+def test_generated_starts_clear_the_ring():
+    """Every family scene starts with the ring at rest clear of obstacles and bounds: the
+    test-ood sine corridors 2 and 5 used to start 2 cm inside a wall (baselines collided at step 1)."""
+    from grlsnam.families import family_scenes
+    from grlsnam.generators import START_MARGIN
+
+    for scene in family_scenes("test-ood", 4, start=2):
+        assert scene.clearance(scene.start)[0] - scene.robot.rest_radius >= START_MARGIN
+
+
+def test_oversized_world_and_image_refused_before_allocation(tmp_path):
+    from PIL import Image
+
+    from grlsnam.scene import MAX_GRID_CELLS, read_png
+
+    wide = scene_from_dict(_with(bounds=[0, 0, 1e5, 1e5], goal=[3.5, 1.0]))
+    with pytest.raises(GrlsnamInputError, match="cells") as err:
+        wide.occupancy_grid(0.05)
+    assert err.value.field == "bounds"
+    side = int(np.sqrt(MAX_GRID_CELLS)) + 10
+    Image.new("L", (side, side), 255).save(tmp_path / "big.png")
+    with pytest.raises(GrlsnamInputError, match="Mpx") as err:
+        read_png(tmp_path / "big.png")
+    assert err.value.field == "occupancy.png"

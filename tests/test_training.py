@@ -193,7 +193,7 @@ def test_bad_config_file_and_cli(tmp_path):
 
 def test_stage_table_scores_teacher_constant_and_a_policy():
     from grlsnam.meta_policy import ConstantMetaPolicy
-    from training.tables import stage_table
+    from eval.tables import stage_table
 
     model = ph.RingModel(ph.RingParams(), wp.float64)
     cfg = ds.DatasetConfig(n_scenes=1, generators=("gates",), noise_levels=(0.0,), teacher={"horizon": 60})

@@ -1,1 +1,1 @@
-"""Offline meta-policy training (Algorithm 2); lands with the training issue."""
+"""Offline meta-policy training (Algorithm 2): the teacher, the window dataset and the training loop."""

@@ -2,12 +2,16 @@
 
 Both use :func:`grlsnam.grid_path.shortest_path` (8-connected, no corner cutting, SciPy's
 Dijkstra: optimal, i.e. A* with a zero heuristic) on the true occupancy at 0.05 m.
-* rigid A*: cells with clearance >= r_rest (the ring as a rigid disc);
-* deformable A*: cells with clearance >= r_min, edge cost l(u, v)(1 + beta/2 (phi(c_u) + phi(c_v))),
+* rigid A*: cells whose exact clearance is at least r_rest + plan_margin (the ring as a rigid disc);
+* deformable A*: cells whose *exact* clearance (``Scene.clearance`` at the cell centre) is at least
+  r_min + plan_margin, edge cost l(u, v)(1 + beta/2 (phi(c_u) + phi(c_v))),
   phi(c) = lambda max(0, r_rest/(c + eps) - 1)^2.
 The path is followed at the navigator's speed limit (v_max, accelerating at a_max) with the
-ring's scale s(x) = clip((c(x) - m)/r_rest, s_min, 1) for the deformable variant; no path ends the
-episode with termination ``no-path``. They read the whole true map: mapping ratio 1.
+ring's scale s(x) = clip((c(x) - m)/r_rest, s_min, 1) from the exact clearance c(x) at each
+position, so it never collides: its clearance is m where s > s_min and c(x) - r_min >= plan_margin
+minus the chord sag between cell centres (< 3 mm for circles of radius >= 0.2 m) where s = s_min.
+No path ends the episode with termination ``no-path``. They read the whole true map: mapping
+ratio 1. The SPL reference (:func:`reference_length`) keeps the grid clearance map at r_min.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ class AStarConfig:
     v_max: float = 0.8
     a_max: float = 2.0
     scale_margin: float = 0.02
+    plan_margin: float = 0.01   # m beyond r_rest (rigid) or r_min (deformable) at every cell centre of the path
 
 
 def deformable_cost(clear: np.ndarray, r_rest: float, beta: float, lam: float, eps: float) -> np.ndarray:
@@ -38,15 +43,27 @@ def deformable_cost(clear: np.ndarray, r_rest: float, beta: float, lam: float, e
     return 1.0 + beta * phi
 
 
-def plan(scene: Scene, rigid: bool, cfg: AStarConfig = AStarConfig(), penalty: bool = True):
-    """The grid path (or None) and the clearance map it was planned on."""
+def exact_clearance_map(scene: Scene, occ) -> np.ndarray:
+    """The exact distance from every cell centre of ``occ`` to the nearest obstacle or bound."""
+    h, w = occ.grid.shape
+    xs = occ.origin[0] + (np.arange(w) + 0.5) * occ.resolution
+    ys = occ.origin[1] + (np.arange(h) + 0.5) * occ.resolution
+    gx, gy = np.meshgrid(xs, ys)
+    return np.maximum(scene.clearance(np.stack([gx.ravel(), gy.ravel()], 1)).reshape(h, w), 0.0)
+
+
+def plan(scene: Scene, rigid: bool, cfg: AStarConfig = AStarConfig(), penalty: bool = True, exact: bool = False):
+    """The grid path (or None) and the clearance map it was planned on: the grid's own distance
+    transform, or with ``exact`` the exact clearance of the cell centres and a bound plan_margin
+    above r_rest (rigid) or r_min (deformable)."""
     occ = scene.occupancy_grid(cfg.resolution)
-    clear = clearance_map(occ)
+    clear = exact_clearance_map(scene, occ) if exact else clearance_map(occ)
     r = scene.robot
+    margin = cfg.plan_margin if exact else 0.0
     if rigid:
-        return shortest_path(occ, scene.start, scene.goal, free=clear >= r.rest_radius), occ, clear
+        return shortest_path(occ, scene.start, scene.goal, free=clear >= r.rest_radius + margin), occ, clear
     cost = deformable_cost(clear, r.rest_radius, cfg.beta if penalty else 0.0, cfg.lam, cfg.eps)
-    return shortest_path(occ, scene.start, scene.goal, free=clear >= r.r_min, cost=np.minimum(cost, 1e6)), occ, clear
+    return shortest_path(occ, scene.start, scene.goal, free=clear >= r.r_min + margin, cost=np.minimum(cost, 1e6)), occ, clear
 
 
 def reference_length(scene: Scene, resolution: float = 0.05) -> float | None:
@@ -74,7 +91,7 @@ def time_parameterise(points: np.ndarray, dt: float, v_max: float, a_max: float)
 def run_astar(scene: Scene, rigid: bool, cfg: AStarConfig = AStarConfig()) -> dict:
     method = "rigid-astar" if rigid else "deform-astar"
     r = scene.robot
-    path, occ, clear = plan(scene, rigid, cfg)
+    path, occ, clear = plan(scene, rigid, cfg, exact=True)
     if path is None:
         return summarize(scene, method, [scene.start], [], "no-path", 0, r.dt, 1.0, min_scale=1.0)
     pts = path.points.copy()
@@ -82,11 +99,8 @@ def run_astar(scene: Scene, rigid: bool, cfg: AStarConfig = AStarConfig()) -> di
     traj = time_parameterise(pts, r.dt, cfg.v_max, cfg.a_max)
     if rigid:
         scale = np.ones(len(traj))
-    else:
-        h, w = clear.shape
-        ij = np.clip(np.floor((traj - occ.origin) / occ.resolution).astype(int), 0, [w - 1, h - 1])
-        c = clear[ij[:, 1], ij[:, 0]]
-        scale = np.clip((c - cfg.scale_margin) / r.rest_radius, r.s_min, 1.0)
+    else:  # the scale from the exact clearance where the ring is, not from its grid cell
+        scale = np.clip((scene.clearance(traj) - cfg.scale_margin) / r.rest_radius, r.s_min, 1.0)
     radius = r.rest_radius * scale
     ct = true_clearance(scene, traj, radius)
     term = "success"

@@ -18,7 +18,7 @@ from .local import Controller
 @dataclass
 class CBFController(Controller):
     k_nom: float = 1.5
-    gamma: float = 2.0
+    gamma: float = 5.0         # chosen by python -m eval.tune_baselines (docs/baselines.md)
     rho: float = 1e4
     margin: float = 0.02
     sense_radius: float = 1.0

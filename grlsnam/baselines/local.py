@@ -4,6 +4,11 @@ method's rigid disc of radius r_rest), the same termination rules (E.3) and epis
 
 A controller maps (position, velocity, waypoint, sensed world) to a velocity command; the loop
 saturates it (|v| <= v_max, |dv| <= a_max dt) and integrates the disc.
+
+``robot="point"`` is the authors' baseline robot: a point whose controller and plans keep a
+``point_margin`` (0.105 m) safety margin; it collides when the point itself touches an obstacle,
+and its clearances are the point's (centre to surface). The sensing window is the disc's either
+way (identical sensing).
 """
 
 from __future__ import annotations
@@ -12,7 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..episode import summarize
+from ..adaptation import AdaptationConfig
+from ..episode import STUCK_PATH, default_t_max, is_stuck, summarize
+from ..errors import GrlsnamInputError
 from ..scene import Scene
 from ..sensing import BeliefMap, SensingNoise
 from ..stages import StageConfig, StageManager
@@ -29,9 +36,16 @@ class LocalConfig:
     goal_tolerance: float = 0.05
     stuck_window: int = 50
     stuck_distance: float = 0.01
+    stuck_path: float | None = STUCK_PATH
     t_max: int | None = None
     stage: StageConfig = StageConfig()
     noise: SensingNoise = SensingNoise()
+    robot: str = "disc"          # "disc": a rigid disc of r_rest; "point": the authors' point robot
+    point_margin: float = 0.105  # m, the point robot's safety margin
+
+    def __post_init__(self):
+        if self.robot not in ("disc", "point"):
+            raise GrlsnamInputError("local.robot", self.robot, "must be 'disc' or 'point'")
 
 
 class Controller:
@@ -51,13 +65,15 @@ class Controller:
 def run_local(scene: Scene, controller: Controller, cfg: LocalConfig = LocalConfig(), seed: int = 0) -> dict:
     r = scene.robot
     dt = r.dt
-    body = r.rest_radius
+    point = cfg.robot == "point"
+    body = cfg.point_margin if point else r.rest_radius   # what the controller and the plans keep clear
+    hit_radius = 0.0 if point else r.rest_radius          # what must not touch an obstacle
     belief = BeliefMap(scene, cfg.noise, np.random.default_rng([seed, 7]))
     world = SensedWorld(belief)
-    stages = StageManager(belief, scene.goal, r.rest_radius, body, cfg.stage)
+    stages = StageManager(belief, scene.goal, body, body, cfg.stage)
     controller.reset(scene, body)
     straight = float(np.linalg.norm(scene.goal - scene.start))
-    t_max = cfg.t_max or int(max(2000, np.ceil(3 * straight / (0.3 * dt))))
+    t_max = cfg.t_max or default_t_max(straight, dt, AdaptationConfig().v_min)  # the navigator's rule
     x = scene.start.astype(np.float64).copy()
     v = np.zeros(2)
     traj, clear, info_log = [x.copy()], [], []
@@ -65,7 +81,7 @@ def run_local(scene: Scene, controller: Controller, cfg: LocalConfig = LocalConf
     termination, steps = "timeout", t_max
     for t in range(t_max):
         if t % cfg.T_y == 0:
-            belief.sense(x, body + cfg.window_margin, robot=(x, body))
+            belief.sense(x, r.rest_radius + cfg.window_margin, robot=(x, max(body, hit_radius)))
         st, changed = stages.update(x, allow_replan=(t % cfg.T_f == 0))
         if changed or t % cfg.T_f == 0:
             wp = stages.waypoint(x, cfg.stage.lookahead)
@@ -85,7 +101,7 @@ def run_local(scene: Scene, controller: Controller, cfg: LocalConfig = LocalConf
             v *= cfg.v_max / sp
         x = x + v * dt
         traj.append(x.copy())
-        c = float(true_clearance(scene, x, body)[0])
+        c = float(true_clearance(scene, x, hit_radius)[0])
         clear.append(c)
         info_log.append(info)
         if c < 0:
@@ -94,7 +110,7 @@ def run_local(scene: Scene, controller: Controller, cfg: LocalConfig = LocalConf
         if np.linalg.norm(x - scene.goal) < cfg.goal_tolerance:
             termination, steps = "success", t + 1
             break
-        if t + 1 > cfg.stuck_window and np.linalg.norm(traj[-1] - traj[-1 - cfg.stuck_window]) < cfg.stuck_distance:
+        if t + 1 > cfg.stuck_window and is_stuck(traj[-1 - cfg.stuck_window:], cfg.stuck_distance, cfg.stuck_path):
             termination, steps = "stuck", t + 1
             break
     return summarize(scene, controller.name, traj, clear, termination, steps, dt, belief.mapping_ratio(),

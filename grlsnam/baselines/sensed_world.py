@@ -56,11 +56,4 @@ class SensedWorld:
 
 def true_clearance(scene: Scene, points, body_radius) -> np.ndarray:
     """Clearance of discs of ``body_radius`` (scalar or per point) at ``points`` to the true map and walls."""
-    pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
-    if len(scene.obstacles) or scene.occupancy is not None:
-        d, _ = scene.signed_distance(pts)
-    else:
-        d = np.full(len(pts), np.inf)
-    b = scene.bounds
-    wall = np.minimum.reduce([pts[:, 0] - b[0], b[2] - pts[:, 0], pts[:, 1] - b[1], b[3] - pts[:, 1]])
-    return np.minimum(d, wall) - body_radius
+    return scene.clearance(points) - body_radius

@@ -1,6 +1,6 @@
 """Tables 2 and 5 of the paper for the meta-policy (docs/training.md).
 
-    python -m training.tables [--tables 2 5] [--out results/training_tables] [--workers 2]
+    python -m eval.tables [--tables 2 5] [--out results/training_tables] [--workers 2]
 
 * Table 5: the four (w_fric, w_multi) in {0, 0.1} x {0, 0.5} variants of the default config
   (w_fric is eq. 48's w_mu term), each trained by ``training.train`` and evaluated by the harness
@@ -18,12 +18,14 @@ import argparse
 import copy
 import json
 import os
-from concurrent.futures import ProcessPoolExecutor
+import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 import warp as wp
+from tqdm import tqdm
 
 VARIANTS = [(0.0, 0.0), (0.0, 0.5), (0.1, 0.0), (0.1, 0.5)]
 
@@ -37,7 +39,7 @@ def _train_variant(args):
 
 TABLE2_TEACHER = {"horizon": 150, "iterations": 30, "reach_tolerance": 0.25}
 TABLE2_SCENES = {"family": "train", "first_scene": 3000, "n_scenes": 9}     # held out from training (0-23, 1000-1005)
-TABLE2_DUNGEONS = ("1.png", "2.png")                                         # tests/data/dungeon (test split maps)
+TABLE2_DUNGEONS = ("test/1.png", "test/2.png")                               # shipped maps of the test split
 
 
 def proposal_zeta(policy, windows, batch) -> dict:
@@ -59,7 +61,7 @@ def proposal_zeta(policy, windows, batch) -> dict:
 def stage_windows(progress: bool = False, n_scenes: int | None = None, dungeons=TABLE2_DUNGEONS):
     """Table 2's tasks: one window per stage entry (target: the stage exit) on held-out ``train``
     scenes (all three noise levels) and on dungeon test maps (no noise)."""
-    from grlsnam.dungeon import load_dungeon
+    from grlsnam.dungeon import SHIPPED_MAPS, load_dungeon
     from grlsnam.families import family_scenes
     from training.dataset import DatasetConfig, collect_windows
 
@@ -68,8 +70,7 @@ def stage_windows(progress: bool = False, n_scenes: int | None = None, dungeons=
     scenes = family_scenes(cfg.family, cfg.n_scenes, start=cfg.first_scene)
     wins, scenes, rasters = collect_windows(cfg, progress, scenes=scenes, stage=True)
     groups = [("train (held out)", wins, rasters)]
-    maps = Path(__file__).resolve().parent.parent / "tests" / "data" / "dungeon"
-    dmaps = [load_dungeon(maps / d) for d in dungeons if (maps / d).exists()]
+    dmaps = [load_dungeon(SHIPPED_MAPS / d) for d in dungeons]
     if dmaps:
         dcfg = DatasetConfig(n_scenes=len(dmaps), noise_levels=(0.0,), teacher=TABLE2_TEACHER, seed=3)
         dw, _, dr = collect_windows(dcfg, progress, scenes=dmaps, stage=True, t_max=900)
@@ -77,14 +78,15 @@ def stage_windows(progress: bool = False, n_scenes: int | None = None, dungeons=
     return groups
 
 
-def stage_table(policies: dict, windows, rasters, model) -> dict:
+def stage_table(policies: dict, windows, rasters, model, progress: bool = False) -> dict:
     """Per policy (and the teacher): success (the exit reached within the tolerance with no
     penetration), mean state error against the teacher's rollout, mean final distance to the exit."""
     from training.teacher import TeacherConfig, WindowBatch, evaluate, solve_batch
 
     tcfg = TeacherConfig(**TABLE2_TEACHER)
     rows = {name: {"success": [], "state_error": [], "goal_distance": []} for name in [*policies, "teacher"]}
-    for s in range(0, len(windows), tcfg.batch):
+    for s in tqdm(range(0, len(windows), tcfg.batch), desc="Table 2: teacher and policies", unit="batch",
+                  disable=not progress):
         wins = windows[s:s + tcfg.batch]
         wb = WindowBatch(model, wins, rasters, tcfg.horizon)
         ref = evaluate(model, wb, solve_batch(model, wb, tcfg)["zeta"], tcfg)
@@ -117,7 +119,7 @@ def table2_lines(policies: dict, progress: bool = False, n_scenes: int | None = 
     for group, wins, rasters in stage_windows(progress, n_scenes):
         if not wins:
             continue
-        for name, r in stage_table(policies, wins, rasters, model).items():
+        for name, r in stage_table(policies, wins, rasters, model, progress).items():
             lines.append(f"| {group} | {name} | {r['success_pct']:.1f} | {r['state_error']:.3f} | "
                          f"{r['goal_distance']:.3f} | {r['windows']} |")
     return lines
@@ -136,7 +138,8 @@ def table5_lines(base: dict, out: Path, workers: int, n_scenes: int) -> list:
     # one shared dataset: build once, copy into each variant folder
     shared = out / "shared"
     for sub in ("dataset", "validation"):
-        ds.load_or_build(shared / sub, ds.dataset_config(base[sub], sub))
+        print(f"tables: Table 5: building the shared {sub} in {shared / sub}", file=sys.stderr, flush=True)
+        ds.load_or_build(shared / sub, ds.dataset_config(base[sub], sub), progress=True)
     for _, d in jobs:
         for sub in ("dataset", "validation"):
             dst = Path(d) / sub
@@ -144,14 +147,16 @@ def table5_lines(base: dict, out: Path, workers: int, n_scenes: int) -> list:
             for f in (shared / sub).iterdir():
                 (dst / f.name).write_bytes(f.read_bytes())
     with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-        list(pool.map(_train_variant, jobs))
+        futures = [pool.submit(_train_variant, j) for j in jobs]
+        for f in tqdm(as_completed(futures), total=len(futures), desc="Table 5: train variants", unit="variant"):
+            f.result()
     methods = [{"name": f"w_fric={wf}, w_multi={wm}", "method": "grlsnam",
                 "meta_policy": str(Path(d).resolve() / "meta_policy.pt")} for (wf, wm), (_, d) in zip(VARIANTS, jobs)]
     suite = suite_from_dict({"format": "grlsnam-suite/1", "name": "table5",
                              "splits": [{"name": "test-id", "family": "test-id", "n": n_scenes},
                                         {"name": "test-ood", "family": "test-ood", "n": n_scenes}],
                              "methods": methods}, base=None)
-    run_eval(suite, out / "table5_eval", workers=workers, progress=True, command="python -m training.tables")
+    run_eval(suite, out / "table5_eval", workers=workers, progress=True, command="python -m eval.tables")
     recs = [json.loads(l) for l in (out / "table5_eval" / "episodes.jsonl").read_text().splitlines() if l.strip()]
     lines = ["# Table 5 — loss-term ablation (trained by training.train, evaluated by the harness)", "",
              "| variant | success | collisions | min clearance (m) | barrier violations | SPL | smoothness (rad/m) |",
@@ -171,7 +176,9 @@ def table5_lines(base: dict, out: Path, workers: int, n_scenes: int) -> list:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--config", default=str(Path(__file__).parent / "configs" / "default.json"),
+    from training.configs import DEFAULT_CONFIG
+
+    ap.add_argument("--config", default=str(DEFAULT_CONFIG),
                     help="training config of the Table 5 variants")
     ap.add_argument("--out", default="results/training_tables")
     ap.add_argument("--workers", type=int, default=2)
@@ -180,23 +187,39 @@ def main(argv=None):
     ap.add_argument("--meta-policy", default=None,
                     help="checkpoint of the learned row of Table 2 (default: the shipped one)")
     a = ap.parse_args(argv)
+    from grlsnam.errors import GrlsnamInputError
+
+    try:
+        return _make_tables(a)
+    except GrlsnamInputError as exc:
+        print(f"eval.tables: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _make_tables(a) -> int:
+    from grlsnam.errors import GrlsnamInputError, check_output_folder
     from grlsnam.meta_policy import ConstantMetaPolicy
     from grlsnam.meta_policy_net import LearnedMetaPolicy, default_checkpoint, load_checkpoint
     from training.train import load_config
 
-    out = Path(a.out)
+    for field, v in (("--workers", a.workers), ("--scenes", a.scenes)):
+        if v < 1:
+            raise GrlsnamInputError(field, v, "must be >= 1")
+    out = check_output_folder("--out", a.out)
+    base = load_config(a.config)  # every input is checked before the long work (and before mkdir)
+    net, _ = load_checkpoint(a.meta_policy or default_checkpoint())
     out.mkdir(parents=True, exist_ok=True)
     lines = []
     if "5" in a.tables:
-        lines += table5_lines(load_config(a.config), out, a.workers, a.scenes) + [""]
+        lines += table5_lines(base, out, a.workers, a.scenes) + [""]
     if "2" in a.tables:
-        net, _ = load_checkpoint(a.meta_policy or default_checkpoint())
         lines += table2_lines({"constant (E.2)": ConstantMetaPolicy(), "learned": LearnedMetaPolicy(net)}, progress=True)
     tmp = out / "tables.md.tmp"
     tmp.write_text("\n".join(lines) + "\n")
     os.replace(tmp, out / "tables.md")
     print("\n".join(lines))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
