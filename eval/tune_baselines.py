@@ -51,6 +51,7 @@ def rank(rows: list[dict]) -> dict:
 
 def main(argv=None) -> int:
     from eval.evaluate import run_eval
+    from eval.report import _fmt
     from eval.suite import suite_from_dict
     from grlsnam import jsonio
     from grlsnam.errors import GrlsnamInputError, check_output_folder
@@ -80,7 +81,8 @@ def main(argv=None) -> int:
     for method, ranked in best.items():
         lines += [f"## {method}", "", "| parameters | success | SPL (all episodes) | collisions / episode |", "|---|---|---|---|"]
         for r in ranked:
-            lines.append(f"| {r['method'][len(method):]} | {r['success_rate']:.3f} | {r['spl_all']:.3f} | {r['collisions']:.3f} |")
+            lines.append(f"| {r['method'][len(method):]} | {_fmt(r['success_rate'], 3)} | {_fmt(r['spl_all'], 3)} | "
+                         f"{_fmt(r['collisions'], 3)} |")
         lines.append("")
         top = next(m for m in suite.methods if m["name"] == ranked[0]["method"])
         chosen[method] = {"params": top["params"], "success_rate": ranked[0]["success_rate"], "spl_all": ranked[0]["spl_all"]}

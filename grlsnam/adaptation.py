@@ -199,15 +199,17 @@ class SecantAdapter:
         self.J_base[~ok], self.J_alpha[~ok] = PRIOR_BASE, PRIOR_ALPHA
         dz = np.linalg.solve(A, rhs[..., None])[..., 0] * mask
         new = np.where(mask, np.clip(zeta + kappa * dz, lo, hi), zeta)
-        residual = dy_des - np.einsum("bij,bj->bi", J, dz)
+        residual = np.where(ok[:, None], dy_des - np.einsum("bij,bj->bi", J, dz), 0.0)
         # port correction
         Pm = self.P
         u = np.einsum("bij,bi->bj", Pm, residual)[:, 0] / (np.einsum("bij,bij->b", Pm, Pm) + c.lambda_u)
-        u = np.clip(u, -c.u_max, c.u_max)
+        u = np.clip(np.where(np.isfinite(u), u, 0.0), -c.u_max, c.u_max)  # never a NaN port
         if c.secant_port:
             du = u - self.prev_u
-            ok = (np.abs(du) > 1e-9) & np.all(np.isfinite(self.prev_y), axis=1) & active_mask
-            tilde = (y - np.where(np.isfinite(self.prev_y), self.prev_y, y)) * (du / (du * du + c.eps))[:, None]
+            ok = ((np.abs(du) > 1e-9) & np.all(np.isfinite(self.prev_y), axis=1) & np.all(np.isfinite(y), axis=1)
+                  & active_mask)
+            with np.errstate(invalid="ignore", over="ignore"):  # rows with a non-finite y are masked out by ok
+                tilde = (y - np.where(np.isfinite(self.prev_y), self.prev_y, y)) * (du / (du * du + c.eps))[:, None]
             self.P[ok, :, 0] = c.rho_port * self.P[ok, :, 0] + (1 - c.rho_port) * tilde[ok]
             # keep the speed sensitivity's sign physical (a push along the exit direction speeds up)
             self.P[:, 2, 0] = np.minimum(self.P[:, 2, 0], -0.2 * c.kappa_v)

@@ -349,7 +349,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_field)
 
     p = sub.add_parser("eval", help="evaluate methods on a suite; writes report.md, summary.csv and figures")
-    suites = sorted(q.stem for q in (Path(__file__).resolve().parent.parent / "eval" / "suites").glob("*.json"))
+    from eval.suite import SUITE_DIR
+
+    suites = sorted(q.stem for q in SUITE_DIR.glob("*.json"))
     p.add_argument("--suite", default=None, help=f"built-in suite name ({', '.join(suites)}) or a suite JSON file "
                    "(default: default)")
     p.add_argument("--scenes", nargs="+", help="scene JSON files instead of a suite")

@@ -49,7 +49,10 @@ def heading_change_per_metre(traj: np.ndarray) -> float:
 
 
 def summarize(scene, method: str, trajectory, clearance_true, termination: str, steps: int, dt: float,
-              mapping_ratio: float, **extra) -> dict:
+              mapping_ratio: float, contact=None, **extra) -> dict:
+    """The episode record. ``contact`` (per logged step, optional): steps in contact when the true
+    clearance alone cannot tell (a ring wrapped round an obstacle has every sample outside it);
+    by default a step is in contact when its true clearance is negative."""
     if termination not in TERMINATIONS:
         raise ValueError(f"termination: unknown value {termination!r}")
     traj = np.asarray(trajectory, dtype=np.float64).reshape(-1, 2)
@@ -59,9 +62,13 @@ def summarize(scene, method: str, trajectory, clearance_true, termination: str, 
         ct = np.array([np.inf])
     straight = float(np.linalg.norm(scene.goal - scene.start))
     success = termination == "success"
-    collisions, min_clear = int(np.sum(ct < 0)), float(ct.min())
     inside = ct < 0
-    events = int(inside[0]) + int(np.sum(inside[1:] & ~inside[:-1]))  # contact onsets
+    if contact is not None and len(contact):
+        inside = np.asarray(contact, dtype=np.float64) > 0.5
+    collisions, min_clear = int(np.sum(inside)), float(ct.min())
+    if collisions:
+        min_clear = min(min_clear, 0.0)
+    events = int(inside[0]) + int(np.sum(inside[1:] & ~inside[:-1])) if len(inside) else 0  # contact onsets
     if termination == "collision":
         # a ring that wrapped round an obstacle (its centre inside it) collided with every boundary
         # sample outside: the fields must say so too (at least one collision, clearance <= 0)

@@ -119,7 +119,7 @@ class StepLog:
 
     FIELDS = ("t", "center", "theta", "scale", "stage", "window", "beta", "lam", "mu", "port", "alpha_mean", "y",
               "residual", "clearance_sensed", "clearance_true", "speed", "f_goal", "f_barrier", "hamiltonian",
-              "n_known", "n_active", "frame_speed")
+              "n_known", "n_active", "frame_speed", "contact")
 
     def __init__(self, batch: int):
         self.batch = batch
@@ -169,6 +169,8 @@ class Navigator:
             if s.robot != robot:
                 raise GrlsnamInputError("robot", s.name, "all scenes of one batch must share robot parameters")
         self.cfg = cfg = config
+        if cfg.dhat is not None:  # one d_hat for the barrier, the active set and the sensor
+            robot = replace(robot, dhat=float(cfg.dhat))
         if not cfg.deform:  # rigid ring: scale pinned to 1, shape offsets frozen by a huge mass
             robot = replace(robot, s_min=1.0, s_max=1.0, mass_shape=1e9)
         self.scenes = scenes
@@ -180,7 +182,7 @@ class Navigator:
         N = cfg.max_obstacles
         self.extent0 = robot.rest_radius * robot.shrink
         # d_hat: the barrier's activation distance, the active set's reach and the sensor's first margin
-        self.dhat = robot.dhat if cfg.dhat is None else float(cfg.dhat)
+        self.dhat = robot.dhat
 
         # sensed world (physics) and true world (collision checks); raster slot: walls (+ raster)
         sensed_r = [world_raster(s, true_map=False) for s in scenes]
@@ -521,7 +523,8 @@ class Navigator:
                            f_goal=np.linalg.norm(f_goal, axis=1),
                            f_barrier=np.linalg.norm(self.sim.scratch.f_center.numpy() - f_goal, axis=1),
                            hamiltonian=energy, n_known=self.n_known, n_active=n_act,
-                           frame_speed=np.linalg.norm(frame_v, axis=1))  # QoI_f of the last frame query
+                           frame_speed=np.linalg.norm(frame_v, axis=1),  # QoI_f of the last frame query
+                           contact=contact)  # a sample in a true obstacle, or the centre (a wrapped ring)
             tm["bookkeeping"] += time.perf_counter() - t0
             if on_step is not None:
                 on_step(t, self, active)
@@ -542,6 +545,7 @@ class Navigator:
         bm = self.beliefs[b]
         return summarize(
             scene, "grlsnam", traj, log["clearance_true"], termination, steps, self.robot.dt, bm.mapping_ratio(),
+            contact=log["contact"],
             meta_policy=self.meta.name, seed=int(self.seeds[b]),
             min_scale=float(np.min(log["scale"])) if log["scale"] else 1.0,
             # steps in the barrier's continuation regime (true clearance below d_c = barrier_dc * d_hat)

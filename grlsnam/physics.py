@@ -94,6 +94,7 @@ class RingParams:
                 raise GrlsnamInputError(f"robot.{f.name}", v, "must be a finite " + ("integer" if integer else "number"))
             if v < lo or v > hi or (lo_open and v == lo):
                 raise GrlsnamInputError(f"robot.{f.name}", v, f"must be in {'(' if lo_open else '['}{lo:g}, {hi:g}]")
+            object.__setattr__(self, f.name, int(v) if integer else float(v))  # 8.0 -> 8 (a size)
         if self.n_samples < self.n_ctrl:
             raise GrlsnamInputError("robot.n_samples", self.n_samples, "must be at least n_ctrl")
         if self.s_min > 1.0 or self.s_max < 1.0:

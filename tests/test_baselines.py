@@ -116,7 +116,7 @@ def test_astar_references_never_collide():
     centre: these test-ood scenes all ended in a 0.1-12 mm penetration with the grid clearance."""
     from grlsnam.families import family_scenes
 
-    for scene in family_scenes("test-ood", 6, start=1):  # indices 1, 2, 4, 5, 6 collided
+    for scene in family_scenes("test-ood", 6, start=1):  # indices 1, 4 and 6 collided (2 and 5 were redrawn since)
         ep = run_astar(scene, rigid=False)
         assert ep["termination"] in ("success", "no-path"), (scene.name, ep["termination"])
         if ep["termination"] == "success":

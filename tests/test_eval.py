@@ -178,7 +178,7 @@ def test_method_params_reach_the_controller_and_the_digest():
     same = suite_from_dict(dict(base, methods=["cbf"]), base=None)
     jp, jt = jobs(plain)[0], jobs(tuned)[0]
     assert jp["key"] != jt["key"]
-    assert jp["digest"] == jobs(suite_from_dict(dict(base, methods=[{"name": "c", "method": "cbf"}]), base=None))[0]["digest"]
+    assert jp["digest"] == "766aa31ec63d"  # the digest this job had before suites took params
     assert jobs(same)[0]["method"] == {"name": "cbf", "method": "cbf", "navigator": {}, "meta_policy": None}
     rp, rt = run_job(jp), run_job(jt)
     assert rp["error"] is None and rt["error"] is None and rp["trajectory"] != rt["trajectory"]

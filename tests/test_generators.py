@@ -62,7 +62,6 @@ def test_paper_world_follows_the_authors_facts():
     """Start (9, 0.2), goal (-1, -0.5); 12-22 circles of radius 0.25-0.80, 3-5 gates of 0.50-0.59 m
     across the corridor and 2-4 intruders; clutter centres in x [-0.5, 9], y [-1.8, 1.8]; no walls
     (bounds = obstacles' extent + 2 m); case 2 (test-ood) has narrower gates and more intruders."""
-    from grlsnam.generators import PaperConfig
     from grlsnam.metrics import paper_workspace
 
     for seed in range(4):
@@ -81,5 +80,6 @@ def test_paper_world_follows_the_authors_facts():
             d = np.linalg.norm(c[:, :2] - [g["x"], g["y"]], axis=1) - c[:, 2]
             assert np.sum(np.abs(d - g["gap"] / 2) < 1e-9) >= 2
     ood = [g["gap"] for s in family_scenes("test-ood", 3, generators=["paper"]) for g in s.meta["gates"]]
-    assert max(ood) <= PaperConfig(gap=(0.42, 0.50)).gap[1]
+    case2 = FAMILIES["test-ood"]["configs"]["paper"]
+    assert case2.gap == (0.42, 0.50) and case2.n_intruders == (4, 6) and max(ood) <= 0.50
     assert min(s.meta["n_intruders"] for s in family_scenes("test-ood", 3, generators=["paper"])) >= 4

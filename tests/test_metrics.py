@@ -53,6 +53,10 @@ def test_episode_record_counts_collisions_and_clearance():
     kept = summarize(scene, "m", traj, [0.1, -0.01, -0.02, 0.05, -0.01], "timeout", 5, 0.03, 0.4)
     assert kept["collisions"] == 3 and kept["contact_events"] == 2
     assert ok["contact_events"] == 0 and ep["contact_events"] == 1 and wrapped["contact_events"] == 1
+    # a ring wrapped round an obstacle while the run goes on: every sample outside, yet in contact
+    around = summarize(scene, "m", traj, [0.3, 0.05, 0.02, 0.1, 0.04], "timeout", 5, 0.03, 0.4,
+                       contact=[0, 1, 1, 0, 1])
+    assert around["collisions"] == 3 and around["contact_events"] == 2 and around["min_clearance"] == 0.0
 
 
 def test_paper_definitions_known_answers():

@@ -49,7 +49,10 @@ def exact_clearance_map(scene: Scene, occ) -> np.ndarray:
     xs = occ.origin[0] + (np.arange(w) + 0.5) * occ.resolution
     ys = occ.origin[1] + (np.arange(h) + 0.5) * occ.resolution
     gx, gy = np.meshgrid(xs, ys)
-    return np.maximum(scene.clearance(np.stack([gx.ravel(), gy.ravel()], 1)).reshape(h, w), 0.0)
+    pts = np.stack([gx.ravel(), gy.ravel()], 1)
+    chunk = max(1, 2_000_000 // max(1, len(scene.obstacles)))  # bounded (points x obstacles) temporaries
+    out = np.concatenate([scene.clearance(pts[i:i + chunk]) for i in range(0, len(pts), chunk)])
+    return np.maximum(out.reshape(h, w), 0.0)
 
 
 def plan(scene: Scene, rigid: bool, cfg: AStarConfig = AStarConfig(), penalty: bool = True, exact: bool = False):
