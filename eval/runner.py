@@ -124,7 +124,7 @@ def trace_name(key: str) -> str:
 
 
 def _finish(job, scene, ep, trace_dir, wall):
-    from grlsnam.baselines.astar import reference_length
+    from grlsnam.grid_path import reference_length
     from grlsnam.metrics import episode_metrics, paper_metrics
 
     ep.update(episode_metrics(ep, reference_length(scene)))

@@ -169,6 +169,13 @@ def feasible_path(scene: Scene, radius: float, resolution: float = 0.05) -> Grid
     return shortest_path(occ, scene.start, scene.goal, free=free)
 
 
+def reference_length(scene: Scene, resolution: float = 0.05) -> float | None:
+    """l of SPL: the shortest feasible path length of the ring at its minimum scale on the true map
+    (the deformable A* reference without its clearance penalty); None when there is none."""
+    path = feasible_path(scene, scene.robot.r_min, resolution)
+    return None if path is None else path.length
+
+
 def segment_clear(scene: Scene, a, b, radius: float, step: float = 0.02) -> bool:
     """True when a disc of ``radius`` swept along the segment a-b touches no true obstacle or wall."""
     a, b = np.asarray(a, float), np.asarray(b, float)

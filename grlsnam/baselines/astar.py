@@ -11,7 +11,8 @@ ring's scale s(x) = clip((c(x) - m)/r_rest, s_min, 1) from the exact clearance c
 position, so it never collides: its clearance is m where s > s_min and c(x) - r_min >= plan_margin
 minus the chord sag between cell centres (< 3 mm for circles of radius >= 0.2 m) where s = s_min.
 No path ends the episode with termination ``no-path``. They read the whole true map: mapping
-ratio 1. The SPL reference (:func:`reference_length`) keeps the grid clearance map at r_min.
+ratio 1. The SPL reference is :func:`grlsnam.grid_path.reference_length` (the grid clearance map
+at r_min; importable from here too).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..episode import summarize
-from ..grid_path import clearance_map, shortest_path
+from ..grid_path import clearance_map, reference_length, shortest_path  # noqa: F401 (reference_length: re-exported)
 from ..scene import Scene
 from .sensed_world import true_clearance
 
@@ -67,12 +68,6 @@ def plan(scene: Scene, rigid: bool, cfg: AStarConfig = AStarConfig(), penalty: b
         return shortest_path(occ, scene.start, scene.goal, free=clear >= r.rest_radius + margin), occ, clear
     cost = deformable_cost(clear, r.rest_radius, cfg.beta if penalty else 0.0, cfg.lam, cfg.eps)
     return shortest_path(occ, scene.start, scene.goal, free=clear >= r.r_min + margin, cost=np.minimum(cost, 1e6)), occ, clear
-
-
-def reference_length(scene: Scene, resolution: float = 0.05) -> float | None:
-    """Shortest feasible path length for the ring (deformable A* with zero penalty): l of SPL."""
-    path, _, _ = plan(scene, rigid=False, cfg=AStarConfig(resolution=resolution), penalty=False)
-    return None if path is None else path.length
 
 
 def time_parameterise(points: np.ndarray, dt: float, v_max: float, a_max: float) -> np.ndarray:
