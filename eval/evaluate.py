@@ -40,9 +40,7 @@ def build_suite(suite: str | None, scenes=None, methods=None, trials=None) -> Su
     s = load_suite(suite or "default")
     if methods:
         s.methods = [_method_entry(m, i) for i, m in enumerate(methods)]
-    if trials is not None:
-        if trials < 1:
-            raise GrlsnamInputError("--trials", trials, "must be >= 1")
+    if trials is not None:  # >= 1, checked above
         s.trials = trials
     return s
 

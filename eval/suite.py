@@ -46,6 +46,11 @@ def _str_list(v, field: str) -> list:
     return v
 
 
+def _resolve(path: str, base: Path | None) -> Path:
+    """A path from a suite file: relative paths are relative to the suite's folder."""
+    return Path(path) if Path(path).is_absolute() or base is None else (base / path).resolve()
+
+
 def _method_entry(m, i, base: Path | None = None):
     if isinstance(m, str):
         if m not in METHODS:
@@ -73,7 +78,7 @@ def _method_entry(m, i, base: Path | None = None):
     if mp is not None:
         if not isinstance(mp, str):
             raise GrlsnamInputError(f"methods[{i}].meta_policy", mp, "must be a checkpoint path")
-        p = Path(mp) if Path(mp).is_absolute() or base is None else (base / mp).resolve()
+        p = _resolve(mp, base)
         if not p.is_file():
             raise GrlsnamInputError(f"methods[{i}].meta_policy", mp, "checkpoint not found")
         from grlsnam.meta_policy_net import load_checkpoint
@@ -110,7 +115,7 @@ def _controller_params(params, method: str, i: int) -> dict:
 def _paths(s: dict, key: str, i: int, base: Path | None) -> list:
     out = []
     for j, p in enumerate(_str_list(s[key], f"splits[{i}].{key}")):
-        q = Path(p) if Path(p).is_absolute() or base is None else (base / p).resolve()
+        q = _resolve(p, base)
         if not q.is_file():
             raise GrlsnamInputError(f"splits[{i}].{key}[{j}]", p, "file not found")
         out.append(str(q))

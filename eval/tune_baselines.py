@@ -15,7 +15,6 @@ import argparse
 import itertools
 import json
 import sys
-from pathlib import Path
 
 GRIDS = {
     "potential-field": {"k_att": [1.0, 1.5, 3.0], "k_rep": [0.005, 0.02, 0.08], "d0": [0.3, 0.6]},

@@ -25,18 +25,16 @@ import sys
 from pathlib import Path
 
 from . import jsonio
-from .errors import GrlsnamInputError, check_output_folder
+from .errors import GrlsnamInputError, check_output_folder, is_number
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pdf", ".svg")
 
 
 def _check_number(field: str, value, lo=None, hi=None, integer=False):
     """One-line error unless ``value`` is finite (an integer if asked) and within [lo, hi]."""
-    import math
-
     if value is None:
         return
-    if not math.isfinite(value) or (integer and int(value) != value):
+    if not is_number(value) or (integer and int(value) != value):
         raise GrlsnamInputError(field, value, "must be a finite " + ("integer" if integer else "number"))
     if (lo is not None and value < lo) or (hi is not None and value > hi):
         raise GrlsnamInputError(field, value, f"must be in [{lo}, {hi}]" if hi is not None else f"must be >= {lo}")

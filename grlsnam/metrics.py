@@ -143,8 +143,8 @@ def paper_metrics(ep: dict, scene) -> dict:
     clearance = float(scene.signed_distance(upto)[0].min()) if has_obstacles and len(upto) else None
     return {
         "paper_success": success,
-        "paper_spl": float(straight / max(straight, p)) if success and p > 0 else 0.0,
-        "paper_detour": float(p / straight) if success and straight > 0 else None,
+        "paper_spl": spl(success, straight, p) if p > 0 else 0.0,
+        "paper_detour": detour(success, straight, p),
         "paper_min_clearance": clearance,
         "paper_mapping_ratio": paper_mapping_ratio(scene, upto),
     }

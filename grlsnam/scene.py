@@ -60,6 +60,13 @@ class Occupancy:
         x0, y0 = self.origin
         return (x0, y0, x0 + w * self.resolution, y0 + h * self.resolution)
 
+    def cell_centres(self) -> tuple[np.ndarray, np.ndarray]:
+        """World x and y of every cell centre, each (H, W) like ``grid``."""
+        h, w = self.grid.shape
+        xs = self.origin[0] + (np.arange(w) + 0.5) * self.resolution
+        ys = self.origin[1] + (np.arange(h) + 0.5) * self.resolution
+        return np.meshgrid(xs, ys)
+
     def sdf(self) -> np.ndarray:
         """Signed distance at cell centres (m): + in free space, - inside obstacles.
 
@@ -174,15 +181,13 @@ class Scene:
         """The true world rasterised over the bounds: a cell is blocked if its centre is inside an
         obstacle (circles exactly; the raster by nearest cell)."""
         w, h = self.grid_shape(resolution)
-        xs = self.bounds[0] + (np.arange(w) + 0.5) * resolution
-        ys = self.bounds[1] + (np.arange(h) + 0.5) * resolution
-        grid = np.zeros((h, w), dtype=bool)
-        gx, gy = np.meshgrid(xs, ys)
+        occ = Occupancy(np.zeros((h, w), dtype=bool), resolution, self.bounds[:2].copy())
+        gx, gy = occ.cell_centres()
         for cx, cy, r in self.obstacles:
-            grid |= (gx - cx) ** 2 + (gy - cy) ** 2 <= r * r
+            occ.grid |= (gx - cx) ** 2 + (gy - cy) ** 2 <= r * r
         if self.occupancy is not None:
-            grid |= self.occupancy.occupied_at(np.stack([gx.ravel(), gy.ravel()], 1)).reshape(h, w)
-        return Occupancy(grid, resolution, self.bounds[:2].copy())
+            occ.grid |= self.occupancy.occupied_at(np.stack([gx.ravel(), gy.ravel()], 1)).reshape(h, w)
+        return occ
 
     def circles_for_physics(self) -> np.ndarray:
         return self.obstacles.copy()
@@ -356,18 +361,10 @@ def scene_from_dict(data, base_dir: Path | None = None) -> Scene:
         rob = data["robot"]
         if not isinstance(rob, dict):
             raise GrlsnamInputError("robot", rob, "must be an object")
-        kw = {}
         for key, value in rob.items():
             if key not in _ROBOT_FIELDS:
                 raise GrlsnamInputError(f"robot.{key}", value, "unknown robot parameter")
-            kind = type(getattr(robot, key))
-            v = _number(value, f"robot.{key}")
-            if kind is int:
-                if v != int(v):
-                    raise GrlsnamInputError(f"robot.{key}", value, "must be an integer")
-                v = int(v)
-            kw[key] = v
-        robot = RingParams(**kw)
+        robot = RingParams(**rob)  # checks each value: type, integer, finite, its documented range
     scene = Scene(data["name"], np.array(bounds), start, goal, np.array(circles).reshape(-1, 3), occupancy, robot)
     scene.check_start()
     return scene

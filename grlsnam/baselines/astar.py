@@ -46,14 +46,11 @@ def deformable_cost(clear: np.ndarray, r_rest: float, beta: float, lam: float, e
 
 def exact_clearance_map(scene: Scene, occ) -> np.ndarray:
     """The exact distance from every cell centre of ``occ`` to the nearest obstacle or bound."""
-    h, w = occ.grid.shape
-    xs = occ.origin[0] + (np.arange(w) + 0.5) * occ.resolution
-    ys = occ.origin[1] + (np.arange(h) + 0.5) * occ.resolution
-    gx, gy = np.meshgrid(xs, ys)
+    gx, gy = occ.cell_centres()
     pts = np.stack([gx.ravel(), gy.ravel()], 1)
     chunk = max(1, 2_000_000 // max(1, len(scene.obstacles)))  # bounded (points x obstacles) temporaries
     out = np.concatenate([scene.clearance(pts[i:i + chunk]) for i in range(0, len(pts), chunk)])
-    return np.maximum(out.reshape(h, w), 0.0)
+    return np.maximum(out.reshape(gx.shape), 0.0)
 
 
 def plan(scene: Scene, rigid: bool, cfg: AStarConfig = AStarConfig(), penalty: bool = True, exact: bool = False):
