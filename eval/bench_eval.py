@@ -1,5 +1,6 @@
 """Evaluation throughput: episodes per minute per method on default-suite scenes, one worker
-and two (``grlsnam bench eval``)."""
+and two (``grlsnam bench eval``); with ``backends=("pool", "ray")`` the same jobs also as Ray tasks
+on a local instance of two CPUs (its start-up counted: that is its overhead on one machine)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from .runner import run_jobs
 from .suite import jobs, load_suite
 
 
-def run(n_scenes: int = 4, out: str = "results/bench/eval.json") -> dict:
+def run(n_scenes: int = 4, out: str = "results/bench/eval.json", backends=("pool",)) -> dict:
     suite = load_suite("default")
     for sp in suite.splits:
         sp["n"] = max(1, n_scenes // len(suite.splits))
@@ -30,10 +31,20 @@ def run(n_scenes: int = 4, out: str = "results/bench/eval.json") -> dict:
             run_jobs(all_jobs, Path(d) / f"run{w}", workers=w, progress=False)
             wall = time.perf_counter() - t0
             res["workers"][w] = {"episodes": len(all_jobs), "wall_s": wall, "episodes_per_min": 60 * len(all_jobs) / wall}
+        if "ray" in backends:
+            t0 = time.perf_counter()
+            run_jobs(all_jobs, Path(d) / "ray", workers=2, progress=False, backend="ray")
+            wall = time.perf_counter() - t0
+            res["ray"] = {"episodes": len(all_jobs), "wall_s": wall, "episodes_per_min": 60 * len(all_jobs) / wall,
+                          "cpus": 2}
     for m, v in res["per_method"].items():
         print(f"{m:16s} {v['episodes_per_min_one_worker']:8.1f} episodes/min (one worker, in-process time)")
     for w, v in res["workers"].items():
         print(f"workers={w}: {v['episodes']} episodes in {v['wall_s']:.1f} s = {v['episodes_per_min']:.1f} episodes/min")
+    if "ray" in res:
+        v = res["ray"]
+        print(f"ray (local, 2 CPUs, start-up included): {v['episodes']} episodes in {v['wall_s']:.1f} s = "
+              f"{v['episodes_per_min']:.1f} episodes/min")
     p = Path(out)
     p.parent.mkdir(parents=True, exist_ok=True)
     jsonio.write(p, res, indent=1)

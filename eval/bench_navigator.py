@@ -24,9 +24,10 @@ from grlsnam.families import family_scenes
 from grlsnam.navigator import Navigator, NavigatorConfig
 
 
-def bench(batch: int, steps: int, scenes=None) -> dict:
+def bench(batch: int, steps: int, scenes=None, frame_rollout: bool = False) -> dict:
     scenes = scenes if scenes is not None else family_scenes("test-id", batch, generators=["gates", "clutter"])
-    nav = Navigator(scenes, NavigatorConfig(t_max=steps, energy_log_every=10_000, ring_log_every=10_000))
+    nav = Navigator(scenes, NavigatorConfig(t_max=steps, energy_log_every=10_000, ring_log_every=10_000,
+                                            frame_rollout=frame_rollout))
     t0 = time.perf_counter()
     nav.run()
     wall = time.perf_counter() - t0
@@ -47,13 +48,13 @@ def step_cost(small: dict, large: dict) -> dict | None:
 
 
 def run(batches=(1, 16, 128), steps: int = 300, out: str | None = "results/bench/navigator.json",
-        repeats: int = 3) -> list:
+        repeats: int = 3, frame_rollout: bool = False) -> list:
     bench(1, 20)  # warm-up: module loads and first calls would otherwise be charged to the first batch
     scenes = {b: family_scenes("test-id", b, generators=["gates", "clutter"]) for b in batches}
     best, runs = {}, {b: [] for b in batches}
     for r in range(repeats):
         for b in batches:
-            res = bench(b, steps, scenes[b])
+            res = bench(b, steps, scenes[b], frame_rollout)
             runs[b].append(res["env_steps_per_s"])
             if b not in best or res["env_steps_per_s"] > best[b]["env_steps_per_s"]:
                 best[b] = res
@@ -72,7 +73,8 @@ def run(batches=(1, 16, 128), steps: int = 300, out: str | None = "results/bench
     if out:
         path = Path(out)
         path.parent.mkdir(parents=True, exist_ok=True)
-        meta = {"timing": f"best of {repeats}, batch sizes taking turns", "cpu_count": os.cpu_count()}
+        meta = {"timing": f"best of {repeats}, batch sizes taking turns", "cpu_count": os.cpu_count(),
+                "frame_rollout": frame_rollout}
         jsonio.write(path, {"meta": meta, "rows": rows, "step_cost": cost}, indent=1)
     return rows
 
@@ -83,8 +85,9 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", default="results/bench/navigator.json")
+    ap.add_argument("--frame-rollout", action="store_true")
     a = ap.parse_args(argv)
-    run(a.batches, a.steps, a.out, a.repeats)
+    run(a.batches, a.steps, a.out, a.repeats, a.frame_rollout)
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from grlsnam.distributed import ray_module
 from grlsnam.errors import GrlsnamInputError, check_output_folder
 
 from . import figures
@@ -46,13 +47,14 @@ def build_suite(suite: str | None, scenes=None, methods=None, trials=None) -> Su
 
 
 def run_eval(suite: Suite, out_dir, workers: int = 2, resume: bool = False, progress: bool = True,
-             command: str = "grlsnam eval", figures_too: bool = True) -> list[dict]:
+             command: str = "grlsnam eval", figures_too: bool = True, backend: str = "pool",
+             address: str | None = None) -> list[dict]:
     out = Path(out_dir)
     js = jobs(suite)
     if not resume and out.is_dir():  # a fresh run's figures are its own: none of an earlier run stays
         for f in out.glob("fig*.png"):
             f.unlink()
-    records = run_jobs(js, out, workers=workers, resume=resume, progress=progress)
+    records = run_jobs(js, out, workers=workers, resume=resume, progress=progress, backend=backend, address=address)
     rows = write_tables(records, out, suite.name, command)
     ok = [r for r in records if r.get("error") is None]
     if ok and figures_too:
@@ -73,9 +75,14 @@ def main_eval(args) -> int:
     if args.workers < 1:
         raise GrlsnamInputError("--workers", args.workers, "must be >= 1")
     check_output_folder("--out", out)
+    if args.address and args.backend != "ray":
+        raise GrlsnamInputError("--address", args.address, "needs --backend ray")
+    if args.backend == "ray":
+        ray_module()   # not installed: one line and exit 2, before any work
     command = "grlsnam " + " ".join(sys.argv[1:])
     try:
-        rows = run_eval(suite, out, workers=args.workers, resume=args.resume, progress=not args.json, command=command)
+        rows = run_eval(suite, out, workers=args.workers, resume=args.resume, progress=not args.json, command=command,
+                        backend=args.backend, address=args.address)
     except EvalInterrupted as stop:
         again = command if "--resume" in command.split() else command + " --resume"
         print(f"grlsnam: interrupted: {stop.done} of {stop.total} episodes are in {stop.path}; continue with: {again}",

@@ -86,6 +86,52 @@ def paired_lines(records: list[dict], methods: list, splits: list, perturbation)
     return L + [""]
 
 
+def rl_lines(records: list[dict], methods: list, perturbation) -> list[str]:
+    """The deep-RL baselines' algorithm x control table (with their training runs) and the best
+    control per algorithm (the paper's Table 1 rows)."""
+    from grlsnam.baselines.deep_rl import RL_METHODS
+
+    kind = {r["method"]: r.get("method_kind", r["method"]) for r in records}   # variant name -> registry method
+    rl = [m for m in methods if kind.get(m) in RL_METHODS]
+    if not rl:
+        return []
+    L = ["## Deep-RL baselines — algorithm × control (measured)", "",
+         "| algorithm | control | success | SPL (all) | min clearance (m) | mapping ratio (%) | collisions | "
+         "policy at env-step (of the run) | training wall (s) | normalised AUC | env-steps to 50 % |",
+         "|---|---|---|---|---|---|---|---|---|---|---|"]
+    best = {}
+    for m in rl:
+        a = aggregate(records, None, m, perturbation)
+        tr = next((r.get("training") or {} for r in records if r["method"] == m and r.get("training")), {})
+        se = tr.get("sample_efficiency") or {}
+        algo, control = kind[m].split("-", 1)
+        rate = [r["termination"] == "collision" for r in records if r["method"] == m and r.get("error") is None
+                and (perturbation is None or r.get("perturbation") == perturbation)]
+        L.append(f"| {algo.upper()} | {control} | {_fmt(a['success_rate'])} | {_fmt(a['spl_all'])} | "
+                 f"{_fmt(a['min_clearance'], 3)} | {_fmt(a['mapping_pct'], 1)} | {_fmt(_mean(rate))} | "
+                 f"{(tr.get('best') or {}).get('timesteps', '—')} of {tr.get('timesteps', '—')} | {tr.get('wall_s', '—')} | "
+                 f"{_fmt(se.get('normalised_auc'))} | "
+                 f"{'—' if se.get('steps_to_50pct') is None else se['steps_to_50pct']} |")
+        key = (a["success_rate"] or 0.0, a["spl_all"] or 0.0)
+        if algo not in best or key > best[algo][0]:
+            best[algo] = (key, m)
+    means = []
+    for m in rl:
+        cs = [r["coefficients"] for r in records if r["method"] == m and r.get("coefficients")]
+        if cs:
+            means.append(f"- `{m}`: " + ", ".join(f"{k} {np.mean([c[k] for c in cs]):.2f}" for k in cs[0]))
+    if means:
+        L += ["", "Mean coefficients a `coeff` policy set (per episode, then over episodes; E.2: β 2, λ 1, α 1.5, "
+              "μ 0.1, u_f 0):", "", *means]
+    L += ["", "Min clearance and mapping ratio over successful runs (— where none succeeded); collisions: the "
+          "share of episodes that ended in one. Training: the policy's own run (`grlsnam train-rl`, train scenes "
+          "only): the shipped policy is the run's best evaluation on held-back train scenes, taken at the env-step "
+          "shown; the sample-efficiency numbers of paper I.2 come from the same curve.", "",
+          "Best control per algorithm (the paper's Table 1 rows): " +
+          ", ".join(f"{a.upper()}: `{m}`" for a, (_, m) in best.items()) + "."]
+    return L + [""]
+
+
 def summary_rows(records: list[dict]) -> list[dict]:
     methods = list(dict.fromkeys(r["method"] for r in records))
     splits = list(dict.fromkeys(r["split"] for r in records))
@@ -168,6 +214,7 @@ def write_tables(records: list[dict], out_dir, suite_name: str, command: str) ->
         L.append(f"| {m} | {v['spl']} | {v['detour']} | {v['min_clearance']} | {v['mapping_pct']} |")
     L.append("")
 
+    L += rl_lines(records, methods, nominal)
     L += paired_lines(records, methods, splits, nominal)
 
     # honest reading: which method is best on each column (ours)

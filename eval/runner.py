@@ -3,6 +3,11 @@ both cores through a process pool (GRL-SNAM episodes in lockstep batches inside 
 progress bar, results appended to ``episodes.jsonl`` as each
 episode ends (``--resume`` skips what is there; a killed run loses only the episodes in flight),
 and a crashing episode recorded as an error while the suite goes on.
+
+``backend="ray"`` dispatches the same tasks as Ray tasks (a local Ray instance with ``workers``
+CPUs, or the cluster at ``address``): the same jobs, keys, seeds and records; a task whose worker
+dies is retried once, then recorded as an error. Traces come back with the records and are
+written here, so nothing lands on a worker node's disk (docs/scaling.md).
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ import numpy as np
 from tqdm import tqdm
 
 from grlsnam import jsonio
+from grlsnam.distributed import ray_session
 
 HEAVY = ("log", "rings", "controller_log", "stage_frames")
 
@@ -123,20 +129,31 @@ def trace_name(key: str) -> str:
     return key.replace("|", "__").replace(" ", "_").replace("/", "_")
 
 
+RETURN_TRACES = "<return>"   # trace_dir of a remote task: the trace travels back in rec["_trace"]
+
+
+def write_trace(trace_dir, key: str, trace: dict):
+    Path(trace_dir).mkdir(parents=True, exist_ok=True)
+    name = trace_name(key)
+    tmp = Path(trace_dir) / (name + ".json.tmp")
+    tmp.write_text(jsonio.dumps(trace))
+    os.replace(tmp, Path(trace_dir) / (name + ".json"))
+
+
 def _finish(job, scene, ep, trace_dir, wall):
     from grlsnam.grid_path import reference_length
     from grlsnam.metrics import episode_metrics, paper_metrics
 
     ep.update(episode_metrics(ep, reference_length(scene)))
     ep.update(paper_metrics(ep, scene))
+    trace = None
     if trace_dir and "log" in ep and job["trial"] == 0:
-        Path(trace_dir).mkdir(parents=True, exist_ok=True)
-        name = trace_name(job["key"])
         trace = {k: ep[k] for k in ("scene", "method", "termination", "steps", "log", "mapping_ratio")}
-        tmp = Path(trace_dir) / (name + ".json.tmp")
-        tmp.write_text(jsonio.dumps(trace))
-        os.replace(tmp, Path(trace_dir) / (name + ".json"))
+        if trace_dir != RETURN_TRACES:
+            write_trace(trace_dir, job["key"], trace)
     rec = {k: v for k, v in ep.items() if k not in HEAVY}
+    if trace is not None and trace_dir == RETURN_TRACES:
+        rec["_trace"] = trace
     rec.update(_base(job))
     rec["method_kind"] = job["method"]["method"]
     rec["wall_s"] = wall
@@ -234,8 +251,59 @@ def reusable(rec: dict, job: dict | None) -> bool:
     return job is not None and rec.get("digest") == job["digest"] and rec.get("termination") != "error"
 
 
+def _worker_failed(task, exc) -> list[dict]:
+    recs = []
+    for j in task:
+        rec = _base(j)
+        rec.update(success=False, termination="error", error=f"worker failed: {type(exc).__name__}: {exc}")
+        recs.append(rec)
+    return recs
+
+
+def _run_pool(tasks, trace_dir, write, workers: int):
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                               initializer=_worker_init, initargs=(os.getpid(),))
+    try:
+        futs = {pool.submit(run_task, task, trace_dir): task for task in tasks}
+        for f in as_completed(futs):
+            try:
+                recs = f.result()
+            except Exception as exc:  # a worker died
+                recs = _worker_failed(futs[f], exc)
+            for rec in recs:
+                write(rec)
+    except BaseException:
+        _stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _run_ray(tasks, write, workers: int, address: str | None):
+    ray, started = ray_session(address, workers)
+    remote = ray.remote(max_retries=1, num_cpus=1)(run_task)   # a dead worker: one retry, then an error
+    refs = {remote.remote(task, RETURN_TRACES): task for task in tasks}
+    pending = list(refs)
+    try:
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            for ref in ready:
+                try:
+                    recs = ray.get(ref)
+                except Exception as exc:  # noqa: BLE001 - the worker died twice (or the node went away)
+                    recs = _worker_failed(refs[ref], exc)
+                for rec in recs:
+                    write(rec)
+    except BaseException:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        raise
+    finally:
+        if started:
+            ray.shutdown()
+
+
 def run_jobs(jobs: list[dict], out_dir, workers: int = 2, resume: bool = False, progress: bool = True,
-             batch_size: int = 6) -> list[dict]:
+             batch_size: int = 6, backend: str = "pool", address: str | None = None) -> list[dict]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "episodes.jsonl"
@@ -263,6 +331,9 @@ def run_jobs(jobs: list[dict], out_dir, workers: int = 2, resume: bool = False, 
     bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="eval", unit="ep", disable=not progress)
     with open(path, "a") as fh:
         def write(rec):
+            trace = rec.pop("_trace", None)
+            if trace is not None:
+                write_trace(trace_dir, rec["key"], trace)
             rec["digest"] = by_key[rec["key"]]["digest"]
             fh.write(jsonio.dumps(rec) + "\n")
             fh.flush()
@@ -272,30 +343,15 @@ def run_jobs(jobs: list[dict], out_dir, workers: int = 2, resume: bool = False, 
 
         tasks = plan_tasks(todo, batch_size)
         try:
-            if workers <= 1:
+            if backend == "ray":
+                if tasks:
+                    _run_ray(tasks, write, workers, address)
+            elif workers <= 1:
                 for task in tasks:
                     for rec in run_task(task, trace_dir):
                         write(rec)
             elif tasks:
-                pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                                           initializer=_worker_init, initargs=(os.getpid(),))
-                try:
-                    futs = {pool.submit(run_task, task, trace_dir): task for task in tasks}
-                    for f in as_completed(futs):
-                        try:
-                            recs = f.result()
-                        except Exception as exc:  # a worker died
-                            recs = []
-                            for j in futs[f]:
-                                rec = _base(j)
-                                rec.update(success=False, termination="error", error=f"worker failed: {exc}")
-                                recs.append(rec)
-                        for rec in recs:
-                            write(rec)
-                except BaseException:
-                    _stop_pool(pool)
-                    raise
-                pool.shutdown(wait=True)
+                _run_pool(tasks, trace_dir, write, workers)
         except KeyboardInterrupt:
             bar.close()
             raise EvalInterrupted(sum(k in done for k in by_key), len(jobs), path) from None

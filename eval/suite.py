@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from grlsnam import jsonio
+from grlsnam.baselines.deep_rl import RL_METHODS, checkpoint_path, load_policy
 from grlsnam.baselines.registry import METHODS
 from grlsnam.errors import GrlsnamInputError, is_int, is_number
 from grlsnam.families import FAMILIES
@@ -87,17 +88,24 @@ def _method_entry(m, i, base: Path | None = None):
         mp = str(p)
     entry = {"name": m["name"], "method": m["method"], "navigator": dict(nav), "meta_policy": mp}
     if "params" in m:  # only when given: the digests of entries without it stay as they were
-        entry["params"] = _controller_params(m["params"], m["method"], i)
+        entry["params"] = _controller_params(m["params"], m["method"], i, base)
     return entry
 
 
-def _controller_params(params, method: str, i: int) -> dict:
-    """A local method's controller parameters (the fields of its dataclass), e.g. for a sweep."""
+def _controller_params(params, method: str, i: int, base: Path | None = None) -> dict:
+    """A local method's controller parameters (the fields of its dataclass), e.g. for a sweep; a
+    deep-RL method's ``{"checkpoint": policy zip}``."""
     import dataclasses
 
     from grlsnam.baselines.registry import controller_class
 
     where = f"methods[{i}].params"
+    if method in RL_METHODS:
+        if not isinstance(params, dict) or set(params) != {"checkpoint"} or not isinstance(params["checkpoint"], str):
+            raise GrlsnamInputError(where, params, 'a deep-RL method takes {"checkpoint": "path/to/policy.zip"}')
+        p = _resolve(params["checkpoint"], base)
+        load_policy(method, p)   # a bad policy file is bad input now, not an error in every episode
+        return {"checkpoint": str(p)}
     cls = controller_class(method)
     if cls is None:
         raise GrlsnamInputError(where, params, f"only the local methods take params, not {method!r}")
@@ -260,6 +268,12 @@ def job_digest(job: dict, files: dict) -> str:
             parts["scene"] = {k: _file_digest(ref[k], files)} | {a: b for a, b in ref.items() if a != k}
     if job["method"].get("meta_policy"):
         parts["checkpoint"] = _file_digest(job["method"]["meta_policy"], files)
+    if job["method"]["method"] in RL_METHODS:   # a deep-RL policy counts by its bytes, shipped or given
+        policy = checkpoint_path(job["method"]["method"], job["method"].get("params", {}).get("checkpoint"))
+        parts["policy"] = _file_digest(str(policy), files)
+        record = policy.with_suffix(".json")   # its environment settings live there
+        if record.is_file():
+            parts["policy_record"] = _file_digest(str(record), files)
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 

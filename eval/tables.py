@@ -186,6 +186,9 @@ def main(argv=None):
     ap.add_argument("--tables", nargs="+", choices=["2", "5"], default=["2", "5"], help="which tables to make")
     ap.add_argument("--meta-policy", default=None,
                     help="checkpoint of the learned row of Table 2 (default: the shipped one)")
+    ap.add_argument("--rl", nargs="*", default=None,
+                    help="deep-RL coeff policies as Table 2 rows (METHOD or METHOD=POLICY.zip; default: the shipped "
+                         "ppo-coeff, trpo-coeff and sac-coeff; none with a bare --rl)")
     a = ap.parse_args(argv)
     from grlsnam.errors import GrlsnamInputError
 
@@ -194,6 +197,20 @@ def main(argv=None):
     except GrlsnamInputError as exc:
         print(f"eval.tables: error: {exc}", file=sys.stderr)
         return 2
+
+
+def rl_policies(specs) -> dict:
+    """Table 2's deep-RL rows: the coeff policies (a kin or dyn policy drives another body than the
+    ring, so it has no coefficients to hold over a window)."""
+    from grlsnam.baselines.deep_rl import ALGOS, RLCoeffMetaPolicy
+
+    if specs is None:
+        specs = [f"{a}-coeff" for a in ALGOS]
+    out = {}
+    for spec in specs:
+        name, _, path = spec.partition("=")
+        out[name] = RLCoeffMetaPolicy(name, path or None)
+    return out
 
 
 def _make_tables(a) -> int:
@@ -208,12 +225,14 @@ def _make_tables(a) -> int:
     out = check_output_folder("--out", a.out)
     base = load_config(a.config)  # every input is checked before the long work (and before mkdir)
     net, _ = load_checkpoint(a.meta_policy or default_checkpoint())
+    rl = rl_policies(a.rl)
     out.mkdir(parents=True, exist_ok=True)
     lines = []
     if "5" in a.tables:
         lines += table5_lines(base, out, a.workers, a.scenes) + [""]
     if "2" in a.tables:
-        lines += table2_lines({"constant (E.2)": ConstantMetaPolicy(), "learned": LearnedMetaPolicy(net)}, progress=True)
+        lines += table2_lines({"constant (E.2)": ConstantMetaPolicy(), "learned": LearnedMetaPolicy(net), **rl},
+                              progress=True)
     tmp = out / "tables.md.tmp"
     tmp.write_text("\n".join(lines) + "\n")
     os.replace(tmp, out / "tables.md")

@@ -168,9 +168,14 @@ def cmd_navigate(args) -> int:
         ep = navigate([scene], cfg, meta, seeds=[args.seed], progress=not args.quiet)[0]
     else:
         from .baselines import run_method
+        from .baselines.deep_rl import RL_METHODS
         from .baselines.local import LocalConfig
 
-        ep = run_method(args.method, scene, seed=args.seed, local_config=LocalConfig(t_max=args.t_max, noise=noise))
+        params = {"checkpoint": args.rl_checkpoint} if args.rl_checkpoint else None
+        if args.rl_checkpoint and args.method not in RL_METHODS:
+            raise GrlsnamInputError("--rl-checkpoint", args.rl_checkpoint, f"only for the deep-RL methods {list(RL_METHODS)}")
+        ep = run_method(args.method, scene, seed=args.seed, local_config=LocalConfig(t_max=args.t_max, noise=noise),
+                        controller_params=params)
     out.mkdir(parents=True, exist_ok=True)
     for stale in ("trace.png", "rollout.gif"):  # an earlier episode's figures must not pass for this one's
         (out / stale).unlink(missing_ok=True)
@@ -212,7 +217,7 @@ def cmd_bench_navigator(args) -> int:
         raise GrlsnamInputError("--batches", args.batches, "batch sizes must be >= 1")
     if args.repeats < 1 or args.steps < 1:
         raise GrlsnamInputError("--repeats" if args.repeats < 1 else "--steps", min(args.repeats, args.steps), "must be >= 1")
-    bench_navigator.run(args.batches, args.steps, args.out, args.repeats)
+    bench_navigator.run(args.batches, args.steps, args.out, args.repeats, args.frame_rollout)
     print(f"wrote {args.out}")
     return 0
 
@@ -228,6 +233,43 @@ def cmd_train(args) -> int:
     return 0
 
 
+def cmd_train_rl(args) -> int:
+    from training.rl.train_rl import default_config, load_config, train_rl
+
+    cfg = load_config(args.config or default_config(args.algo))
+    if args.timesteps is not None:
+        _check_number("--timesteps", args.timesteps, 1, 10**9, integer=True)
+        cfg["total_timesteps"] = args.timesteps
+    out = args.out or f"results/rl/{args.algo}-{args.control}"
+    summary = train_rl(args.algo, args.control, cfg, out, resume=args.resume, progress=not args.quiet,
+                       command="grlsnam " + " ".join(sys.argv[1:]))
+    print(json.dumps(summary, indent=1))
+    print(f"wrote {Path(out) / 'best.zip'} (use: grlsnam navigate --method {args.algo}-{args.control} "
+          f"--rl-checkpoint {Path(out) / 'best.zip'} ...)")
+    return 0
+
+
+def cmd_sweep_rl(args) -> int:
+    from training.rl.sweep import sweep
+    from training.rl.train_rl import default_config, load_config
+
+    _check_number("--workers", args.workers, 1, 1024, integer=True)
+    if args.timesteps is not None:
+        _check_number("--timesteps", args.timesteps, 1, 10**9, integer=True)
+    for s in args.seeds:
+        _check_number("--seeds", s, 0, 2**31 - 1, integer=True)
+    if args.backend == "ray":
+        from .distributed import ray_module
+
+        ray_module()
+    # each algorithm with its own default config unless one is given
+    configs = {a: load_config(args.config or default_config(a)) for a in args.algos}
+    rows = sweep(args.algos, args.controls, args.seeds, configs, args.out, backend=args.backend, workers=args.workers,
+                 address=args.address, timesteps=args.timesteps)
+    print(f"wrote {Path(args.out) / 'sweep.md'} ({len(rows)} runs)")
+    return 0
+
+
 def cmd_eval(args) -> int:
     from eval.evaluate import main_eval
 
@@ -237,7 +279,11 @@ def cmd_eval(args) -> int:
 def cmd_bench_eval(args) -> int:
     from eval import bench_eval
 
-    bench_eval.run(args.scenes, args.out)
+    if args.backend == "ray":
+        from .distributed import ray_module
+
+        ray_module()
+    bench_eval.run(args.scenes, args.out, backends=("pool", "ray") if args.backend == "ray" else ("pool",))
     return 0
 
 
@@ -249,6 +295,18 @@ def _add_scene_args(p):
     p.add_argument("--seed", dest="seed_scene", type=int, help="generator seed (with --generator)")
     p.add_argument("--dungeon", help="dungeon map PNG")
     p.add_argument("--resolution", type=float, default=0.05, help="m/px for --dungeon")
+
+
+def cmd_bench_env(args) -> int:
+    from eval import bench_env
+
+    for n in args.envs:
+        _check_number("--envs", n, 1, 1024, integer=True)
+    _check_number("--steps", args.steps, 1, 10**6, integer=True)
+    _check_number("--repeats", args.repeats, 1, 100, integer=True)
+    bench_env.run(args.controls, args.envs, args.steps, args.repeats, args.out)
+    print(f"wrote {args.out}")
+    return 0
 
 
 def cmd_gradcheck(args) -> int:
@@ -320,6 +378,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--meta-policy", default="constant",
                    help="'constant' (E.2, the default), 'learned' (the shipped checkpoint) or a checkpoint file")
     p.add_argument("--episode-seed", dest="seed", type=int, default=0, help="seed of the sensing noise")
+    p.add_argument("--rl-checkpoint", help="a deep-RL method's policy zip (default: the shipped grlsnam/checkpoints/rl/METHOD.zip)")
     p.add_argument("--t-max", type=int, default=None,
                    help="episode length limit in steps of tau = 0.03 s (default: the navigator allows max(2000, 3 x straight distance / (v_min tau)) steps)")
     p.add_argument("--animate", action="store_true", help="also write rollout.gif")
@@ -356,7 +415,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--methods", help="comma-separated method names")
     p.add_argument("--trials", type=int, help="trials per scene (trial 0 keeps the start; later ones jitter it)")
     p.add_argument("--out", help="output folder (default results/<suite name>)")
-    p.add_argument("--workers", type=int, default=2, help="worker processes, >= 1 (default: %(default)s)")
+    p.add_argument("--workers", type=int, default=2,
+                   help="worker processes (with --backend ray: the local Ray instance's CPUs), >= 1 (default: %(default)s)")
+    p.add_argument("--backend", choices=["pool", "ray"], default="pool",
+                   help="pool: a process pool on this machine (default); ray: Ray tasks (pip install 'grlsnam[distributed]')")
+    p.add_argument("--address", help="with --backend ray: the Ray cluster to join (e.g. ray://head:10001 or HOST:6379); "
+                                     "default: start a local instance")
     p.add_argument("--resume", action="store_true",
                    help="reuse the episodes in episodes.jsonl of this very work (same scene, method config and seed: "
                         "the key's digest); run the rest, and errors, again")
@@ -372,6 +436,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("train-rl", help="train a deep-RL baseline (PPO, SAC, TRPO) on StageNav, train scenes only")
+    from .baselines.deep_rl import ALGOS, CONTROLS
+
+    p.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm (SB3 PPO/SAC, sb3-contrib TRPO)")
+    p.add_argument("--control", required=True, choices=list(CONTROLS),
+                   help="kin: velocity of a rigid disc; dyn: force on a damped point mass; coeff: the Hamiltonian's "
+                        "coefficients for the Warp ring physics")
+    p.add_argument("--config", help="RL config JSON (default: training/configs/rl/ALGO.json)")
+    p.add_argument("--timesteps", type=int, help="env-steps (decisions) to train, overriding the config's total_timesteps")
+    p.add_argument("--out", help="output folder (default results/rl/ALGO-CONTROL)")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.zip and OUT/state.json")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_train_rl)
+
+    p = sub.add_parser("sweep-rl", help="algorithm x control x seed deep-RL training runs, in a process pool or on Ray")
+    p.add_argument("--algos", nargs="+", default=list(ALGOS), choices=list(ALGOS), help="algorithms (default: all)")
+    p.add_argument("--controls", nargs="+", default=list(CONTROLS), choices=list(CONTROLS), help="controls (default: all)")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds (default: %(default)s)")
+    p.add_argument("--config", help="one RL config for every algorithm (default: training/configs/rl/ALGO.json each)")
+    p.add_argument("--timesteps", type=int, help="env-steps per run, overriding the configs' total_timesteps")
+    p.add_argument("--out", required=True, help="output folder: one subfolder per run, sweep.json, sweep.md")
+    p.add_argument("--backend", choices=["pool", "ray"], default="pool", help="pool (default) or ray")
+    p.add_argument("--address", help="with --backend ray: the Ray cluster to join (default: a local instance)")
+    p.add_argument("--workers", type=int, default=2, help="runs side by side (local Ray: its CPUs), >= 1 (default: %(default)s)")
+    p.set_defaults(func=cmd_sweep_rl)
 
     p = sub.add_parser("gradcheck", help="tape gradients against finite differences (float64)")
     p.add_argument("--json", action="store_true", help="print the rows as JSON instead of a table")
@@ -391,9 +481,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=300, help="navigator steps per run, >= 1 (default: %(default)s)")
     p.add_argument("--repeats", type=int, default=3, help="runs per batch size, taking turns; the best counts")
     p.add_argument("--out", default="results/bench/navigator.json", help="JSON file to write (default: %(default)s)")
+    p.add_argument("--frame-rollout", action="store_true",
+                   help="also run the frame policy's logging-only rollout (the navigator before it became optional)")
     p.set_defaults(func=cmd_bench_navigator)
+    p = bsub.add_parser("env", help="StageNav env-steps per second: the batched VecEnv against SB3's Dummy/SubprocVecEnv")
+    p.add_argument("--controls", nargs="+", default=["kin", "coeff"], choices=list(CONTROLS),
+                   help="action parameterisations to time (default: %(default)s)")
+    p.add_argument("--envs", type=int, nargs="+", default=[1, 8, 32],
+                   help="environments stepped together, each in [1, 1024] (default: %(default)s)")
+    p.add_argument("--steps", type=int, default=200, help="decisions per run, >= 1 (default: %(default)s)")
+    p.add_argument("--repeats", type=int, default=2, help="runs per case, taking turns; the best counts (default: %(default)s)")
+    p.add_argument("--out", default="results/bench/env.json", help="JSON file to write (default: %(default)s)")
+    p.set_defaults(func=cmd_bench_env)
     p = bsub.add_parser("eval", help="evaluation episodes per minute per method, one and two workers")
     p.add_argument("--scenes", type=int, default=4, help="test-id scenes per method, >= 1 (default: %(default)s)")
+    p.add_argument("--backend", choices=["pool", "ray"], default="pool",
+                   help="ray: also time the same jobs as Ray tasks on a local instance, beside the pool")
     p.add_argument("--out", default="results/bench/eval.json", help="JSON file to write (default: %(default)s)")
     p.set_defaults(func=cmd_bench_eval)
     return ap

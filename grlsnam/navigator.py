@@ -53,6 +53,8 @@ class NavigatorConfig:
     deform: bool = True                 # ablation: rigid ring
     sensor_adapt: bool = True           # ablation: fixed sensor window
     through_contact: bool = False       # the paper's Table 6 way: a contact is counted, the run goes on
+    frame_rollout: bool = False         # also run pi_f's T_f-step rollout every T_f steps, for the log's
+                                        # frame_speed (QoI_f) only: it never changes an episode
     log_every: int = 1
     ring_log_every: int = 10
     energy_log_every: int = 5
@@ -110,7 +112,7 @@ def world_raster(scene: Scene, true_map: bool):
 
 
 LOG_INT_FIELDS = ("t", "stage", "n_known", "n_active")
-LOG_OPTIONAL_FIELDS = ("alpha_mean", "hamiltonian")   # None where there is no value (NaN / not computed)
+LOG_OPTIONAL_FIELDS = ("alpha_mean", "hamiltonian", "frame_speed")   # None where there is no value (NaN / not computed)
 
 
 class StepLog:
@@ -197,7 +199,7 @@ class Navigator:
         self.sim = ph.RingSimulator(model, self.world, self.controls)
         self.sim.state.assign(center=np.array([s.start for s in scenes]))
         self.sensor = SensorPolicy(B, cfg.sensor, adapt=cfg.sensor_adapt, dhat=self.dhat)
-        self.frame = frame_policy(model, self.world, cfg.T_f)
+        self.frame = frame_policy(model, self.world, cfg.T_f) if cfg.frame_rollout else None
         self.shape = shape_policy(model, self.world, cfg.T_o)
         self.beliefs = [BeliefMap(s, cfg.noise, np.random.default_rng([seed, 7])) for s, seed in zip(scenes, self.seeds)]
         self._vel_rng = [np.random.default_rng([seed, 11]) for seed in self.seeds]
@@ -423,7 +425,7 @@ class Navigator:
             terms = dict(goal=goals, beta=self.beta, lam=self.lam, alpha=self.controls.alpha.numpy(),
                          alpha_raster=np.full(B, cfg.alpha_raster), mu=self.mu, port=port_vec,
                          active=active.astype(np.int32))
-            if t % cfg.T_f == 0:
+            if self.frame is not None and t % cfg.T_f == 0:
                 fr = self.frame.query(PolicyQuery(terms, st, cfg.T_f), clearance=False)
                 frame_v = fr.qoi["velocities"]
             if t % cfg.T_o == 0:
@@ -523,7 +525,8 @@ class Navigator:
                            f_goal=np.linalg.norm(f_goal, axis=1),
                            f_barrier=np.linalg.norm(self.sim.scratch.f_center.numpy() - f_goal, axis=1),
                            hamiltonian=energy, n_known=self.n_known, n_active=n_act,
-                           frame_speed=np.linalg.norm(frame_v, axis=1),  # QoI_f of the last frame query
+                           # QoI_f of the last frame query (None unless frame_rollout)
+                           frame_speed=np.linalg.norm(frame_v, axis=1) if self.frame is not None else None,
                            contact=contact)  # a sample in a true obstacle, or the centre (a wrapped ring)
             tm["bookkeeping"] += time.perf_counter() - t0
             if on_step is not None:

@@ -30,3 +30,14 @@ def test_navigator_bench_reports_split(tmp_path):
         cost["fixed_s"] + 2 * cost["per_robot_s"] == pytest.approx(t[1])
     assert set(rows[0]["time_fraction"]) == {"sensing", "stages", "policies", "physics", "adaptation", "bookkeeping"}
     assert 0.5 < sum(rows[0]["time_fraction"].values()) <= 1.01
+
+
+def test_env_bench_compares_batched_with_sb3_vec_envs(tmp_path, capsys):
+    from eval import bench_env
+
+    rows = bench_env.run(controls=("kin",), envs=(2,), steps=5, repeats=1, out=str(tmp_path / "e.json"),
+                         kinds=("batched", "dummy"))
+    assert sorted(r["kind"] for r in rows) == ["batched", "dummy"]
+    assert all(r["n_envs"] == 2 and r["env_steps_per_s"] > 0 for r in rows)
+    assert json.loads((tmp_path / "e.json").read_text())["rows"] == rows
+    assert "| kin | 2 |" in capsys.readouterr().out

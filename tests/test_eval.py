@@ -11,6 +11,7 @@ import pytest
 from eval.evaluate import build_suite, run_eval
 from eval.runner import read_done, run_job, run_jobs
 from eval.suite import jobs, load_suite, suite_from_dict
+from grlsnam.coefficients import BOX
 from grlsnam.errors import GrlsnamInputError
 
 
@@ -195,3 +196,34 @@ def test_baseline_sweep_ranks_by_success_then_spl():
     assert all(s["family"] == "train" for s in suite["splits"])  # tuned on train scenes only
     n = sum(len(list(itertools.product(*g.values()))) for g in GRIDS.values())
     assert len(suite_from_dict(suite, base=None).methods) == n
+
+
+def test_report_has_the_deep_rl_table_and_policy_bytes_count(tmp_path):
+    import shutil
+
+    from grlsnam.baselines.deep_rl import CHECKPOINT_DIR
+
+    d = {"format": "grlsnam-suite/1", "name": "rl-tiny",
+         "splits": [{"name": "test-id", "family": "test-id", "n": 1, "generators": ["clutter"]}],
+         "methods": ["ppo-kin", "ppo-coeff", "sac-coeff"]}
+    run_eval(suite_from_dict(d, base=None), tmp_path / "r", workers=1, progress=False, figures_too=False)
+    report = (tmp_path / "r" / "report.md").read_text()
+    assert "algorithm × control" in report and "| PPO | coeff |" in report and "| SAC | coeff |" in report
+    assert "Best control per algorithm" in report and "- `sac-coeff`: beta" in report
+    rec = [json.loads(l) for l in (tmp_path / "r" / "episodes.jsonl").read_text().splitlines()]
+    coeff = next(r for r in rec if r["method"] == "ppo-coeff")["coefficients"]
+    assert all(BOX[k][0] <= v <= BOX[k][1] for k, v in coeff.items()) and coeff["mu"] != 0.1
+    # a policy given by file counts by its bytes: another policy under the same name is other work
+    shutil.copy(CHECKPOINT_DIR / "ppo-kin.zip", tmp_path / "p.zip")
+    own = dict(d, methods=[{"name": "p", "method": "ppo-kin", "params": {"checkpoint": str(tmp_path / "p.zip")}}])
+    k1 = jobs(suite_from_dict(own, base=None))[0]["key"]
+    shutil.copy(CHECKPOINT_DIR / "ppo-dyn.zip", tmp_path / "p.zip")
+    k2 = jobs(suite_from_dict(own, base=None))[0]["key"]
+    assert k1 != k2
+    shutil.copy(CHECKPOINT_DIR / "ppo-dyn.json", tmp_path / "p.json")   # its record says what it is
+    with pytest.raises(GrlsnamInputError, match="control 'dyn'"):
+        suite_from_dict(own, base=None)
+    shutil.copy(CHECKPOINT_DIR / "ppo-coeff.zip", tmp_path / "p.zip")
+    (tmp_path / "p.json").unlink()
+    with pytest.raises(GrlsnamInputError, match="acts in 5 dimensions"):
+        suite_from_dict(own, base=None)

@@ -384,3 +384,15 @@ def test_secant_adapter_survives_an_overflowing_secant():
     out = ad.step(np.array([True, True]), *bad)
     assert all(np.all(np.isfinite(np.asarray(o, dtype=float))) for o in (out[0], out[1], out[2], out[4]))
     assert np.all(np.isfinite(ad.J_alpha)) and np.all(np.isfinite(ad.P))
+
+
+def test_frame_rollout_is_for_the_log_only():
+    """pi_f's T_f-step rollout feeds only the log's frame_speed: without it (the default) the
+    episode is the same to the last bit, and with it every logged step has a finite QoI_f."""
+    scene = generate("clutter", 100001)
+    off = navigate([scene], NavigatorConfig(t_max=120))[0]
+    on = navigate([scene], NavigatorConfig(t_max=120, frame_rollout=True))[0]
+    assert off["trajectory"] == on["trajectory"] and off["log"]["beta"] == on["log"]["beta"]
+    assert all(v is None for v in off["log"]["frame_speed"])
+    assert all(v is not None and np.isfinite(v) and v >= 0 for v in on["log"]["frame_speed"])
+    assert max(on["log"]["frame_speed"]) > 0.05

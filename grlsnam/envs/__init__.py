@@ -1,0 +1,9 @@
+"""The deep-RL environment (issue 12): ``grlsnam/StageNav-v0`` and its batched SB3 VecEnv."""
+
+from .bodies import CONTROLS
+from .core import EnvConfig, RewardWeights, ScenePool, StageNavCore
+from .stage_nav import ENV_ID, StageNavEnv, register
+
+register()
+
+__all__ = ["CONTROLS", "ENV_ID", "EnvConfig", "RewardWeights", "ScenePool", "StageNavCore", "StageNavEnv", "register"]

@@ -1,0 +1,297 @@
+"""StageNav: B navigation episodes in lockstep for the deep-RL baselines, built from the navigator's
+and the local baselines' own pieces - the same belief map and sensing window (ring extent + 0.5 m,
+every T_y steps), the same online stage manager and waypoints, the same termination rules (E.3:
+success, collision with the *true* map, timeout, stuck, numerical) and the same episode record.
+
+One action holds for ``action_repeat`` physics steps (T_f = 5 by default, the frame policy's
+period). An episode that ends inside a decision stops there; the caller resets it. A non-finite
+action never reaches the physics: it ends its episode as ``numerical``.
+
+Reward per decision (the same for every algorithm; weights in :class:`RewardWeights`):
+  r = w_progress * (d_goal before - after) / (v_max tau k)     goal progress, ~1 at full speed
+    + w_waypoint * mean_k (v . unit(waypoint - x)) / v_max      following the stage waypoint
+    - w_smooth * |a_t - a_{t-1}|^2                              smoothness
+    - w_collision [collision]  + w_success [success]            terminal terms
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..adaptation import AdaptationConfig
+from ..baselines.local import LocalConfig
+from ..episode import default_t_max, is_stuck, summarize
+from ..errors import GrlsnamInputError
+from ..scene import Scene
+from ..sensing import BeliefMap
+from ..stages import StageManager
+from .bodies import BODIES, COEFF_NAMES, CONTROLS, KinematicDisc, PointMass, RingBody
+from .observation import obs_dim, observation
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    progress: float = 1.0
+    waypoint: float = 0.5
+    smooth: float = 0.05
+    collision: float = 10.0
+    success: float = 10.0
+
+    def __post_init__(self):
+        for name in ("progress", "waypoint", "smooth", "collision", "success"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0:
+                raise GrlsnamInputError(f"reward.{name}", v, "must be a finite number >= 0")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    control: str = "kin"
+    action_repeat: int = 5          # physics steps per action (the frame policy's T_f)
+    local: LocalConfig = field(default_factory=LocalConfig)   # sensing, stages, saturation, termination
+    max_tokens: int = 16            # obstacle tokens in the observation (walls first, then nearest circles)
+    token_radius: float = 3.0       # m: sensed circles within this of the robot become tokens
+    max_obstacles: int = 48         # coeff: physics slots, as the navigator
+    physics_margin: float = 0.4     # coeff: circles within d_hat + this of the ring enter the physics
+    reward: RewardWeights = field(default_factory=RewardWeights)
+
+    def __post_init__(self):
+        if self.control not in CONTROLS:
+            raise GrlsnamInputError("control", self.control, f"unknown control; choose from {list(CONTROLS)}")
+        for name in ("action_repeat", "max_tokens", "max_obstacles"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise GrlsnamInputError(f"env.{name}", v, "must be an integer >= 1")
+        for name in ("token_radius", "physics_margin"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
+                raise GrlsnamInputError(f"env.{name}", v, "must be a finite number > 0")
+
+
+class ScenePool:
+    """Where episodes come from: a fixed list of scenes (``ScenePool(scenes)``, drawn in turn) or
+    scenes ``start .. start + n - 1`` of a family (``ScenePool.family``, drawn at random, made on
+    first use)."""
+
+    def __init__(self, scenes: list[Scene] | None = None, family: str | None = None, start: int = 0,
+                 n: int | None = None):
+        if scenes is None and family is None:
+            raise GrlsnamInputError("scenes", None, "give a list of scenes or a family")
+        self.scenes, self.family, self.start = scenes, family, start
+        self.n = len(scenes) if scenes is not None else n
+        if not self.n or self.n < 1:
+            raise GrlsnamInputError("scenes", self.n, "need at least one scene")
+        self._cache: dict[int, Scene] = {}
+        self._next = 0
+
+    @classmethod
+    def family_range(cls, family: str, start: int, n: int) -> "ScenePool":
+        return cls(family=family, start=start, n=n)
+
+    def get(self, i: int) -> Scene:
+        if self.scenes is not None:
+            return self.scenes[i]
+        if i not in self._cache:
+            from ..families import family_scenes
+
+            self._cache[i] = family_scenes(self.family, 1, start=self.start + i)[0]
+        return self._cache[i]
+
+    def rewind(self):
+        """A fixed list starts again from its first scene (a seeded reset repeats its episodes)."""
+        self._next = 0
+
+    def draw(self, rng: np.random.Generator) -> Scene:
+        if self.scenes is not None:
+            i = self._next % self.n
+            self._next += 1
+        else:
+            i = int(rng.integers(self.n))
+        return self.get(i)
+
+    @property
+    def robot(self):
+        return self.get(0).robot
+
+
+class StageNavCore:
+    """B episodes stepped together; ``step(actions)`` -> (obs, reward, terminated, truncated, records)
+    where ``records[b]`` is the episode record (:func:`grlsnam.episode.summarize`) of an episode that
+    ended in this step, else None. Ended slots stay frozen until :meth:`reset_slot`."""
+
+    def __init__(self, pool: ScenePool, config: EnvConfig = EnvConfig(), batch: int = 1, seed: int = 0,
+                 method: str | None = None):
+        if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
+            raise GrlsnamInputError("n_envs", batch, "must be an integer >= 1")
+        self.pool, self.cfg, self.B = pool, config, batch
+        self.method = method or f"rl-{config.control}"
+        self.robot = robot = pool.robot
+        loc = config.local
+        if config.control == "coeff":
+            self.body = RingBody(robot, batch, config.max_obstacles, config.physics_margin)
+        else:
+            self.body = BODIES[config.control](robot, batch, loc.v_max, loc.a_max)
+        self.action_dim = self.body.action_dim
+        self.obs_dim = obs_dim(config.max_tokens)
+        self.rng = np.random.default_rng([seed, 23])
+        self.scenes: list[Scene | None] = [None] * batch
+        self.live = np.zeros(batch, dtype=bool)
+        self.t = np.zeros(batch, dtype=np.int64)
+        self.t_max = np.zeros(batch, dtype=np.int64)
+        self.waypoint = np.zeros((batch, 2))
+        self.prev_action = np.zeros((batch, self.action_dim))
+        self.beliefs: list[BeliefMap | None] = [None] * batch
+        self.stages: list[StageManager | None] = [None] * batch
+        self._traj = [[] for _ in range(batch)]
+        self._clear = [[] for _ in range(batch)]
+        self._contact = [[] for _ in range(batch)]
+        self._min_scale = np.ones(batch)
+        self._coeff_sum = np.zeros((batch, self.action_dim))   # coeff: the coefficients set, summed per decision
+        self._decisions = np.zeros(batch, dtype=np.int64)
+        self.seeds = np.zeros(batch, dtype=np.int64)
+
+    def seed(self, seed: int):
+        """Restart the episode-seed and scene draws: the same seed gives the same episodes."""
+        self.rng = np.random.default_rng([int(seed), 23])
+        self.pool.rewind()
+
+    # ------------------------------------------------------------------ episodes
+    def reset_slot(self, b: int, scene: Scene | None = None, seed: int | None = None) -> np.ndarray:
+        """Start a new episode in slot b (the next scene of the pool unless given); its observation."""
+        scene = scene if scene is not None else self.pool.draw(self.rng)
+        if scene.robot != self.robot:
+            raise GrlsnamInputError("robot", scene.name, "all scenes of one environment must share robot parameters")
+        seed = int(self.rng.integers(2**31)) if seed is None else int(seed)
+        loc = self.cfg.local
+        self.scenes[b], self.seeds[b] = scene, seed
+        self.beliefs[b] = BeliefMap(scene, loc.noise, np.random.default_rng([seed, 7]))
+        r = self.robot
+        if isinstance(self.body, RingBody):
+            self.stages[b] = StageManager(self.beliefs[b], scene.goal, r.rest_radius, r.r_min, loc.stage)
+        else:
+            self.stages[b] = StageManager(self.beliefs[b], scene.goal, r.rest_radius, r.rest_radius, loc.stage)
+        straight = float(np.linalg.norm(scene.goal - scene.start))
+        self.t_max[b] = loc.t_max or default_t_max(straight, r.dt, AdaptationConfig().v_min)
+        self.t[b] = 0
+        self.body.reset(b, scene)
+        self.prev_action[b] = 0.0
+        self._traj[b] = [scene.start.astype(np.float64).copy()]
+        self._clear[b], self._contact[b] = [], []
+        self._min_scale[b] = 1.0
+        self._coeff_sum[b], self._decisions[b] = 0.0, 0
+        self.live[b] = True
+        self._prepare(b, self.body.x[b])
+        return self.observe(b)
+
+    def _prepare(self, b: int, x: np.ndarray):
+        """Before step t of slot b: sense every T_y, stage update (re-plans every T_f), waypoint."""
+        loc, t = self.cfg.local, int(self.t[b])
+        belief = self.beliefs[b]
+        if t % loc.T_y == 0:
+            ext = float(self.body.extent()[b])
+            belief.sense(x, ext + loc.window_margin, robot=(x, ext))
+            self.body.set_obstacles(b, None, belief)
+        _, changed = self.stages[b].update(x, allow_replan=(t % loc.T_f == 0))
+        if changed or t % loc.T_f == 0:
+            self.waypoint[b] = self.stages[b].waypoint(x, loc.stage.lookahead)
+
+    def observe(self, b: int) -> np.ndarray:
+        scale, psi_rms = self.body.shape()
+        return observation(self.beliefs[b], self.body.x[b], self.body.v[b], scale[b], psi_rms[b], self.waypoint[b],
+                           self.scenes[b].goal, self.cfg.max_tokens, self.cfg.token_radius,
+                           self.cfg.local.noise.position_sigma).astype(np.float32)
+
+    def observe_all(self) -> np.ndarray:
+        return np.stack([self.observe(b) for b in range(self.B)])
+
+    # ------------------------------------------------------------------ one decision
+    def step(self, actions):
+        cfg, loc, B = self.cfg, self.cfg.local, self.B
+        actions = np.asarray(actions, dtype=np.float64).reshape(B, self.action_dim)
+        started = self.live.copy()   # ended slots stay frozen (zero reward, no record) until reset
+        live = started.copy()
+        goals = np.array([s.goal for s in self.scenes])
+        reward = np.zeros(B)
+        terminated = np.zeros(B, dtype=bool)
+        truncated = np.zeros(B, dtype=bool)
+        records: list[dict | None] = [None] * B
+        termination = [None] * B
+        finite = np.all(np.isfinite(actions), axis=1)
+        self.body.set_action(np.where(finite[:, None], actions, 0.0), live)
+        if isinstance(self.body, RingBody):
+            self._coeff_sum[live] += np.column_stack([self.body.coeff[n] for n in COEFF_NAMES])[live]
+        self._decisions[live] += 1
+        k = cfg.action_repeat
+        step_len = loc.v_max * self.robot.dt * k
+        for _ in range(k):
+            x0 = self.body.x.copy()
+            d0 = np.linalg.norm(x0 - goals, axis=1)
+            self.body.set_waypoints(self.waypoint, live)
+            self.body.substep(live)
+            x = self.body.x
+            v = self.body.v
+            d = np.linalg.norm(x - goals, axis=1)
+            w = self.waypoint - x0
+            w_hat = w / np.maximum(np.linalg.norm(w, axis=1, keepdims=True), 1e-9)
+            gain = cfg.reward.progress * (d0 - d) / step_len + cfg.reward.waypoint * np.sum(v * w_hat, axis=1) / (loc.v_max * k)
+            reward += np.where(live, np.nan_to_num(gain), 0.0)
+            clear, contact = self.body.true_clearance(self.scenes, live)
+            numerical = self.body.numerical() | ~finite
+            scale, _ = self.body.shape()
+            for b in np.nonzero(live)[0]:
+                self.t[b] += 1
+                t = int(self.t[b])
+                self._traj[b].append(x[b].copy())
+                self._clear[b].append(float(clear[b]) if np.isfinite(clear[b]) else -1.0)
+                self._contact[b].append(float(contact[b]))
+                self._min_scale[b] = min(self._min_scale[b], float(scale[b]))
+                reason = None
+                if numerical[b]:
+                    reason = "numerical"
+                elif contact[b]:
+                    reason = "collision"
+                elif d[b] < loc.goal_tolerance:
+                    reason = "success"
+                elif t > loc.stuck_window and is_stuck(np.array(self._traj[b][-1 - loc.stuck_window:]),
+                                                       loc.stuck_distance, loc.stuck_path):
+                    reason = "stuck"
+                elif t >= self.t_max[b]:
+                    reason = "timeout"
+                if reason is None:
+                    self._prepare(b, x[b])
+                    continue
+                termination[b] = reason
+                live[b] = False
+            if not live.any():
+                break
+        smooth = np.sum((actions - self.prev_action) ** 2, axis=1)
+        reward -= cfg.reward.smooth * np.where(finite & started, smooth, 0.0)
+        self.prev_action = np.where((finite & started)[:, None], actions, self.prev_action)
+        for b, reason in enumerate(termination):
+            if reason is None:
+                continue
+            reward[b] += cfg.reward.success * (reason == "success") - cfg.reward.collision * (reason == "collision")
+            terminated[b] = reason != "timeout"
+            truncated[b] = reason == "timeout"
+            records[b] = self.record(b, reason)
+            self.live[b] = False
+        obs = np.stack([self.observe(b) for b in range(B)])
+        return obs, reward.astype(np.float32), terminated, truncated, records
+
+    def record(self, b: int, termination: str) -> dict:
+        """The episode record of slot b (the fields every method writes)."""
+        bm, st = self.beliefs[b], self.stages[b]
+        extra = {}
+        if isinstance(self.body, RingBody):   # the mean coefficients the policy set over the episode
+            mean = self._coeff_sum[b] / max(int(self._decisions[b]), 1)
+            extra["coefficients"] = {n: float(v) for n, v in zip(COEFF_NAMES, mean)}
+        return summarize(self.scenes[b], self.method, self._traj[b], self._clear[b], termination, int(self.t[b]),
+                         self.robot.dt, bm.mapping_ratio(), contact=self._contact[b], seed=int(self.seeds[b]),
+                         min_scale=float(self._min_scale[b]), stages=len(st.history), replans=st.replans,
+                         known_obstacles=int(len(bm.known)), sensed_true_obstacles=bm.sensed_true_obstacles().tolist(),
+                         control=self.cfg.control, decisions=int(self._decisions[b]), **extra)
+
+
+__all__ = ["EnvConfig", "RewardWeights", "ScenePool", "StageNavCore", "KinematicDisc", "PointMass", "RingBody"]

@@ -1,0 +1,102 @@
+"""``grlsnam sweep-rl``: algorithm x control x seed training runs of the deep-RL baselines, each in
+its own folder ``OUT/{algo}-{control}-s{seed}`` (a ``grlsnam train-rl`` run), side by side in a
+process pool or as Ray tasks (``--backend ray``, a local instance or ``--address`` of a cluster
+whose nodes share OUT). Every run is started with resume on, so a run that was cut off (or whose
+Ray worker died: one retry) continues from its last checkpoint. ``OUT/sweep.json`` and
+``OUT/sweep.md`` collect the runs' records as they finish.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+
+from grlsnam import jsonio
+from grlsnam.distributed import ray_session
+from grlsnam.errors import GrlsnamInputError, check_output_folder
+
+from .train_rl import check_algo_kwargs, validate_config
+
+
+def run_one(algo: str, control: str, seed: int, config: dict, out: str) -> dict:
+    """One training run (resumes its folder if it holds a checkpoint of this very run)."""
+    from .train_rl import train_rl
+
+    cfg = {**config, "seed": int(seed)}
+    t0 = time.perf_counter()
+    summary = train_rl(algo, control, cfg, out, resume=True, progress=False,
+                       command=f"grlsnam sweep-rl (run {algo}-{control}, seed {seed}, folder {out})")
+    return {"algo": algo, "control": control, "seed": int(seed), "folder": str(out), **summary,
+            "sweep_wall_s": round(time.perf_counter() - t0, 1)}
+
+
+def _lines(rows: list[dict]) -> list[str]:
+    L = ["| algorithm | control | seed | env-steps | wall (s) | best eval success | best eval SPL | normalised AUC | "
+         "env-steps to 50 % |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (r["algo"], r["control"], r["seed"])):
+        if "error" in r:
+            L.append(f"| {r['algo']} | {r['control']} | {r['seed']} | error: {r['error']} |||||| ")
+            continue
+        b, se = r.get("best") or {}, r.get("sample_efficiency") or {}
+        L.append(f"| {r['algo']} | {r['control']} | {r['seed']} | {r['timesteps']} | {r['wall_s']} | "
+                 f"{b.get('success_rate', 0):.2f} | {b.get('mean_spl', 0):.2f} | {se.get('normalised_auc') or 0:.3f} | "
+                 f"{'—' if se.get('steps_to_50pct') is None else se['steps_to_50pct']} |")
+    return L
+
+
+def sweep(algos, controls, seeds, configs: dict, out_dir, backend: str = "pool", workers: int = 2,
+          address: str | None = None, timesteps: int | None = None) -> list[dict]:
+    """``configs[algo]``: the RL config of each algorithm (checked before any run starts)."""
+    configs = {a: validate_config(dict(configs[a])) for a in algos}
+    for a in algos:
+        check_algo_kwargs(a, configs[a]["algo_kwargs"])
+    if timesteps is not None:
+        configs = {a: {**c, "total_timesteps": int(timesteps)} for a, c in configs.items()}
+    out = check_output_folder("--out", out_dir)
+    if address and backend != "ray":
+        raise GrlsnamInputError("--address", address, "needs --backend ray")
+    runs = [(a, c, s) for a in algos for c in controls for s in seeds]
+    out.mkdir(parents=True, exist_ok=True)
+    rows: list[dict] = []
+
+    def done(spec, result=None, exc=None):
+        a, c, s = spec
+        rows.append(result if exc is None else {"algo": a, "control": c, "seed": s, "error": f"{type(exc).__name__}: {exc}"})
+        jsonio.write(out / "sweep.json", {"runs": rows, "configs": configs}, indent=1)
+        (out / "sweep.md").write_text("\n".join(_lines(rows)) + "\n")
+        print(f"sweep-rl: {len(rows)}/{len(runs)} {a}-{c} seed {s}: " + ("done" if exc is None else f"error ({exc})"),
+              flush=True)
+
+    folder = {spec: str(out / f"{spec[0]}-{spec[1]}-s{spec[2]}") for spec in runs}
+    if backend == "ray":
+        ray, started = ray_session(address, workers)
+        try:
+            remote = ray.remote(max_retries=1, num_cpus=1)(run_one)
+            refs = {remote.remote(*spec, configs[spec[0]], folder[spec]): spec for spec in runs}
+            pending = list(refs)
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1)
+                for ref in ready:
+                    try:
+                        done(refs[ref], ray.get(ref))
+                    except Exception as exc:  # noqa: BLE001 - recorded, the sweep goes on
+                        done(refs[ref], exc=exc)
+        finally:
+            if started:
+                ray.shutdown()
+    elif workers <= 1:
+        for spec in runs:
+            try:
+                done(spec, run_one(*spec, configs[spec[0]], folder[spec]))
+            except Exception as exc:  # noqa: BLE001 - recorded, the sweep goes on (as in the pool and on Ray)
+                done(spec, exc=exc)
+    else:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+            futs = {pool.submit(run_one, *spec, configs[spec[0]], folder[spec]): spec for spec in runs}
+            for f in as_completed(futs):
+                try:
+                    done(futs[f], f.result())
+                except Exception as exc:  # noqa: BLE001
+                    done(futs[f], exc=exc)
+    return rows
