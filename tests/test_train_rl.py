@@ -55,15 +55,16 @@ def test_short_run_writes_policy_curve_and_record(algo, control, tmp_path):
     assert {"success", "termination", "min_clearance", "mapping_ratio", "spl_straight"} <= set(ep)
 
 
-def test_resume_continues_the_run(tmp_path):
-    out = tmp_path / "ppo"
-    first = train_rl("ppo", "kin", tiny("ppo", 256), out, progress=False)
+@pytest.mark.parametrize("algo,control", [("ppo", "kin"), ("sac", "coeff"), ("trpo", "dyn")])
+def test_resume_continues_the_run(algo, control, tmp_path):
+    out = tmp_path / algo
+    first = train_rl(algo, control, tiny(algo, 256), out, progress=False)
     assert first["timesteps"] == 256
     kept = json.loads((out / "state.json").read_text())["rows"]
     # a kill between the files of a later checkpoint, or after a later best: files the state does not name
     (out / "checkpoint-384.zip").write_bytes(b"half")
     (out / "best-384.zip").write_bytes(b"half")
-    resumed = train_rl("ppo", "kin", tiny("ppo", 512), out, resume=True, progress=False)
+    resumed = train_rl(algo, control, tiny(algo, 512), out, resume=True, progress=False)
     assert resumed["timesteps"] == 512
     state = json.loads((out / "state.json").read_text())
     assert [r["timesteps"] for r in state["rows"]] == [0, 128, 256, 384, 512]   # 0: the untrained policy
@@ -73,12 +74,15 @@ def test_resume_continues_the_run(tmp_path):
     assert not (out / "best-384.zip").exists() or state["best"]["file"] == "best-384.zip"
     rows = list(csv.DictReader(open(out / "learning_curve.csv")))
     assert len(rows) == 5
-    with pytest.raises(GrlsnamInputError, match="sac-kin"):
-        train_rl("sac", "kin", tiny("sac", 512), out, resume=True, progress=False)
-    other = tiny("ppo", 512)
+    if algo == "sac":   # the replay buffer travels with the checkpoint
+        assert sorted(p.name for p in out.glob("replay-*.pkl")) == ["replay-512.pkl"]
+    other_algo = "ppo" if algo != "ppo" else "sac"
+    with pytest.raises(GrlsnamInputError, match=f"{other_algo}-{control}"):
+        train_rl(other_algo, control, tiny(other_algo, 512), out, resume=True, progress=False)
+    other = tiny(algo, 512)
     other["seed"] = 1
     with pytest.raises(GrlsnamInputError, match="another config"):
-        train_rl("ppo", "kin", other, out, resume=True, progress=False)
+        train_rl(algo, control, other, out, resume=True, progress=False)
 
 
 def test_unknown_algorithm_argument_is_refused_before_anything_is_written(tmp_path):

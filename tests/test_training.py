@@ -152,6 +152,26 @@ def test_training_runs_and_resume_is_bit_for_bit(tmp_path):
         train(CONFIG, tmp_path / "split", resume=True, progress=False)
 
 
+def test_snapshots_are_a_curve_that_changes_nothing(tmp_path):
+    """snapshot_every keeps step-0 and every N-th network (a learning curve) and leaves the trained
+    network bit for bit as without it."""
+    from grlsnam.meta_policy_net import load_checkpoint
+
+    plain = train(CONFIG, tmp_path / "plain", progress=False)
+    snap = train(dict(CONFIG, snapshot_every=2), tmp_path / "snap", progress=False)
+    assert plain["last"]["loss"] == snap["last"]["loss"]
+    names = sorted(p.name for p in (tmp_path / "snap" / "snapshots").glob("*.pt"))
+    assert names == ["step-0.pt", "step-2.pt", "step-4.pt"]
+    last, _ = load_checkpoint(tmp_path / "snap" / "snapshots" / "step-4.pt")
+    final, _ = load_checkpoint(tmp_path / "plain" / "meta_policy.pt")
+    first, _ = load_checkpoint(tmp_path / "snap" / "snapshots" / "step-0.pt")
+    for (k, a), b, c in zip(last.state_dict().items(), final.state_dict().values(), first.state_dict().values()):
+        assert torch.equal(a, b), k
+    assert any(not torch.equal(a, c) for a, c in zip(last.state_dict().values(), first.state_dict().values()))
+    with pytest.raises(GrlsnamInputError, match="snapshot_every"):
+        validate_config(dict(CONFIG, snapshot_every=0))
+
+
 def test_resume_refuses_another_config(tmp_path):
     train(dict(CONFIG, steps=2), tmp_path / "r", progress=False)
     with pytest.raises(GrlsnamInputError, match="checkpoint.config"):
@@ -206,3 +226,21 @@ def test_stage_table_scores_teacher_constant_and_a_policy():
     assert rows["constant"]["state_error"] > 0 and rows["constant"]["windows"] == len(wins)
     # another proposal moves the rollout: the rows differ
     assert rows["eager"]["goal_distance"] != rows["constant"]["goal_distance"]
+
+
+def test_grlsnam_learning_curve_from_snapshots(tmp_path, monkeypatch):
+    """eval.grlsnam_curve: one row per snapshot (step 0 first), each from a navigator run with that
+    snapshot, the I.2 numbers computed from those rows, the data budget counted from the dataset."""
+    from eval import grlsnam_curve
+    from grlsnam.metrics import normalised_auc
+
+    monkeypatch.setitem(grlsnam_curve.EVAL_SCENES, "n", 2)
+    cfg_path = tmp_path / "c.json"
+    cfg_path.write_text(json.dumps(CONFIG))
+    res = grlsnam_curve.run(cfg_path, 2, tmp_path / "curve", progress=False)
+    steps = [r["gradient_step"] for r in res["curve"]]
+    assert steps == [0, 2, 4]
+    assert res["normalised_auc"] == pytest.approx(normalised_auc(steps, [r["success_rate"] for r in res["curve"]]))
+    assert res["data"]["windows"] > 0 and res["data"]["teacher_rollout_steps"] == \
+        res["data"]["windows"] * FAST_TEACHER["iterations"] * FAST_TEACHER["horizon"]
+    assert (tmp_path / "curve" / "curve.png").is_file() and (tmp_path / "curve" / "curve.csv").is_file()

@@ -39,6 +39,7 @@ WEIGHT_KEYS = ("q", "v", "beta", "lam", "alpha", "mu", "port", "multi")
 LOG_FIELDS = ["step", "loss", *WEIGHT_KEYS, "val_loss"]
 CONFIG_KEYS = {"format", "dataset", "validation", "network", "steps", "batch_size", "lr", "seed", "weights",
                "multi_starts", "checkpoint_every", "validate_every"}
+OPTIONAL_KEYS = {"snapshot_every"}   # keep snapshots/step-N.pt (step 0 included) every N steps: a learning curve
 DTYPE = torch.float64
 
 
@@ -51,10 +52,12 @@ def validate_config(cfg) -> dict:
     missing = sorted(CONFIG_KEYS - set(cfg))
     if missing:
         raise GrlsnamInputError(missing[0], None, "missing")
-    unknown = sorted(set(cfg) - CONFIG_KEYS)
+    unknown = sorted(set(cfg) - CONFIG_KEYS - OPTIONAL_KEYS)
     if unknown:
         raise GrlsnamInputError(unknown[0], cfg[unknown[0]], "unknown key")
-    for key in ("steps", "batch_size", "checkpoint_every", "validate_every", "multi_starts", "seed"):
+    for key in ("steps", "batch_size", "checkpoint_every", "validate_every", "multi_starts", "seed", "snapshot_every"):
+        if key not in cfg:   # only an optional key can be absent here
+            continue
         v = cfg[key]
         low = 0 if key in ("multi_starts", "seed") else 1
         if not is_int(v) or v < low:
@@ -293,6 +296,13 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
     skipped = 0
     record = {"dataset_windows": len(samples), "validation_windows": len(vsamples),
               "teacher_on_windows": data["manifest"].get("scores_on_windows", {})}
+    snap_every = config.get("snapshot_every")
+
+    def snapshot(step: int):
+        save_checkpoint(out / "snapshots" / f"step-{step}.pt", copy.deepcopy(net).float(), {"step": step, "seed": config["seed"]})
+
+    if snap_every and start == 0:
+        snapshot(0)
     for step in bar:
         batch, rng = draw_batch(samples, by_T, config["batch_size"], config["seed"], step)
         loss, parts = batch_loss(net, batch, data["rasters"], config["weights"], model, config["multi_starts"], rng)
@@ -315,6 +325,8 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
                     tb.add_scalar(f"train/{k}", float(v), step)
         bar.set_postfix(loss=f"{parts['loss']:.4f}")
         last = row
+        if snap_every and ((step + 1) % snap_every == 0 or step + 1 == config["steps"]):
+            snapshot(step + 1)
         if (step + 1) % config["checkpoint_every"] == 0 or step + 1 == config["steps"]:
             # the shipped policy first (a float32 copy: converting the live float64 net would lose
             # bits), then the train state; a kill in between leaves meta_policy.pt one checkpoint

@@ -14,6 +14,7 @@ command, seed, time, environment settings, curve, sample-efficiency numbers of p
 
 from __future__ import annotations
 
+import copy
 import csv
 import json
 import os
@@ -330,7 +331,8 @@ def train_rl(algo: str, control: str, config: dict, out_dir, resume: bool = Fals
         model.set_random_seed(cfg["seed"] + done)
     else:
         try:
-            model = cls("MlpPolicy", env, seed=cfg["seed"], device="cpu", verbose=0, **cfg["algo_kwargs"])
+            # a copy: SB3 writes into the dicts it is given (SAC adds use_sde to policy_kwargs)
+            model = cls("MlpPolicy", env, seed=cfg["seed"], device="cpu", verbose=0, **copy.deepcopy(cfg["algo_kwargs"]))
         except (TypeError, ValueError, AssertionError) as exc:
             raise GrlsnamInputError("algo_kwargs", cfg["algo_kwargs"], f"refused by {algo.upper()}: {exc}") from None
     out.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,123 @@
+"""GRL-SNAM's own learning curve (paper I.2), beside the deep-RL baselines' ones: the meta-policy
+trained by Algorithm 2 with snapshots every ``--every`` gradient steps, each snapshot (and the
+untrained network at step 0) driving the navigator (online adaptation on) on the held-back
+``train`` scenes the deep-RL runs evaluate on (5000-5011).
+
+    python -m eval.grlsnam_curve [--config training/configs/default.json] [--every 100] [--out results/grlsnam_curve]
+
+Writes ``curve.csv`` and ``curve.json`` (success and SPL per snapshot, the normalised AUC and the
+gradient steps to 50 % success, the data budget: navigator windows and the teacher's rollout steps,
+all collected before the first gradient step) and ``curve.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+
+EVAL_SCENES = {"family": "train", "start": 5000, "n": 12}   # the deep-RL runs' held-back scenes
+
+
+def evaluate(policy, scenes) -> dict:
+    from grlsnam.grid_path import reference_length
+    from grlsnam.metrics import spl
+    from grlsnam.navigator import NavigatorConfig, navigate
+
+    eps = navigate(scenes, NavigatorConfig(), policy, seeds=list(range(len(scenes))))
+    return {"success_rate": float(np.mean([e["success"] for e in eps])),
+            "collision_rate": float(np.mean([e["termination"] == "collision" for e in eps])),
+            "mean_spl": float(np.mean([spl(e["success"], reference_length(s), e["path_length"])
+                                       for e, s in zip(eps, scenes)]))}
+
+
+def run(config_path, every: int, out: Path, progress: bool = True) -> dict:
+    from grlsnam import jsonio
+    from grlsnam.families import family_scenes
+    from grlsnam.meta_policy import ConstantMetaPolicy
+    from grlsnam.meta_policy_net import LearnedMetaPolicy, load_checkpoint
+    from grlsnam.metrics import normalised_auc, steps_to_threshold
+    from training.train import load_config, train
+
+    cfg = load_config(config_path)
+    cfg["snapshot_every"] = every
+    out.mkdir(parents=True, exist_ok=True)
+    summary = train(cfg, out / "train", progress=progress)
+    scenes = family_scenes(EVAL_SCENES["family"], EVAL_SCENES["n"], start=EVAL_SCENES["start"])
+    rows = []
+    for step in sorted(int(p.stem.split("-")[1]) for p in (out / "train" / "snapshots").glob("step-*.pt")):
+        net, _ = load_checkpoint(out / "train" / "snapshots" / f"step-{step}.pt")
+        rows.append({"gradient_step": step, **evaluate(LearnedMetaPolicy(net), scenes)})
+        if progress:
+            print(f"  step {step}: success {rows[-1]['success_rate']:.2f}", flush=True)
+    constant = evaluate(ConstantMetaPolicy(), scenes)
+    with open(out / "curve.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    import torch
+
+    samples = torch.load(out / "train" / "dataset" / "samples.pt", weights_only=True)["samples"]
+    teacher = cfg["dataset"].get("teacher", {})
+    from training.teacher import TeacherConfig
+
+    iters = teacher.get("iterations", TeacherConfig().iterations)
+    steps = [r["gradient_step"] for r in rows]
+    succ = [r["success_rate"] for r in rows]
+    result = {"command": f"python -m eval.grlsnam_curve --config {config_path} --every {every} --out {out}",
+              "eval_scenes": EVAL_SCENES, "curve": rows, "constant_policy": constant,
+              "normalised_auc": normalised_auc(steps, succ), "gradient_steps_to_50pct": steps_to_threshold(steps, succ, 0.5),
+              "data": {"windows": len(samples), "teacher_iterations_per_window": iters,
+                       "teacher_rollout_steps": int(sum(int(s["T"]) for s in samples) * iters),
+                       "navigator_scenes": cfg["dataset"]["n_scenes"]},
+              "train_wall_s": summary.get("wall_s"), "dataset_wall_s": summary.get("dataset_wall_s")}
+    jsonio.write(out / "curve.json", result, indent=1)
+    _plot(rows, constant, out / "curve.png")
+    return result
+
+
+def _plot(rows, constant, path: Path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.2), dpi=110)
+    ax.plot([r["gradient_step"] for r in rows], [r["success_rate"] for r in rows], "o-", label="learned meta-policy")
+    ax.axhline(constant["success_rate"], ls="--", c="gray", label="constant (E.2)")
+    ax.set_xlabel("gradient steps (Algorithm 2)")
+    ax.set_ylabel("success, held-back train scenes")
+    ax.set_ylim(-0.03, 1.03)
+    ax.legend(loc="best")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    from grlsnam.errors import GrlsnamInputError, check_output_folder, is_int
+    from training.configs import DEFAULT_CONFIG
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default=str(DEFAULT_CONFIG), help="training config (default: the shipped one)")
+    ap.add_argument("--every", type=int, default=100, help="gradient steps between snapshots, >= 1 (default: %(default)s)")
+    ap.add_argument("--out", default="results/grlsnam_curve", help="output folder (default: %(default)s)")
+    ap.add_argument("--quiet", action="store_true", help="no progress")
+    a = ap.parse_args(argv)
+    try:
+        if not is_int(a.every) or a.every < 1:
+            raise GrlsnamInputError("--every", a.every, "must be an integer >= 1")
+        res = run(a.config, a.every, check_output_folder("--out", a.out), progress=not a.quiet)
+    except GrlsnamInputError as exc:
+        print(f"eval.grlsnam_curve: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"normalised AUC {res['normalised_auc']:.3f}, gradient steps to 50 %: {res['gradient_steps_to_50pct']}; "
+          f"constant policy {res['constant_policy']['success_rate']:.2f}; wrote {a.out}/curve.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
