@@ -26,17 +26,16 @@ def run(n_scenes: int = 4, out: str = "results/bench/eval.json", backends=("pool
             t = sum(r.get("wall_s", 0.0) for r in recs if r["method"] == m)
             k = sum(r["method"] == m for r in recs)
             res["per_method"][m] = {"episodes": k, "episodes_per_min_one_worker": 60 * k / max(t, 1e-9)}
+        def timed(folder: str, **kw) -> dict:
+            t0 = time.perf_counter()
+            run_jobs(all_jobs, Path(d) / folder, progress=False, **kw)
+            wall = time.perf_counter() - t0
+            return {"episodes": len(all_jobs), "wall_s": wall, "episodes_per_min": 60 * len(all_jobs) / wall}
+
         for w in (1, 2):
-            t0 = time.perf_counter()
-            run_jobs(all_jobs, Path(d) / f"run{w}", workers=w, progress=False)
-            wall = time.perf_counter() - t0
-            res["workers"][w] = {"episodes": len(all_jobs), "wall_s": wall, "episodes_per_min": 60 * len(all_jobs) / wall}
+            res["workers"][w] = timed(f"run{w}", workers=w)
         if "ray" in backends:
-            t0 = time.perf_counter()
-            run_jobs(all_jobs, Path(d) / "ray", workers=2, progress=False, backend="ray")
-            wall = time.perf_counter() - t0
-            res["ray"] = {"episodes": len(all_jobs), "wall_s": wall, "episodes_per_min": 60 * len(all_jobs) / wall,
-                          "cpus": 2}
+            res["ray"] = dict(timed("ray", workers=2, backend="ray"), cpus=2)
     for m, v in res["per_method"].items():
         print(f"{m:16s} {v['episodes_per_min_one_worker']:8.1f} episodes/min (one worker, in-process time)")
     for w, v in res["workers"].items():

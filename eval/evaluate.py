@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from grlsnam.distributed import ray_module
+from grlsnam.distributed import check_backend
 from grlsnam.errors import GrlsnamInputError, check_output_folder
 
 from . import figures
@@ -75,10 +75,7 @@ def main_eval(args) -> int:
     if args.workers < 1:
         raise GrlsnamInputError("--workers", args.workers, "must be >= 1")
     check_output_folder("--out", out)
-    if args.address and args.backend != "ray":
-        raise GrlsnamInputError("--address", args.address, "needs --backend ray")
-    if args.backend == "ray":
-        ray_module()   # not installed: one line and exit 2, before any work
+    check_backend(args.backend, args.address)   # Ray not installed: one line and exit 2, before any work
     command = "grlsnam " + " ".join(sys.argv[1:])
     try:
         rows = run_eval(suite, out, workers=args.workers, resume=args.resume, progress=not args.json, command=command,

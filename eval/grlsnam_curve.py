@@ -17,26 +17,22 @@ import csv
 import sys
 from pathlib import Path
 
-import numpy as np
 
 EVAL_SCENES = {"family": "train", "start": 5000, "n": 12}   # the deep-RL runs' held-back scenes
 
 
-def evaluate(policy, scenes) -> dict:
-    from grlsnam.grid_path import reference_length
-    from grlsnam.metrics import spl
+def evaluate(policy, scenes, shortest) -> dict:
+    """The navigator with ``policy`` on ``scenes`` (SPL against ``shortest``, their feasible lengths)."""
+    from grlsnam.metrics import success_summary
     from grlsnam.navigator import NavigatorConfig, navigate
 
-    eps = navigate(scenes, NavigatorConfig(), policy, seeds=list(range(len(scenes))))
-    return {"success_rate": float(np.mean([e["success"] for e in eps])),
-            "collision_rate": float(np.mean([e["termination"] == "collision" for e in eps])),
-            "mean_spl": float(np.mean([spl(e["success"], reference_length(s), e["path_length"])
-                                       for e, s in zip(eps, scenes)]))}
+    return success_summary(navigate(scenes, NavigatorConfig(), policy, seeds=list(range(len(scenes)))), shortest)
 
 
 def run(config_path, every: int, out: Path, progress: bool = True) -> dict:
     from grlsnam import jsonio
     from grlsnam.families import family_scenes
+    from grlsnam.grid_path import reference_length
     from grlsnam.meta_policy import ConstantMetaPolicy
     from grlsnam.meta_policy_net import LearnedMetaPolicy, load_checkpoint
     from grlsnam.metrics import normalised_auc, steps_to_threshold
@@ -47,13 +43,14 @@ def run(config_path, every: int, out: Path, progress: bool = True) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     summary = train(cfg, out / "train", progress=progress)
     scenes = family_scenes(EVAL_SCENES["family"], EVAL_SCENES["n"], start=EVAL_SCENES["start"])
+    shortest = [reference_length(sc) for sc in scenes]
     rows = []
     for step in sorted(int(p.stem.split("-")[1]) for p in (out / "train" / "snapshots").glob("step-*.pt")):
         net, _ = load_checkpoint(out / "train" / "snapshots" / f"step-{step}.pt")
-        rows.append({"gradient_step": step, **evaluate(LearnedMetaPolicy(net), scenes)})
+        rows.append({"gradient_step": step, **evaluate(LearnedMetaPolicy(net), scenes, shortest)})
         if progress:
             print(f"  step {step}: success {rows[-1]['success_rate']:.2f}", flush=True)
-    constant = evaluate(ConstantMetaPolicy(), scenes)
+    constant = evaluate(ConstantMetaPolicy(), scenes, shortest)
     with open(out / "curve.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()

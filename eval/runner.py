@@ -26,7 +26,7 @@ import numpy as np
 from tqdm import tqdm
 
 from grlsnam import jsonio
-from grlsnam.distributed import ray_session
+from grlsnam.distributed import ray_tasks
 
 HEAVY = ("log", "rings", "controller_log", "stage_frames")
 
@@ -279,27 +279,11 @@ def _run_pool(tasks, trace_dir, write, workers: int):
 
 
 def _run_ray(tasks, write, workers: int, address: str | None):
-    ray, started = ray_session(address, workers)
-    remote = ray.remote(max_retries=1, num_cpus=1)(run_task)   # a dead worker: one retry, then an error
-    refs = {remote.remote(task, RETURN_TRACES): task for task in tasks}
-    pending = list(refs)
-    try:
-        while pending:
-            ready, pending = ray.wait(pending, num_returns=1)
-            for ref in ready:
-                try:
-                    recs = ray.get(ref)
-                except Exception as exc:  # noqa: BLE001 - the worker died twice (or the node went away)
-                    recs = _worker_failed(refs[ref], exc)
-                for rec in recs:
-                    write(rec)
-    except BaseException:
-        for ref in pending:
-            ray.cancel(ref, force=True)
-        raise
-    finally:
-        if started:
-            ray.shutdown()
+    def done(i, recs, exc):
+        for rec in (_worker_failed(tasks[i], exc) if exc is not None else recs):
+            write(rec)
+
+    ray_tasks(run_task, [(task, RETURN_TRACES) for task in tasks], done, workers, address)
 
 
 def run_jobs(jobs: list[dict], out_dir, workers: int = 2, resume: bool = False, progress: bool = True,

@@ -258,10 +258,9 @@ def cmd_sweep_rl(args) -> int:
         _check_number("--timesteps", args.timesteps, 1, 10**9, integer=True)
     for s in args.seeds:
         _check_number("--seeds", s, 0, 2**31 - 1, integer=True)
-    if args.backend == "ray":
-        from .distributed import ray_module
+    from .distributed import check_backend
 
-        ray_module()
+    check_backend(args.backend, args.address)
     # each algorithm with its own default config unless one is given
     configs = {a: load_config(args.config or default_config(a)) for a in args.algos}
     rows = sweep(args.algos, args.controls, args.seeds, configs, args.out, backend=args.backend, workers=args.workers,
@@ -279,10 +278,9 @@ def cmd_eval(args) -> int:
 def cmd_bench_eval(args) -> int:
     from eval import bench_eval
 
-    if args.backend == "ray":
-        from .distributed import ray_module
+    from .distributed import check_backend
 
-        ray_module()
+    check_backend(args.backend)
     bench_eval.run(args.scenes, args.out, backends=("pool", "ray") if args.backend == "ray" else ("pool",))
     return 0
 

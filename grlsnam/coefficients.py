@@ -34,20 +34,29 @@ def box_width(name: str) -> float:
     return hi - lo
 
 
+def from_fraction(name: str, f):
+    """A fraction f in [0, 1] of the box (numpy or torch) -> the coefficient: lo + (hi - lo) f, or
+    lo (hi / lo)^f for the LOG_SCALED ones."""
+    lo, hi = BOX[name]
+    return lo * (hi / lo) ** f if name in LOG_SCALED else lo + (hi - lo) * f
+
+
+def to_fraction(name: str, value) -> np.ndarray:
+    """Inverse of :func:`from_fraction` (numpy)."""
+    lo, hi = BOX[name]
+    v = np.asarray(value, dtype=np.float64)
+    return np.log(v / lo) / np.log(hi / lo) if name in LOG_SCALED else (v - lo) / (hi - lo)
+
+
 def from_unconstrained(name: str, z):
     """An unconstrained value (torch tensor) -> the coefficient in its box, through a sigmoid
     (geometrically for LOG_SCALED ones). Used by the network's heads and the teacher alike."""
-    lo, hi = BOX[name]
-    f = z.sigmoid()
-    return lo * (hi / lo) ** f if name in LOG_SCALED else lo + (hi - lo) * f
+    return from_fraction(name, z.sigmoid())
 
 
 def to_unconstrained(name: str, value, margin: float = 1e-4) -> np.ndarray:
     """Inverse of :func:`from_unconstrained` (numpy), the value kept ``margin`` of the box inside."""
-    lo, hi = BOX[name]
-    v = np.asarray(value, dtype=np.float64)
-    f = np.log(v / lo) / np.log(hi / lo) if name in LOG_SCALED else (v - lo) / (hi - lo)
-    f = np.clip(f, margin, 1 - margin)
+    f = np.clip(to_fraction(name, value), margin, 1 - margin)
     return np.log(f / (1 - f))
 
 

@@ -29,3 +29,37 @@ def ray_session(address: str | None, cpus: int):
     else:
         ray.init(num_cpus=cpus, **kw)
     return ray, True
+
+
+def check_backend(backend: str, address: str | None = None) -> None:
+    """Before any work: ``--address`` only with Ray, and Ray installed when it is asked for."""
+    if address and backend != "ray":
+        raise GrlsnamInputError("--address", address, "needs --backend ray")
+    if backend == "ray":
+        ray_module()
+
+
+def ray_tasks(fn, calls: list[tuple], on_done, cpus: int, address: str | None = None) -> None:
+    """``fn(*args)`` for every ``args`` of ``calls`` as Ray tasks (one CPU each; a task whose worker
+    dies is retried once), ``on_done(i, result, exc)`` as each finishes (``exc`` set when it failed
+    for good). Ctrl-C, or an error in ``on_done``, cancels the tasks not yet finished."""
+    ray, started = ray_session(address, cpus)
+    remote = ray.remote(max_retries=1, num_cpus=1)(fn)
+    refs = {remote.remote(*args): i for i, args in enumerate(calls)}
+    pending = list(refs)
+    try:
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            for ref in ready:
+                try:
+                    result, exc = ray.get(ref), None
+                except Exception as err:  # noqa: BLE001 - the worker died twice (or its node went away)
+                    result, exc = None, err
+                on_done(refs[ref], result, exc)
+    except BaseException:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        raise
+    finally:
+        if started:
+            ray.shutdown()

@@ -31,6 +31,14 @@ def spl(success: bool, shortest: float | None, path_length: float) -> float:
     return float(shortest / max(shortest, path_length))
 
 
+def success_summary(records: list[dict], shortest: list) -> dict:
+    """A learning curve's point over a set of episodes: success and collision rates, and the mean
+    SPL (a failure counts 0) against each episode's shortest feasible length ``shortest[i]``."""
+    return {"success_rate": float(np.mean([r["success"] for r in records])),
+            "collision_rate": float(np.mean([r["termination"] == "collision" for r in records])),
+            "mean_spl": float(np.mean([spl(r["success"], ref, r["path_length"]) for r, ref in zip(records, shortest)]))}
+
+
 def detour(success: bool, shortest: float | None, path_length: float) -> float | None:
     """p / l for successful runs (None otherwise)."""
     if not success or shortest is None or shortest <= 0:

@@ -103,6 +103,13 @@ def _raster_with_walls(scene: Scene, cells: np.ndarray | None):
     return g, o, occ.resolution
 
 
+def sensed_raster(scene: Scene, belief):
+    """(sdf, origin, resolution) of a raster scene's walls plus the cells its belief map has sensed
+    occupied (the physics' raster of the sensed world)."""
+    g, o, res = _raster_with_walls(scene, belief.known_raster.grid)
+    return grid_sdf(g, res), o, res
+
+
 def world_raster(scene: Scene, true_map: bool):
     """(sdf, origin, resolution) of the scene's walls, plus its true raster obstacles if ``true_map``
     (the truth world of collision checks; the sensed world starts from the walls alone)."""
@@ -237,11 +244,7 @@ class Navigator:
         """Known circles within d_hat + margin of the ring go into robot b's physics slots."""
         bm = self.beliefs[b]
         reach = extent + self.dhat + self.cfg.physics_margin
-        ids = bm.near(center, reach)
-        if len(ids) > self.cfg.max_obstacles:
-            d = np.linalg.norm(bm.known[ids, :2] - center, axis=1) - bm.known[ids, 2]
-            ids = ids[np.argsort(d)[: self.cfg.max_obstacles]]
-        ids = np.asarray(ids, dtype=np.int64)
+        ids = np.asarray(bm.near(center, reach, self.cfg.max_obstacles), dtype=np.int64)
         self.slot_ids[b] = -1
         self.slot_ids[b, : len(ids)] = ids
         self.slot_circles[b] = 0.0
@@ -374,8 +377,7 @@ class Navigator:
                         v0 = self.beliefs[b].version
                         self.beliefs[b].sense(wc, half, robot=(center[b], extent[b]))
                         if self.scenes[b].occupancy is not None and self.beliefs[b].version != v0:
-                            g, o, res = _raster_with_walls(self.scenes[b], self.beliefs[b].known_raster.grid)
-                            sdf = grid_sdf(g, res)
+                            sdf = sensed_raster(self.scenes[b], self.beliefs[b])[0]
                             slot = self.world.sdf[b]  # robot b's raster only, not the whole stack
                             grid = slot.numpy()
                             grid[: sdf.shape[0], : sdf.shape[1]] = sdf

@@ -194,8 +194,9 @@ class BeliefMap:
             self._raster_sdf = grid_sdf(self.raster.grid & self.known_cells, self.raster.resolution)
         return self._raster_sdf
 
-    def near(self, point: np.ndarray, radius: float) -> np.ndarray:
-        """Indices of known circles whose surface is within ``radius`` of ``point``."""
+    def near(self, point: np.ndarray, radius: float, limit: int | None = None) -> np.ndarray:
+        """Indices of known circles whose surface is within ``radius`` of ``point`` (in index
+        order); with more than ``limit`` of them, the ``limit`` nearest by surface distance."""
         if self.tree is None:
             return np.zeros(0, dtype=int)
         rmax = float(self.known[:, 2].max())
@@ -203,7 +204,11 @@ class BeliefMap:
         if len(idx) == 0:
             return idx
         d = np.linalg.norm(self.known[idx, :2] - point, axis=1) - self.known[idx, 2]
-        return np.sort(idx[d <= radius])
+        ids = np.sort(idx[d <= radius])
+        if limit is not None and len(ids) > limit:
+            d = np.linalg.norm(self.known[ids, :2] - point, axis=1) - self.known[ids, 2]
+            ids = ids[np.argsort(d)[:limit]]
+        return ids
 
     def mapping_ratio(self) -> float:
         """Covered area / world area on the 0.05 m coverage raster (area of the union of the

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..episode import summarize
-from ..grid_path import clearance_map, reference_length, shortest_path  # noqa: F401 (reference_length: re-exported)
+from ..grid_path import reference_length, shortest_path  # noqa: F401 (reference_length: re-exported)
 from ..scene import Scene
 from .sensed_world import true_clearance
 
@@ -53,17 +53,16 @@ def exact_clearance_map(scene: Scene, occ) -> np.ndarray:
     return np.maximum(out.reshape(gx.shape), 0.0)
 
 
-def plan(scene: Scene, rigid: bool, cfg: AStarConfig = AStarConfig(), penalty: bool = True, exact: bool = False):
-    """The grid path (or None) and the clearance map it was planned on: the grid's own distance
-    transform, or with ``exact`` the exact clearance of the cell centres and a bound plan_margin
-    above r_rest (rigid) or r_min (deformable)."""
+def plan(scene: Scene, rigid: bool, cfg: AStarConfig = AStarConfig()):
+    """The grid path (or None) and the clearance map it was planned on: the exact clearance of the
+    cell centres, with a bound plan_margin above r_rest (rigid) or r_min (deformable)."""
     occ = scene.occupancy_grid(cfg.resolution)
-    clear = exact_clearance_map(scene, occ) if exact else clearance_map(occ)
+    clear = exact_clearance_map(scene, occ)
     r = scene.robot
-    margin = cfg.plan_margin if exact else 0.0
+    margin = cfg.plan_margin
     if rigid:
         return shortest_path(occ, scene.start, scene.goal, free=clear >= r.rest_radius + margin), occ, clear
-    cost = deformable_cost(clear, r.rest_radius, cfg.beta if penalty else 0.0, cfg.lam, cfg.eps)
+    cost = deformable_cost(clear, r.rest_radius, cfg.beta, cfg.lam, cfg.eps)
     return shortest_path(occ, scene.start, scene.goal, free=clear >= r.r_min + margin, cost=np.minimum(cost, 1e6)), occ, clear
 
 
@@ -86,7 +85,7 @@ def time_parameterise(points: np.ndarray, dt: float, v_max: float, a_max: float)
 def run_astar(scene: Scene, rigid: bool, cfg: AStarConfig = AStarConfig()) -> dict:
     method = "rigid-astar" if rigid else "deform-astar"
     r = scene.robot
-    path, occ, clear = plan(scene, rigid, cfg, exact=True)
+    path, occ, clear = plan(scene, rigid, cfg)
     if path is None:
         return summarize(scene, method, [scene.start], [], "no-path", 0, r.dt, 1.0, min_scale=1.0)
     pts = path.points.copy()

@@ -52,11 +52,11 @@ def split_method(name: str) -> tuple[str, str]:
 
 def checkpoint_path(name: str, checkpoint=None) -> Path:
     """The policy zip of method ``name``: ``checkpoint`` if given, else the shipped one."""
-    split_method(name)
+    algo, control = split_method(name)
     path = Path(checkpoint) if checkpoint else CHECKPOINT_DIR / f"{name}.zip"
     if not path.is_file():
-        hint = "" if checkpoint else f"; train one with: grlsnam train-rl --algo {name.split('-')[0]} " \
-                                     f"--control {name.split('-', 1)[1]} --out DIR, then pass --rl-checkpoint DIR/best.zip"
+        hint = "" if checkpoint else f"; train one with: grlsnam train-rl --algo {algo} --control {control} " \
+                                     f"--out DIR, then pass --rl-checkpoint DIR/best.zip"
         raise GrlsnamInputError("checkpoint", str(path), "no such policy file" + hint)
     return path
 
@@ -132,7 +132,10 @@ class RLCoeffMetaPolicy:
         algo, control = split_method(name)
         if control != "coeff":
             raise GrlsnamInputError("--method", name, "only a coeff policy proposes coefficients")
-        self.model, self.settings, _ = load_policy(name, checkpoint)
+        from ..envs.core import EnvConfig
+
+        self.model, settings, _ = load_policy(name, checkpoint)
+        self.max_tokens = EnvConfig(**settings).max_tokens   # the observation it was trained on
         self.name = name
 
     def propose(self, tokens):
@@ -140,7 +143,7 @@ class RLCoeffMetaPolicy:
         from ..envs.observation import flat_observation
         from ..meta_policy import Proposal
 
-        obs = flat_observation(tokens, tokens.goal, self.settings.get("max_tokens", 16)).astype(np.float32)
+        obs = flat_observation(tokens, tokens.goal, self.max_tokens).astype(np.float32)
         action, _ = self.model.predict(obs[None], deterministic=True)
         c = coefficients_from_action(np.asarray(action, dtype=np.float64).reshape(-1))
         return Proposal(float(c["beta"]), float(c["lam"]), np.full(len(tokens.obstacles), float(c["alpha"])),

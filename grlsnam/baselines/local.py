@@ -48,6 +48,21 @@ class LocalConfig:
             raise GrlsnamInputError("local.robot", self.robot, "must be 'disc' or 'point'")
 
 
+def _norm(a):
+    """|a| of one vector, or of each row (np.linalg.norm's two forms differ in the last bit: each
+    caller keeps the one its episodes were made with)."""
+    return np.linalg.norm(a) if a.ndim == 1 else np.linalg.norm(a, axis=-1, keepdims=True)
+
+
+def saturate(v, u, dt: float, a_max: float, v_max: float):
+    """The command saturation of the local loop (and of the deep-RL ``kin`` disc): v moves towards
+    u by at most a_max dt, then |v| <= v_max (one (2,) vector or rows of a (B, 2) array)."""
+    dv = u - v
+    dv = dv * np.minimum(1.0, a_max * dt / np.maximum(_norm(dv), 1e-12))
+    v = v + dv
+    return v * np.minimum(1.0, v_max / np.maximum(_norm(v), 1e-12))
+
+
 class Controller:
     """Interface of a local method."""
 
@@ -91,14 +106,7 @@ def run_local(scene: Scene, controller: Controller, cfg: LocalConfig = LocalConf
         if not np.all(np.isfinite(u)):
             termination, steps = "numerical", t + 1
             break
-        dv = u - v
-        n = np.linalg.norm(dv)
-        if n > cfg.a_max * dt:
-            dv *= cfg.a_max * dt / n
-        v = v + dv
-        sp = np.linalg.norm(v)
-        if sp > cfg.v_max:
-            v *= cfg.v_max / sp
+        v = saturate(v, u, dt, cfg.a_max, cfg.v_max)
         x = x + v * dt
         traj.append(x.copy())
         c = float(true_clearance(scene, x, hit_radius)[0])

@@ -20,22 +20,12 @@ from __future__ import annotations
 import numpy as np
 
 from .. import physics as ph
-from ..coefficients import BOX, E2_DEFAULTS, LOG_SCALED
-from ..navigator import _raster_with_walls, world_raster
-from ..scene import Scene, grid_sdf
+from ..baselines.local import saturate
+from ..coefficients import E2_DEFAULTS, from_fraction, to_fraction
+from ..navigator import sensed_raster, world_raster
+from ..scene import Scene
 
 COEFF_NAMES = ("beta", "lam", "alpha", "mu", "port")
-
-
-def saturate(v, u, dt: float, a_max: float, v_max: float):
-    """The local baselines' command saturation: v moves towards u by at most a_max dt, then
-    |v| <= v_max (rows of (B, 2) arrays)."""
-    dv = u - v
-    n = np.linalg.norm(dv, axis=-1, keepdims=True)
-    dv = dv * np.minimum(1.0, a_max * dt / np.maximum(n, 1e-12))
-    v = v + dv
-    sp = np.linalg.norm(v, axis=-1, keepdims=True)
-    return v * np.minimum(1.0, v_max / np.maximum(sp, 1e-12))
 
 
 def coefficients_from_action(action) -> dict:
@@ -43,22 +33,13 @@ def coefficients_from_action(action) -> dict:
     the navigator): affine, or geometric for the log-scaled alpha. Non-finite entries take E.2's."""
     a = np.clip(np.nan_to_num(np.asarray(action, dtype=np.float64), nan=0.0), -1.0, 1.0)
     f = 0.5 * (a + 1.0)
-    out = {}
-    for i, name in enumerate(COEFF_NAMES):
-        lo, hi = BOX[name]
-        out[name] = lo * (hi / lo) ** f[..., i] if name in LOG_SCALED else lo + (hi - lo) * f[..., i]
-    return out
+    return {name: from_fraction(name, f[..., i]) for i, name in enumerate(COEFF_NAMES)}
 
 
 def action_from_coefficients(**values) -> np.ndarray:
     """Inverse of :func:`coefficients_from_action` (E.2's value for any coefficient not given)."""
-    a = []
-    for name in COEFF_NAMES:
-        lo, hi = BOX[name]
-        v = float(values.get(name, E2_DEFAULTS[name]))
-        f = np.log(v / lo) / np.log(hi / lo) if name in LOG_SCALED else (v - lo) / (hi - lo)
-        a.append(2.0 * f - 1.0)
-    return np.array(a)
+    return np.array([2.0 * float(to_fraction(name, values.get(name, E2_DEFAULTS[name]))) - 1.0
+                     for name in COEFF_NAMES])
 
 
 class KinematicDisc:
@@ -81,7 +62,7 @@ class KinematicDisc:
     def set_waypoints(self, waypoints: np.ndarray, live: np.ndarray):
         pass
 
-    def set_obstacles(self, b: int, circles: np.ndarray, belief):
+    def set_obstacles(self, b: int, belief):
         pass
 
     def substep(self, live: np.ndarray):
@@ -224,21 +205,15 @@ class RingBody:
         self.controls.port.assign(self.coeff["port"][:, None] * u)
         self.controls.active.assign(live.astype(np.int32))
 
-    def set_obstacles(self, b: int, circles_unused, belief):
+    def set_obstacles(self, b: int, belief):
         """The sensed raster of a raster world into robot b's SDF (first: growing the raster stack
         rebuilds the world), then the known circles within d_hat + margin of the ring into its
-        physics slots (nearest first, at most N)."""
-        scene = belief.scene
-        if scene.occupancy is not None and belief.version != self._raster_version[b]:
+        physics slots (the N nearest when there are more), as the navigator's physics set."""
+        if belief.scene.occupancy is not None and belief.version != self._raster_version[b]:
             self._raster_version[b] = belief.version
-            g, o, res = _raster_with_walls(scene, belief.known_raster.grid)
-            self._set_raster(b, (grid_sdf(g, res), o, res))
+            self._set_raster(b, sensed_raster(belief.scene, belief))
         x = self.sim.state.center.numpy()[b].astype(np.float64)
-        reach = self.extent()[b] + self.robot.dhat + self.margin
-        ids = belief.near(x, reach)
-        if len(ids) > self.N:
-            d = np.linalg.norm(belief.known[ids, :2] - x, axis=1) - belief.known[ids, 2]
-            ids = ids[np.argsort(d)[: self.N]]
+        ids = belief.near(x, self.extent()[b] + self.robot.dhat + self.margin, self.N)
         circ = belief.known[ids] if len(ids) else np.zeros((0, 3))
         centers, radii, count = self.world.obs_center.numpy(), self.world.obs_radius.numpy(), self.world.obs_count.numpy()
         centers[b], radii[b] = 0.0, 1.0
@@ -278,8 +253,9 @@ class RingBody:
         samples = ph.batch_ring_samples(self.model, self.sim.state).astype(np.float64)
         x = self.x
         for b in np.nonzero(live)[0]:
-            c[b] = float(scenes[b].clearance(samples[b]).min())
-            contact[b] = c[b] < 0 or float(scenes[b].clearance(x[b])[0]) < 0
+            d = scenes[b].clearance(np.vstack([samples[b], x[b][None]]))   # the samples, then the centre
+            c[b] = float(d[:-1].min())
+            contact[b] = c[b] < 0 or float(d[-1]) < 0
         return c, contact
 
 

@@ -23,7 +23,7 @@ import numpy as np
 from ..adaptation import AdaptationConfig
 from ..baselines.local import LocalConfig
 from ..episode import default_t_max, is_stuck, summarize
-from ..errors import GrlsnamInputError
+from ..errors import GrlsnamInputError, is_int, is_number
 from ..scene import Scene
 from ..sensing import BeliefMap
 from ..stages import StageManager
@@ -42,7 +42,7 @@ class RewardWeights:
     def __post_init__(self):
         for name in ("progress", "waypoint", "smooth", "collision", "success"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0:
+            if not is_number(v) or v < 0:
                 raise GrlsnamInputError(f"reward.{name}", v, "must be a finite number >= 0")
 
 
@@ -62,11 +62,11 @@ class EnvConfig:
             raise GrlsnamInputError("control", self.control, f"unknown control; choose from {list(CONTROLS)}")
         for name in ("action_repeat", "max_tokens", "max_obstacles"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            if not is_int(v) or v < 1:
                 raise GrlsnamInputError(f"env.{name}", v, "must be an integer >= 1")
         for name in ("token_radius", "physics_margin"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
+            if not is_number(v) or v <= 0:
                 raise GrlsnamInputError(f"env.{name}", v, "must be a finite number > 0")
 
 
@@ -123,7 +123,7 @@ class StageNavCore:
 
     def __init__(self, pool: ScenePool, config: EnvConfig = EnvConfig(), batch: int = 1, seed: int = 0,
                  method: str | None = None):
-        if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
+        if not is_int(batch) or batch < 1:
             raise GrlsnamInputError("n_envs", batch, "must be an integer >= 1")
         self.pool, self.cfg, self.B = pool, config, batch
         self.method = method or f"rl-{config.control}"
@@ -168,10 +168,8 @@ class StageNavCore:
         self.scenes[b], self.seeds[b] = scene, seed
         self.beliefs[b] = BeliefMap(scene, loc.noise, np.random.default_rng([seed, 7]))
         r = self.robot
-        if isinstance(self.body, RingBody):
-            self.stages[b] = StageManager(self.beliefs[b], scene.goal, r.rest_radius, r.r_min, loc.stage)
-        else:
-            self.stages[b] = StageManager(self.beliefs[b], scene.goal, r.rest_radius, r.rest_radius, loc.stage)
+        r_min = r.r_min if isinstance(self.body, RingBody) else r.rest_radius   # a rigid disc cannot shrink
+        self.stages[b] = StageManager(self.beliefs[b], scene.goal, r.rest_radius, r_min, loc.stage)
         straight = float(np.linalg.norm(scene.goal - scene.start))
         self.t_max[b] = loc.t_max or default_t_max(straight, r.dt, AdaptationConfig().v_min)
         self.t[b] = 0
@@ -192,19 +190,23 @@ class StageNavCore:
         if t % loc.T_y == 0:
             ext = float(self.body.extent()[b])
             belief.sense(x, ext + loc.window_margin, robot=(x, ext))
-            self.body.set_obstacles(b, None, belief)
+            self.body.set_obstacles(b, belief)
         _, changed = self.stages[b].update(x, allow_replan=(t % loc.T_f == 0))
         if changed or t % loc.T_f == 0:
             self.waypoint[b] = self.stages[b].waypoint(x, loc.stage.lookahead)
 
     def observe(self, b: int) -> np.ndarray:
-        scale, psi_rms = self.body.shape()
-        return observation(self.beliefs[b], self.body.x[b], self.body.v[b], scale[b], psi_rms[b], self.waypoint[b],
-                           self.scenes[b].goal, self.cfg.max_tokens, self.cfg.token_radius,
-                           self.cfg.local.noise.position_sigma).astype(np.float32)
+        return self.observe_all([b])[0]
 
-    def observe_all(self) -> np.ndarray:
-        return np.stack([self.observe(b) for b in range(self.B)])
+    def observe_all(self, slots=None) -> np.ndarray:
+        """Observations (len(slots), obs_dim) of the given slots (all by default), reading the
+        bodies' state once."""
+        slots = range(self.B) if slots is None else slots
+        x, v = self.body.x, self.body.v
+        scale, psi_rms = self.body.shape()
+        return np.stack([observation(self.beliefs[b], x[b], v[b], scale[b], psi_rms[b], self.waypoint[b],
+                                     self.scenes[b].goal, self.cfg.max_tokens, self.cfg.token_radius,
+                                     self.cfg.local.noise.position_sigma) for b in slots]).astype(np.float32)
 
     # ------------------------------------------------------------------ one decision
     def step(self, actions):
@@ -277,8 +279,7 @@ class StageNavCore:
             truncated[b] = reason == "timeout"
             records[b] = self.record(b, reason)
             self.live[b] = False
-        obs = np.stack([self.observe(b) for b in range(B)])
-        return obs, reward.astype(np.float32), terminated, truncated, records
+        return self.observe_all(), reward.astype(np.float32), terminated, truncated, records
 
     def record(self, b: int, termination: str) -> dict:
         """The episode record of slot b (the fields every method writes)."""

@@ -13,8 +13,8 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from grlsnam import jsonio
-from grlsnam.distributed import ray_session
-from grlsnam.errors import GrlsnamInputError, check_output_folder
+from grlsnam.distributed import check_backend, ray_tasks
+from grlsnam.errors import check_output_folder
 
 from .train_rl import check_algo_kwargs, validate_config
 
@@ -54,8 +54,7 @@ def sweep(algos, controls, seeds, configs: dict, out_dir, backend: str = "pool",
     if timesteps is not None:
         configs = {a: {**c, "total_timesteps": int(timesteps)} for a, c in configs.items()}
     out = check_output_folder("--out", out_dir)
-    if address and backend != "ray":
-        raise GrlsnamInputError("--address", address, "needs --backend ray")
+    check_backend(backend, address)
     runs = [(a, c, s) for a in algos for c in controls for s in seeds]
     out.mkdir(parents=True, exist_ok=True)
     rows: list[dict] = []
@@ -70,21 +69,8 @@ def sweep(algos, controls, seeds, configs: dict, out_dir, backend: str = "pool",
 
     folder = {spec: str(out / f"{spec[0]}-{spec[1]}-s{spec[2]}") for spec in runs}
     if backend == "ray":
-        ray, started = ray_session(address, workers)
-        try:
-            remote = ray.remote(max_retries=1, num_cpus=1)(run_one)
-            refs = {remote.remote(*spec, configs[spec[0]], folder[spec]): spec for spec in runs}
-            pending = list(refs)
-            while pending:
-                ready, pending = ray.wait(pending, num_returns=1)
-                for ref in ready:
-                    try:
-                        done(refs[ref], ray.get(ref))
-                    except Exception as exc:  # noqa: BLE001 - recorded, the sweep goes on
-                        done(refs[ref], exc=exc)
-        finally:
-            if started:
-                ray.shutdown()
+        ray_tasks(run_one, [(*spec, configs[spec[0]], folder[spec]) for spec in runs],
+                  lambda i, result, exc: done(runs[i], result, exc), workers, address)
     elif workers <= 1:
         for spec in runs:
             try:

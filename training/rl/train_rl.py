@@ -35,7 +35,7 @@ from grlsnam.envs.vec_env import StageNavVecEnv
 from grlsnam.errors import GrlsnamInputError, check_output_folder, is_int, is_number
 from grlsnam.families import family_scenes
 from grlsnam.grid_path import reference_length
-from grlsnam.metrics import normalised_auc, spl, steps_to_threshold
+from grlsnam.metrics import normalised_auc, steps_to_threshold, success_summary
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs" / "rl"
 FORMAT = "grlsnam-rl/1"
@@ -118,15 +118,10 @@ def env_config(control: str, cfg: dict, train: bool = True) -> EnvConfig:
     return EnvConfig(control=control, local=local, **env)
 
 
-def _save_atomic(model, path: Path):
-    tmp = path.with_name(path.stem + ".tmp.zip")
-    model.save(str(tmp))
-    os.replace(tmp, path)
-
-
-def _save_replay(model, path: Path):
-    tmp = path.with_name(path.stem + ".tmp.pkl")
-    model.save_replay_buffer(str(tmp))
+def _save_atomic(save, path: Path):
+    """``save(tmp)`` (an SB3 model's ``save`` or ``save_replay_buffer``), then a rename onto ``path``."""
+    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
+    save(str(tmp))
     os.replace(tmp, path)
 
 
@@ -179,8 +174,8 @@ class RLRun:
         self.method = f"{algo}-{control}"
         self.state_path = out / "state.json"
         self.curve_path = out / "learning_curve.csv"
+        self.shortest = [reference_length(sc) for sc in self.eval_scenes]   # the SPL references, once
         self.rows: list[dict] = []
-        self._refs: dict = {}
         self.best: dict | None = None   # {"row", "file"}: the best evaluation and its saved policy
         self.files: dict = {}           # the checkpoint files the state names
         self.wall0 = 0.0
@@ -193,18 +188,9 @@ class RLRun:
     def wall(self) -> float:
         return self.wall0 + time.perf_counter() - self.t_start
 
-    def _ref(self, i):
-        if i not in self._refs:
-            self._refs[i] = reference_length(self.eval_scenes[i])
-        return self._refs[i]
-
     def evaluate(self, model):
         recs = rollout_policy(model, self.eval_scenes, self.eval_cfg, range(len(self.eval_scenes)), self.method)
-        row = {"timesteps": int(model.num_timesteps),
-               "success_rate": float(np.mean([r["success"] for r in recs])),
-               "collision_rate": float(np.mean([r["termination"] == "collision" for r in recs])),
-               "mean_spl": float(np.mean([spl(r["success"], self._ref(i), r["path_length"])
-                                          for i, r in enumerate(recs)])),
+        row = {"timesteps": int(model.num_timesteps), **success_summary(recs, self.shortest),
                "mean_steps": float(np.mean([r["steps"] for r in recs])), "wall_s": round(self.wall(), 1)}
         self.rows.append(row)
         new = not self.curve_path.exists()
@@ -215,7 +201,7 @@ class RLRun:
             w.writerow(row)
         if self.best is None or _score(row) > _score(self.best["row"]):
             name = f"best-{row['timesteps']}.zip"
-            _save_atomic(model, self.out / name)
+            _save_atomic(model.save, self.out / name)
             self.best = {"row": row, "file": name}
             self.publish_best()
         self.bar.set_postfix(success=f"{row['success_rate']:.2f}", collision=f"{row['collision_rate']:.2f}")
@@ -246,10 +232,10 @@ class RLRun:
     def checkpoint(self, model):
         n = int(model.num_timesteps)
         files = {"model": f"checkpoint-{n}.zip"}
-        _save_atomic(model, self.out / files["model"])
+        _save_atomic(model.save, self.out / files["model"])
         if self.algo == "sac":
             files["replay"] = f"replay-{n}.pkl"
-            _save_replay(model, self.out / files["replay"])
+            _save_atomic(model.save_replay_buffer, self.out / files["replay"])
         jsonio.write(self.state_path, {"timesteps": n, "files": files, "best": self.best, "rows": self.rows,
                                        "wall_s": self.wall(), "algo": self.algo, "control": self.control,
                                        "config": self.cfg})
