@@ -23,7 +23,7 @@ from grlsnam.families import FAMILIES
 
 FORMAT = "grlsnam-suite/1"
 SUITE_DIR = Path(__file__).parent / "suites"
-NAV_SWITCHES = {"adapt", "port", "deform", "sensor_adapt", "through_contact"}
+NAV_SWITCHES = {"adapt", "port", "deform", "sensor_adapt", "through_contact", "waypoints", "goal_per_sample"}
 
 
 @dataclass

@@ -32,6 +32,8 @@ PRIOR_BASE = np.array([[0.05, -0.005, -0.01],
                        [-0.05, 0.0, 0.05],
                        [-0.10, 0.0, 0.20]])   # columns beta, lambda, mu
 PRIOR_ALPHA = np.array([-0.03, 0.01, 0.02])
+PRIOR_PORT = np.array([0.0, 0.0, -1.0])   # x kappa_v: the diagonal P of eq. 87
+PORT_SIGN_FLOOR = 0.2                     # a push along the exit direction always speeds up
 
 
 @dataclass(frozen=True)
@@ -58,6 +60,52 @@ class AdaptationConfig:
     alpha_box: tuple = BOX["alpha"]
     mu_box: tuple = BOX["mu"]
     max_active: int = 8
+    arrive_distance: float = 0.3     # ours: within this of the goal, the wanted speed and progress taper to 0
+    sign_floor: float = 0.1          # ours: a secant entry keeps the prior's sign, at least this x its size
+
+
+def arrival_taper(dist, arrive_distance: float) -> np.ndarray:
+    """The factor min(1, dist / arrive_distance) on the wanted speed and progress: a robot must
+    stop at its goal, so near it the targets ask for less (a constant v_min would push through it)."""
+    return np.minimum(1.0, np.asarray(dist, dtype=np.float64) / arrive_distance) if arrive_distance > 0 else \
+        np.ones(np.shape(dist))
+
+
+def keep_prior_sign(J: np.ndarray, prior: np.ndarray, floor: float) -> np.ndarray:
+    """Project secant entries onto the prior's sign pattern: an entry whose prior is nonzero keeps
+    that sign with at least ``floor`` x the prior's magnitude (a sensitivity estimated from a
+    coincidence, e.g. slowing down on arrival while beta rose, cannot turn a lever round)."""
+    if floor <= 0:
+        return J
+    lo = np.where(prior > 0, floor * prior, -np.inf)
+    hi = np.where(prior < 0, floor * prior, np.inf)
+    return np.clip(J, lo, hi)
+
+
+def _tikhonov(J, dy, mask, lam):
+    """(J^T J + lam I)^-1 J^T dy per robot over the columns in ``mask`` (eq. 79), and which robots'
+    systems were finite (the others get dz = 0)."""
+    P = J.shape[2]
+    J = J * mask[:, None, :]
+    A = np.einsum("bij,bik->bjk", J, J) + lam * np.eye(P)[None]
+    rhs = np.einsum("bij,bi->bj", J, dy)
+    ok = (np.all(np.isfinite(A), axis=(1, 2)) & np.all(np.isfinite(rhs), axis=1)
+          & (np.abs(A).max(axis=(1, 2)) < 1e12) & (np.abs(rhs).max(axis=1) < 1e12))
+    A[~ok], rhs[~ok] = np.eye(P), 0.0
+    return np.linalg.solve(A, rhs[..., None])[..., 0] * mask, ok
+
+
+def box_least_squares(J, dy, mask, zeta, lo, hi, lam):
+    """Eq. 79 on the box of eq. 80, one active-set pass: a weight already at a bound that the step
+    pushes further out is dropped and the rest re-solved (ours: otherwise a weight clipped at its
+    bound still takes its share of the step, and the others stop short)."""
+    dz, ok = _tikhonov(J, dy, mask, lam)
+    blocked = mask & (((zeta <= lo) & (dz < 0)) | ((zeta >= hi) & (dz > 0)))
+    if blocked.any():
+        again = blocked.any(axis=1)
+        dz2, ok2 = _tikhonov(J[again], dy[again], mask[again] & ~blocked[again], lam)
+        dz[again], ok[again] = dz2, ok[again] & ok2
+    return dz, ok
 
 
 def pad_ids(alpha_ids, alpha_vals, batch: int, m: int):
@@ -88,13 +136,15 @@ class SecantAdapter:
         m = config.max_active
         self.J_base = np.repeat(PRIOR_BASE[None], batch, 0)             # (B, 3, 3)
         self.J_alpha = np.repeat(np.repeat(PRIOR_ALPHA[None, None], 64, 1), batch, 0)   # (B, n_ids, 3)
-        self.P = np.repeat(np.array([[0.0], [0.0], [-config.kappa_v]])[None], batch, 0)  # (B, 3, 1)
+        self.P = np.repeat((PRIOR_PORT * config.kappa_v)[None, :, None], batch, 0)      # (B, 3, 1)
         self.prev_y = np.full((batch, 3), np.nan)
         self.prev_valid = np.zeros(batch, dtype=bool)   # robot has a previous zeta
         self.prev_base = np.zeros((batch, 3))           # previous beta, lambda, mu
         self.prev_ids = np.full((batch, m), -1, dtype=np.int64)
         self.prev_vals = np.zeros((batch, m))
-        self.prev_u = np.zeros(batch)
+        self.prev_u = np.zeros(batch)                   # the port this adapter last proposed
+        self.prev2_u = np.zeros(batch)                  # the port applied one step before the last
+        self.prev_valid_u = np.zeros(batch, dtype=bool)
         self.prev_dist = np.full(batch, np.nan)
         self.m = m
 
@@ -115,15 +165,20 @@ class SecantAdapter:
         dy = np.zeros((len(clr), 3))
         m = np.full(len(clr), c.m_safe) if m_target is None else np.minimum(m_target, c.m_safe)
         dy[:, 0] = np.minimum(clr - m, 0.0)
-        progress = np.where(np.isfinite(self.prev_dist), self.prev_dist - dist, c.eps_prog)
-        dy[:, 1] = -np.maximum(c.eps_prog - progress, 0.0)
-        want = np.where(clr >= m, np.maximum(speed, c.v_min), speed)
+        taper = arrival_taper(dist, c.arrive_distance)
+        eps_prog = c.eps_prog * taper
+        progress = np.where(np.isfinite(self.prev_dist), self.prev_dist - dist, eps_prog)
+        dy[:, 1] = -np.maximum(eps_prog - progress, 0.0)
+        want = np.where(clr >= m, np.maximum(speed, c.v_min * taper), speed)
         want = np.minimum(want, c.v_max)
         dy[:, 2] = -want + speed
         return dy
 
-    def step(self, active_mask, clr, dist, speed, beta, lam, mu, alpha_ids, alpha_vals, m_target=None):
+    def step(self, active_mask, clr, dist, speed, beta, lam, mu, alpha_ids, alpha_vals, m_target=None, port=None):
         """One adaptation step for the robots in ``active_mask``.
+
+        ``beta``, ``lam``, ``mu``, the alphas and ``port`` are the values applied in the step that
+        produced the observables (``port=None``: the port this adapter proposed last).
 
         ``alpha_ids`` / ``alpha_vals``: ids and current alpha of each robot's active set I_t, as
         (B, M) arrays (ids padded with -1) or per-robot lists. Returns new (beta, lam, mu, alpha
@@ -160,6 +215,8 @@ class SecantAdapter:
                 ii = ids[bb, ss]
                 acol = dyv[bb] * (dz_alpha[bb, ss] * scale[bb])[:, None]
                 self.J_alpha[bb, ii] = c.rho * self.J_alpha[bb, ii] + (1 - c.rho) * acol
+        self.J_base = keep_prior_sign(self.J_base, PRIOR_BASE, c.sign_floor)
+        self.J_alpha = keep_prior_sign(self.J_alpha, PRIOR_ALPHA, c.sign_floor)
         # a secant estimate that overflowed (a deep penetration run through contact) carries no
         # information: that robot's Jacobians restart from the prior instead of breaking the solve
         broken = ~(np.all(np.isfinite(self.J_base), axis=(1, 2)) & np.all(np.isfinite(self.J_alpha), axis=(1, 2)))
@@ -187,33 +244,31 @@ class SecantAdapter:
         kappa = np.array([c.kappa_beta, c.kappa_lambda] + [c.kappa_alpha] * M + [c.kappa_mu])
         lo = np.array([c.beta_box[0], c.lambda_box[0]] + [c.alpha_box[0]] * M + [c.mu_box[0]])
         hi = np.array([c.beta_box[1], c.lambda_box[1]] + [c.alpha_box[1]] * M + [c.mu_box[1]])
-        # batched Tikhonov least squares (masked columns are zero and stay zero)
-        J = J * mask[:, None, :]
-        A = np.einsum("bij,bik->bjk", J, J) + c.lambda_zeta * np.eye(P)[None]
-        rhs = np.einsum("bij,bi->bj", J, dy_des)
+        dz, ok = box_least_squares(J, dy_des, mask, zeta, lo, hi, c.lambda_zeta)
         # a non-finite or overflowing system (a ring thrown out of a deep penetration run through
         # contact): no update for that robot this step, and its secant Jacobians restart next step
-        ok = (np.all(np.isfinite(A), axis=(1, 2)) & np.all(np.isfinite(rhs), axis=1)
-              & (np.abs(A).max(axis=(1, 2)) < 1e12) & (np.abs(rhs).max(axis=1) < 1e12))
-        A[~ok], rhs[~ok] = np.eye(P), 0.0
         self.J_base[~ok], self.J_alpha[~ok] = PRIOR_BASE, PRIOR_ALPHA
-        dz = np.linalg.solve(A, rhs[..., None])[..., 0] * mask
+        J = J * mask[:, None, :]
         new = np.where(mask, np.clip(zeta + kappa * dz, lo, hi), zeta)
         residual = np.where(ok[:, None], dy_des - np.einsum("bij,bj->bi", J, dz), 0.0)
-        # port correction
-        Pm = self.P
-        u = np.einsum("bij,bi->bj", Pm, residual)[:, 0] / (np.einsum("bij,bij->b", Pm, Pm) + c.lambda_u)
-        u = np.clip(np.where(np.isfinite(u), u, 0.0), -c.u_max, c.u_max)  # never a NaN port
+        # port correction: P's secant first (eq. 85), pairing this step's dy with the change of the
+        # port that was applied in the steps that produced it (u_t - u_{t-1}), then u_{t+1} (eqs. 82-84)
+        applied = self.prev_u if port is None else np.asarray(port, dtype=np.float64)
         if c.secant_port:
-            du = u - self.prev_u
+            du = applied - self.prev2_u
             ok = ((np.abs(du) > 1e-9) & np.all(np.isfinite(self.prev_y), axis=1) & np.all(np.isfinite(y), axis=1)
-                  & active_mask)
+                  & active_mask & self.prev_valid_u)
             with np.errstate(invalid="ignore", over="ignore"):  # rows with a non-finite y are masked out by ok
                 tilde = (y - np.where(np.isfinite(self.prev_y), self.prev_y, y)) * (du / (du * du + c.eps))[:, None]
             self.P[ok, :, 0] = c.rho_port * self.P[ok, :, 0] + (1 - c.rho_port) * tilde[ok]
             # keep the speed sensitivity's sign physical (a push along the exit direction speeds up)
-            self.P[:, 2, 0] = np.minimum(self.P[:, 2, 0], -0.2 * c.kappa_v)
+            self.P = keep_prior_sign(self.P, PRIOR_PORT[:, None] * c.kappa_v, PORT_SIGN_FLOOR)
+        Pm = self.P
+        u = np.einsum("bij,bi->bj", Pm, residual)[:, 0] / (np.einsum("bij,bij->b", Pm, Pm) + c.lambda_u)
+        u = np.clip(np.where(np.isfinite(u), u, 0.0), -c.u_max, c.u_max)  # never a NaN port
         u = np.where(active_mask, u, 0.0)
+        self.prev2_u = np.where(active_mask, applied, self.prev2_u)
+        self.prev_valid_u |= active_mask
         self.prev_u = np.where(active_mask, u, self.prev_u)
         self.prev_y = np.where(active_mask[:, None], y, self.prev_y)
         self.prev_dist = np.where(active_mask, dist, self.prev_dist)

@@ -163,7 +163,8 @@ def cmd_navigate(args) -> int:
     meta = _meta_policy(args.meta_policy)
     noise = SensingNoise(args.noise_position, args.noise_radius, args.noise_miss, args.noise_false_positive)
     cfg = NavigatorConfig(t_max=args.t_max, adapt=not args.no_adapt, port=not args.no_port, deform=not args.rigid,
-                          sensor_adapt=not args.fixed_sensor, noise=noise)
+                          sensor_adapt=not args.fixed_sensor, waypoints=not args.no_waypoints,
+                          goal_per_sample=args.goal_per_sample, noise=noise)
     if args.method == "grlsnam":
         ep = navigate([scene], cfg, meta, seeds=[args.seed], progress=not args.quiet)[0]
     else:
@@ -384,6 +385,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-port", action="store_true", help="ablation: port correction off")
     p.add_argument("--rigid", action="store_true", help="ablation: rigid ring (no deformation)")
     p.add_argument("--fixed-sensor", action="store_true", help="ablation: sensor adaptation off")
+    p.add_argument("--no-waypoints", action="store_true", help="ablation: the stage exit itself is the goal (no waypoints)")
+    p.add_argument("--goal-per-sample", action="store_true",
+                   help="the goal force on every ring sample (Algorithm 1 line 9) instead of on the centre")
     p.add_argument("--noise-position", type=float, default=0.0,
                    help="sensing noise: std (m) of a sensed obstacle's centre, >= 0 (default: 0)")
     p.add_argument("--noise-radius", type=float, default=0.0,

@@ -117,9 +117,9 @@ def check_barrier() -> CheckResult:
 ENERGY_TERMS = ("goal", "barrier", "bulk", "smooth", "stretch", "target", "kinetic", "potential")
 
 
-def check_energy_term(term: str, with_raster: bool = False, dtype=wp.float64) -> CheckResult:
+def check_energy_term(term: str, with_raster: bool = False, dtype=wp.float64, goal_per_sample: bool = False) -> CheckResult:
     """Tape gradient of one energy column against finite differences, w.r.t. q (and p)."""
-    model = ph.RingModel(ph.RingParams(), dtype)
+    model = ph.RingModel(ph.RingParams(), dtype, goal_per_sample=goal_per_sample)
     world = check_scene(model, with_raster)
     batch = world.batch
     st = check_state(model, batch, momenta=True)
@@ -143,13 +143,13 @@ def check_energy_term(term: str, with_raster: bool = False, dtype=wp.float64) ->
     tape.backward(grads={out: wp.array(seed, dtype=model.dtype)})
     ad = [a.grad.numpy().copy() for a in inputs]
     tape.zero()
-    label = f"energy {term}" + (" (raster)" if with_raster else "")
+    label = f"energy {term}" + (" (raster)" if with_raster else "") + (" (goal per sample)" if goal_per_sample else "")
     return compare(label, inputs, ad, evaluate, ENERGY_TOL)
 
 
-def check_forces_are_minus_gradient(with_raster: bool = False) -> CheckResult:
+def check_forces_are_minus_gradient(with_raster: bool = False, goal_per_sample: bool = False) -> CheckResult:
     """Hand-written generalized forces (zero momenta) against -dR/dq by finite differences."""
-    model = ph.RingModel(ph.RingParams(), wp.float64)
+    model = ph.RingModel(ph.RingParams(), wp.float64, goal_per_sample=goal_per_sample)
     world = check_scene(model, with_raster)
     st = check_state(model, world.batch)
     ctrl = ph.RingControls.constant(model, world.batch, world.n_max, goal=CHECK_GOALS)
@@ -164,7 +164,7 @@ def check_forces_are_minus_gradient(with_raster: bool = False) -> CheckResult:
         ph.launch_energy(model, world, st, ctrl, scratch, out)
         return float(out.numpy()[:, col].sum())
 
-    label = "forces = -dR/dq" + (" (raster)" if with_raster else "")
+    label = "forces = -dR/dq" + (" (raster)" if with_raster else "") + (" (goal per sample)" if goal_per_sample else "")
     return compare(label, [st.center, st.theta, st.scale, st.psi], ad, evaluate, ENERGY_TOL)
 
 
@@ -237,6 +237,8 @@ def run_all() -> list[CheckResult]:
     results.append(check_energy_term("barrier", with_raster=True))
     results.append(check_forces_are_minus_gradient())
     results.append(check_forces_are_minus_gradient(with_raster=True))
+    results.append(check_energy_term("goal", goal_per_sample=True))
+    results.append(check_forces_are_minus_gradient(goal_per_sample=True))
     results.append(check_force_jacobian())
     results.append(check_rollout())
     return results

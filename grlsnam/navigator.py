@@ -52,6 +52,8 @@ class NavigatorConfig:
     port: bool = True                   # ablation: port off
     deform: bool = True                 # ablation: rigid ring
     sensor_adapt: bool = True           # ablation: fixed sensor window
+    waypoints: bool = True              # ablation (False): the stage exit itself is the goal, no waypoints
+    goal_per_sample: bool = False       # Algorithm 1 line 9's form: the goal force on every sample, not the centre
     through_contact: bool = False       # the paper's Table 6 way: a contact is counted, the run goes on
     frame_rollout: bool = False         # also run pi_f's T_f-step rollout every T_f steps, for the log's
                                         # frame_speed (QoI_f) only: it never changes an episode
@@ -186,7 +188,7 @@ class Navigator:
         self.B = B = len(scenes)
         self.seeds = list(seeds) if seeds is not None else list(range(B))
         self.meta = meta_policy or ConstantMetaPolicy()
-        self.model = model = ph.RingModel(robot)
+        self.model = model = ph.RingModel(robot, goal_per_sample=cfg.goal_per_sample)
         self.robot = robot
         N = cfg.max_obstacles
         self.extent0 = robot.rest_radius * robot.shrink
@@ -231,6 +233,7 @@ class Navigator:
         self._clear_buf = [wp.zeros(B, dtype=model.dtype), wp.zeros(B, dtype=model.dtype)]
         self._truth_np = np.zeros((B, 1, 3)) - np.array([0.0, 0.0, 1.0])
         self._truth_version = -1
+        self._scene_goals = np.array([s.goal for s in scenes], dtype=np.float64)
         straight = np.array([np.linalg.norm(s.goal - s.start) for s in scenes])
         self.t_max = cfg.t_max or default_t_max(straight.max(), robot.dt, cfg.adaptation.v_min)
         self.timing = {"sensing": 0.0, "stages": 0.0, "policies": 0.0, "physics": 0.0, "adaptation": 0.0,
@@ -280,6 +283,17 @@ class Navigator:
         return state_tokens(center, st.p_center.numpy()[b], st.scale.numpy()[b], st.psi.numpy()[b],
                             self.robot.mass_center, goal, circles, bounds=self.scenes[b].bounds,
                             noise_sigma=self.cfg.noise.position_sigma)
+
+    def clearance_target(self, centers: np.ndarray) -> np.ndarray:
+        """m_target (B,): the clearance the sensed passage allows the smallest ring here and on the
+        way to the goal, floored at m_floor (the adaptation caps m_safe by it). The free clearance is
+        1-Lipschitz, so a goal with free clearance g bounds the clearance at distance d from it by
+        g + d (ours: a goal next to an obstacle would otherwise keep asking for a margin it
+        cannot give, and the barrier holds the ring off the goal)."""
+        free = self.free_clear.lookup(centers)
+        goals = self._scene_goals
+        free = np.minimum(free, self.free_clear.lookup(goals) + np.linalg.norm(centers - goals, axis=1))
+        return np.maximum(self.cfg.adaptation.m_floor, free - self.robot.s_min * self.extent0)
 
     def slot_list(self, b: int) -> list:
         """Obstacle ids in robot b's physics slots."""
@@ -401,7 +415,7 @@ class Navigator:
                 prev = self.stages[b].stage.index if self.stages[b].stage is not None else -1
                 stage, changed = self.stages[b].update(center[b], allow_replan=(t % cfg.T_f == 0))
                 if changed or t % cfg.T_f == 0:  # the waypoint moves 0.6 m ahead; refresh it every T_f
-                    goals[b] = self.stages[b].waypoint(center[b], cfg.stage.lookahead)
+                    goals[b] = self.stages[b].waypoint(center[b], cfg.stage.lookahead) if cfg.waypoints else stage.exit
                 self.stage_index[b] = stage.index
                 self.stage_exit[b], self.stage_is_last[b] = stage.exit, stage.is_last
                 self.free_clear.refresh(b)
@@ -455,7 +469,7 @@ class Navigator:
             # 5. observables and adaptation
             t0 = time.perf_counter()
             clr = np.minimum(clear_sensed, shape_clear)
-            dist = np.linalg.norm(new_center - np.array([s.goal for s in self.scenes]), axis=1)
+            dist = np.linalg.norm(new_center - self._scene_goals, axis=1)
             speed = np.linalg.norm(p_center, axis=1) / self.robot.mass_center
             new_scale = st.scale.numpy().astype(np.float64)
             residual = np.zeros((B, 3))
@@ -473,10 +487,10 @@ class Navigator:
                     ids = np.pad(ids, ((0, 0), (0, cfg.adaptation.max_active - ids.shape[1])), constant_values=-1)
                 self.active_ids = ids
                 vals = self._alpha_at(ids, 0.0)
-                r_small = self.robot.s_min * self.extent0
-                m_target = np.maximum(cfg.adaptation.m_floor, self.free_clear.lookup(new_center) - r_small)
+                m_target = self.clearance_target(new_center)
                 beta, lam, mu, alpha_new, u, residual, dy = self.adapter.step(
-                    active, clr, dist, speed, self.beta, self.lam, self.mu, ids, vals, m_target)
+                    active, clr, dist, speed, self.beta, self.lam, self.mu, ids, vals, m_target,
+                    port=self.port if cfg.port else np.zeros(B))
                 self.beta, self.lam, self.mu = np.where(active, beta, self.beta), np.where(active, lam, self.lam), \
                     np.where(active, mu, self.mu)
                 if cfg.port:
@@ -559,6 +573,7 @@ class Navigator:
             known_obstacles=int(len(bm.known)), sensed_true_obstacles=bm.sensed_true_obstacles().tolist(),
             config={"adapt": self.cfg.adapt, "port": self.cfg.port, "deform": self.cfg.deform,
                     "sensor_adapt": self.cfg.sensor_adapt, "through_contact": self.cfg.through_contact,
+                    "waypoints": self.cfg.waypoints, "goal_per_sample": self.cfg.goal_per_sample,
                     "goal_tolerance": self.cfg.goal_tolerance,
                     "t_max": self.t_max},
             log=log, rings=rings,

@@ -115,8 +115,11 @@ class RingParams:
 class RingModel:
     """Immutable constants and basis tables of one :class:`RingParams` in one scalar type."""
 
-    def __init__(self, params: RingParams = RingParams(), dtype=wp.float32):
+    def __init__(self, params: RingParams = RingParams(), dtype=wp.float32, goal_per_sample: bool = False):
+        """``goal_per_sample``: the goal attraction on every sample (Algorithm 1 line 9) instead of
+        on the centre (docs/physics.md compares the two)."""
         self.params = params
+        self.goal_per_sample = bool(goal_per_sample)
         self.dtype = DTYPES.get(dtype, dtype)
         self.vec = wt.VEC2[self.dtype]
         self.np_dtype = NP_DTYPES[self.dtype]
@@ -149,7 +152,7 @@ class RingModel:
             gamma_theta=params.gamma_theta, gamma_scale=params.gamma_scale,
             gamma_shape=params.gamma_shape, contact_mu=params.contact_mu, dt=params.dt,
             s_min=params.s_min, s_max=params.s_max, barrier_dc=params.barrier_dc,
-            goal_huber=params.goal_huber,
+            goal_huber=params.goal_huber, goal_per_sample=1.0 if goal_per_sample else 0.0,
         )
         self.model = wp.array([values[f] for f in wt.MODEL_FIELDS], dtype=self.dtype)
         k = self.kernels = types.SimpleNamespace()
@@ -335,6 +338,7 @@ class StepScratch:
     u_barrier: wp.array
     e_smooth: wp.array
     e_stretch: wp.array
+    e_goal_samples: wp.array   # sum_j w_j E_goal(X_j - x_g) (the energy report's per-sample goal form)
     samples: list       # (B, K) vec2: rel, tangent, f_direct, f_tangent, g_area, g_soft, g_a1, g_a2
     forces: list        # generalized forces (F_o, tau, F_s, F_psi)
     contact: wp.array   # (B, K) packed contact sums of each sample, kept for the backward replay
@@ -343,7 +347,7 @@ class StepScratch:
     def zeros(cls, model: RingModel, batch: int, requires_grad: bool = False) -> "StepScratch":
         T, V, n, k = model.dtype, model.vec, model.params.n_ctrl, model.params.n_samples
         kw = dict(requires_grad=requires_grad)
-        return cls(*(wp.zeros(batch, dtype=T, **kw) for _ in range(5)),
+        return cls(*(wp.zeros(batch, dtype=T, **kw) for _ in range(6)),
                    [wp.zeros((batch, k), dtype=V, **kw) for _ in range(8)],
                    [wp.zeros(batch, dtype=V, **kw), wp.zeros(batch, dtype=T, **kw),
                     wp.zeros(batch, dtype=T, **kw), wp.zeros((batch, n), dtype=V, **kw)],
@@ -352,7 +356,7 @@ class StepScratch:
 
     @property
     def sums(self):
-        return [self.area, self.soft_sum, self.u_barrier, self.e_smooth, self.e_stretch]
+        return [self.area, self.soft_sum, self.u_barrier, self.e_smooth, self.e_stretch, self.e_goal_samples]
 
     @property
     def f_center(self) -> wp.array:
@@ -373,7 +377,7 @@ class StepScratch:
 def _sums_args(model, world, state, controls, scratch):
     return dict(kernel=model.kernels.sums, dim=(world.batch, model.params.n_samples),
                 inputs=[model.model, *model.geometry_args, state.center, state.theta, state.scale, state.psi,
-                        *world.contact_args(controls)],
+                        controls.goal, *world.contact_args(controls)],
                 outputs=[*scratch.sums, scratch.contact])
 
 

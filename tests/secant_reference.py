@@ -2,7 +2,16 @@
 
 import numpy as np
 
-from grlsnam.adaptation import PRIOR_ALPHA, PRIOR_BASE, AdaptationConfig
+from grlsnam.adaptation import PORT_SIGN_FLOOR, PRIOR_ALPHA, PRIOR_BASE, PRIOR_PORT, AdaptationConfig
+
+
+def _signed(value: float, prior: float, floor: float) -> float:
+    """One secant entry kept on its prior's side (at least floor x |prior| away from zero)."""
+    if prior > 0:
+        return max(value, floor * prior)
+    if prior < 0:
+        return min(value, floor * prior)
+    return value
 
 
 class LoopSecantAdapter:
@@ -18,7 +27,8 @@ class LoopSecantAdapter:
         self.P = np.repeat(np.array([[0.0], [0.0], [-config.kappa_v]])[None], batch, 0)  # (B, 3, 1)
         self.prev_y = np.full((batch, 3), np.nan)
         self.prev_zeta = [None] * batch   # dict of name/id -> value
-        self.prev_u = np.zeros(batch)
+        self.prev_u = np.zeros(batch)       # the last proposed port
+        self.prev_applied = [None] * batch  # the port applied in the step before the last
         self.prev_dist = np.full(batch, np.nan)
         self.m = m
 
@@ -32,14 +42,17 @@ class LoopSecantAdapter:
         dy = np.zeros((len(clr), 3))
         m = np.full(len(clr), c.m_safe) if m_target is None else np.minimum(m_target, c.m_safe)
         dy[:, 0] = np.minimum(clr - m, 0.0)
-        progress = np.where(np.isfinite(self.prev_dist), self.prev_dist - dist, c.eps_prog)
-        dy[:, 1] = -np.maximum(c.eps_prog - progress, 0.0)
-        want = np.where(clr >= m, np.maximum(speed, c.v_min), speed)
-        want = np.minimum(want, c.v_max)
-        dy[:, 2] = -want + speed
+        for b in range(len(clr)):
+            taper = min(1.0, dist[b] / c.arrive_distance)   # wanted speed and progress taper to the goal
+            eps_prog = c.eps_prog * taper
+            progress = self.prev_dist[b] - dist[b] if np.isfinite(self.prev_dist[b]) else eps_prog
+            dy[b, 1] = -max(eps_prog - progress, 0.0)
+            want = max(speed[b], c.v_min * taper) if clr[b] >= m[b] else speed[b]
+            dy[b, 2] = -min(want, c.v_max) + speed[b]
         return dy
 
-    def step(self, active_mask, clr, dist, speed, beta, lam, mu, alpha_ids: list, alpha_vals: list, m_target=None):
+    def step(self, active_mask, clr, dist, speed, beta, lam, mu, alpha_ids: list, alpha_vals: list, m_target=None,
+             port=None):
         """One adaptation step for the robots in ``active_mask``.
 
         ``alpha_ids[b]`` / ``alpha_vals[b]``: ids and current alpha of robot b's active set I_t.
@@ -80,6 +93,11 @@ class LoopSecantAdapter:
                         else:
                             old = self.J_alpha[b].get(k[1], PRIOR_ALPHA)
                             self.J_alpha[b][k[1]] = c.rho * old + (1 - c.rho) * col
+            for i in range(3):   # every secant entry stays on its prior's side
+                for j in range(3):
+                    self.J_base[b, i, j] = _signed(self.J_base[b, i, j], PRIOR_BASE[i, j], c.sign_floor)
+                for col in self.J_alpha[b].values():
+                    col[i] = _signed(col[i], PRIOR_ALPHA[i], c.sign_floor)
             self.prev_zeta[b] = cur
             J[b, :, 0], J[b, :, 1], J[b, :, 2 + M] = self.J_base[b, :, 0], self.J_base[b, :, 1], self.J_base[b, :, 2]
             zeta[b, 0], zeta[b, 1], zeta[b, 2 + M] = beta[b], lam[b], mu[b]
@@ -93,24 +111,41 @@ class LoopSecantAdapter:
                 mask[b, 2 + s] = True
                 kappa[b, 2 + s] = c.kappa_alpha
                 lo[b, 2 + s], hi[b, 2 + s] = c.alpha_box
-        # batched Tikhonov least squares (masked columns are zero and stay zero)
+        # Tikhonov least squares on the free columns; a column at its bound that the step pushes
+        # further out is dropped and the system solved again
+        dz = np.zeros((B, P))
+        for b in range(B):
+            free = list(np.nonzero(mask[b])[0])
+            for _ in range(2):
+                Jb = J[b][:, free]
+                d = np.linalg.solve(Jb.T @ Jb + c.lambda_zeta * np.eye(len(free)), Jb.T @ dy_des[b])
+                out = [k for k, v in zip(free, d) if (zeta[b, k] <= lo[b, k] and v < 0) or (zeta[b, k] >= hi[b, k] and v > 0)]
+                dz[b] = 0.0
+                dz[b, free] = d
+                if not out:
+                    break
+                free = [k for k in free if k not in out]
         J = J * mask[:, None, :]
-        A = np.einsum("bij,bik->bjk", J, J) + c.lambda_zeta * np.eye(P)[None]
-        rhs = np.einsum("bij,bi->bj", J, dy_des)
-        dz = np.linalg.solve(A, rhs[..., None])[..., 0] * mask
         new = np.where(mask, np.clip(zeta + kappa * dz, lo, hi), zeta)
         residual = dy_des - np.einsum("bij,bj->bi", J, dz)
-        # port correction
+        # port correction: P's secant pairs this dy with the change of the ports applied in the two
+        # steps that produced it (eq. 85), then u_{t+1} from the updated P (eqs. 82-84)
+        applied = self.prev_u.copy() if port is None else np.asarray(port, dtype=np.float64)
+        for b in range(B):
+            if not active_mask[b]:
+                continue
+            if c.secant_port and self.prev_applied[b] is not None and np.all(np.isfinite(self.prev_y[b])):
+                du = applied[b] - self.prev_applied[b]
+                if abs(du) > 1e-9:
+                    tilde = (y[b] - self.prev_y[b]) * du / (du * du + c.eps)
+                    self.P[b, :, 0] = c.rho_port * self.P[b, :, 0] + (1 - c.rho_port) * tilde
+            if c.secant_port:
+                for i in range(3):
+                    self.P[b, i, 0] = _signed(self.P[b, i, 0], PRIOR_PORT[i] * c.kappa_v, PORT_SIGN_FLOOR)
+            self.prev_applied[b] = applied[b]
         Pm = self.P
         u = np.einsum("bij,bi->bj", Pm, residual)[:, 0] / (np.einsum("bij,bij->b", Pm, Pm) + c.lambda_u)
         u = np.clip(u, -c.u_max, c.u_max)
-        if c.secant_port:
-            du = u - self.prev_u
-            ok = (np.abs(du) > 1e-9) & np.all(np.isfinite(self.prev_y), axis=1) & active_mask
-            tilde = (y - np.where(np.isfinite(self.prev_y), self.prev_y, y)) * (du / (du * du + c.eps))[:, None]
-            self.P[ok, :, 0] = c.rho_port * self.P[ok, :, 0] + (1 - c.rho_port) * tilde[ok]
-            # keep the speed sensitivity's sign physical (a push along the exit direction speeds up)
-            self.P[:, 2, 0] = np.minimum(self.P[:, 2, 0], -0.2 * c.kappa_v)
         u = np.where(active_mask, u, 0.0)
         self.prev_u = np.where(active_mask, u, self.prev_u)
         self.prev_y = np.where(active_mask[:, None], y, self.prev_y)

@@ -9,7 +9,8 @@ from grlsnam.baselines.cbf import CBFController, solve_cbf_qp
 from grlsnam.baselines.local import LocalConfig, run_local
 from grlsnam.demo import doorway_scene
 from grlsnam.errors import GrlsnamInputError
-from grlsnam.scene import Scene
+from grlsnam.scene import Scene, scene_from_dict
+from grlsnam.sensing import BeliefMap, SensingNoise
 
 
 def test_rigid_needs_rest_diameter_deformable_needs_min_diameter():
@@ -147,3 +148,33 @@ def test_point_robot_variant_is_a_point_with_a_margin():
     assert point["min_clearance"] > 0.1 > disc["min_clearance"]
     with pytest.raises(GrlsnamInputError, match="local.robot"):
         LocalConfig(robot="wheel")
+
+
+def test_cbf_braking_barrier_keeps_the_margin_at_speed():
+    """A disc arriving at 0.8 m/s head-on at a circle, commands reaching the velocity at most
+    a_max dt per step: the distance-only barrier overshoots its 2 cm margin by about 1 cm (the
+    0.16 mm graze of a clutter scene), the braking-distance barrier keeps it."""
+    from grlsnam.baselines.cbf import braking_barrier
+    from grlsnam.baselines.local import saturate
+    from grlsnam.baselines.sensed_world import SensedWorld
+
+    h = braking_barrier(np.array([0.5, 0.5]), np.array([[-1.0, 0.0], [1.0, 0.0]]), np.array([0.8, 0.0]), 2.0)
+    assert h == pytest.approx([0.5 - 0.8 ** 2 / 4.0, 0.5])   # only the obstacle approached is tightened
+    scene = scene_from_dict({"format": "grlsnam-scene/1", "name": "head-on", "bounds": [-1, -2, 4, 2],
+                             "start": [0, 0], "goal": [3, 0], "robot": {"rest_radius": 0.35},
+                             "obstacles": [{"center": [1.6, 0.0], "radius": 0.3}]})
+    closest = {}
+    for a_max in (np.inf, 2.0):   # inf: the barrier on the distance alone
+        bm = BeliefMap(scene, SensingNoise(), np.random.default_rng(0))
+        bm.sense(np.array([1.0, 0.0]), 3.0)
+        ctrl = CBFController()
+        ctrl.reset(scene, 0.35, a_max)
+        x, v, d = np.zeros(2), np.array([0.8, 0.0]), np.inf
+        for _ in range(100):
+            u, _ = ctrl.control(x, v, scene.goal, scene.goal, SensedWorld(bm), 0.03)
+            v = saturate(v, u, 0.03, 2.0, 0.8)
+            x = x + v * 0.03
+            d = min(d, np.linalg.norm(x - [1.6, 0.0]) - 0.3 - 0.35)
+        closest[a_max] = d
+    assert closest[2.0] >= ctrl.margin - 1e-3
+    assert closest[np.inf] < ctrl.margin - 5e-3

@@ -227,3 +227,32 @@ def test_report_has_the_deep_rl_table_and_policy_bytes_count(tmp_path):
     (tmp_path / "p.json").unlink()
     with pytest.raises(GrlsnamInputError, match="acts in 5 dimensions"):
         suite_from_dict(own, base=None)
+
+
+def _summary_rows(spl, clr, succ, severe):
+    rows = []
+    for split in ("test-id", "test-ood"):
+        for m, k in (("grlsnam", 0), ("grlsnam-learned", 1)):
+            rows.append({"split": split, "method": m, "perturbation": "nominal", "episodes": "30",
+                         "successes": str(succ[k]), "spl_all": str(spl[k]), "min_clearance": str(clr[k]),
+                         "collisions": "0"})
+    rob = [{"split": "test-id", "method": m, "perturbation": "severe (0.10, 0.7)", "episodes": "15",
+            "successes": str(s), "collisions": "0"} for m, s in (("grlsnam", 4), ("grlsnam-learned", severe))]
+    return rows, rob
+
+
+@pytest.mark.parametrize("spl,clr,succ,severe,holds,why", [
+    ((0.80, 0.82), (0.05, 0.04), (28, 28), 14, True, None),            # better SPL, same success, 93 % severe
+    ((0.80, 0.79), (0.05, 0.06), (28, 29), 14, True, None),            # better clearance
+    ((0.80, 0.80), (0.05, 0.05), (28, 29), 14, False, "not strictly better"),
+    ((0.80, 0.90), (0.05, 0.06), (29, 28), 14, False, "succeeds less often"),
+    ((0.80, 0.90), (0.05, 0.06), (28, 29), 13, False, "severe level: learned 13/15 (86.7 %)"),
+])
+def test_ship_checkpoint_acceptance_rule(spl, clr, succ, severe, holds, why):
+    """Issue 11's rule as the shipped record applies it: learned >= constant in success per split,
+    strictly better in SPL (all episodes) or clearance, and >= 87 % at the severe level."""
+    from eval.ship_checkpoint import acceptance
+    ok, short = acceptance(*_summary_rows(spl, clr, succ, severe))
+    assert ok is holds
+    if why:
+        assert any(why in s for s in short), short

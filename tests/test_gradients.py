@@ -29,6 +29,22 @@ def test_forces_are_minus_energy_gradient(raster):
     assert r.passed, r
 
 
+def test_goal_on_every_sample_is_a_consistent_energy_and_force():
+    """Algorithm 1 line 9's form: E_goal = sum_j w_j E(X_j - x_g) has its tape gradient, the
+    hand-written forces are its negative gradient, and it differs from the centre form (the ring's
+    extent enters: a sample-averaged quadratic adds the ring's spread around the centre)."""
+    for r in (gc.check_energy_term("goal", goal_per_sample=True), gc.check_forces_are_minus_gradient(goal_per_sample=True)):
+        assert r.grad_norm > 0 and r.passed, r
+    e = {}
+    for per_sample in (False, True):
+        model = ph.RingModel(ph.RingParams(), wp.float64, goal_per_sample=per_sample)
+        world = gc.check_scene(model, False)
+        st = gc.check_state(model, world.batch)
+        ctrl = ph.RingControls.constant(model, world.batch, world.n_max, goal=gc.CHECK_GOALS)
+        e[per_sample] = ph.energies(model, world, st, ctrl)["goal"]
+    assert np.all(np.abs(e[True] - e[False]) > 1e-4)
+
+
 def test_force_jacobian_with_friction():
     r = gc.check_force_jacobian()
     assert r.passed, r

@@ -13,7 +13,7 @@ from grlsnam.families import family_scenes
 from grlsnam.generators import generate
 from grlsnam.navigator import NavigatorConfig, navigate
 from grlsnam.policies import SensorConfig, SensorPolicy
-from grlsnam.scene import Scene
+from grlsnam.scene import Occupancy, Scene
 from grlsnam.sensing import BeliefMap, SensingNoise, circle_overlaps_window
 from grlsnam.stages import StageManager
 
@@ -64,15 +64,45 @@ def test_timeout_and_stuck():
     assert ep["termination"] in ("stuck", "timeout") and not ep["success"] and ep["collisions"] == 0
 
 
-def test_ablation_switches_run():
+def test_ablation_switches_change_what_they_switch():
+    """Each switch changes the episode, and in the way it names: no adaptation keeps E.2's beta,
+    no port keeps u_f = 0, a rigid ring keeps s = 1, a fixed sensor keeps the window's margin
+    round the ring, no waypoints drives at the stage exit itself, the per-sample goal force changes
+    the forces (and so the path); none collides."""
+    from grlsnam.navigator import Navigator
     scene = doorway_scene(gap=0.9)
-    for kw in ({"adapt": False}, {"port": False}, {"deform": False}, {"sensor_adapt": False}):
-        ep = navigate([scene], NavigatorConfig(t_max=200, **kw))[0]
-        assert ep["termination"] in ("success", "timeout", "stuck") and ep["collisions"] == 0
-        if kw.get("deform") is False:
-            assert ep["min_scale"] == pytest.approx(1.0)
-        if kw.get("adapt") is False:
+    r = scene.robot
+
+    def run(**kw):
+        nav = Navigator([scene], NavigatorConfig(t_max=200, **kw))
+        goals = []
+        ep = nav.run(on_step=lambda t, n, a: goals.append((n.controls.goal.numpy()[0].copy(), n.stage_exit[0].copy())))[0]
+        assert ep["collisions"] == 0
+        # the window's margin round the ring when it was sensed (every T_y steps, from the scale the
+        # step before ended with)
+        sensed = np.arange(10, len(ep["log"]["t"]), 10)
+        margin = (np.array(ep["log"]["window"])[sensed, 2]
+                  - np.array(ep["log"]["scale"])[sensed - 1] * r.rest_radius * r.shrink)
+        return ep, np.array(goals), margin
+
+    base, base_goals, base_margin = run()
+    assert max(np.abs(base["log"]["port"])) > 0.01 and len(set(base["log"]["beta"])) > 1
+    assert np.ptp(base_margin) > 0.05 and min(base["log"]["scale"]) < 0.9
+    assert np.abs(base_goals[:, 0] - base_goals[:, 1]).max() > 0.1     # waypoints ahead, not the exit
+    for kw in ({"adapt": False}, {"port": False}, {"deform": False}, {"sensor_adapt": False}, {"waypoints": False},
+               {"goal_per_sample": True}):
+        ep, goals, margin = run(**kw)
+        assert ep["trajectory"] != base["trajectory"], kw
+        if "adapt" in kw:
             assert set(ep["log"]["beta"]) == {2.0}
+        if "port" in kw:
+            assert set(ep["log"]["port"]) == {0.0}
+        if "deform" in kw:
+            assert ep["min_scale"] == pytest.approx(1.0)
+        if "sensor_adapt" in kw:
+            assert np.ptp(margin) < 1e-6
+        if "waypoints" in kw:
+            assert np.abs(goals[1:, 0] - goals[1:, 1]).max() < 1e-6   # float32 controls
 
 
 def test_sensing_window_and_belief():
@@ -235,7 +265,8 @@ def test_noisy_estimates_refine_and_false_positives_avoid_the_robot():
 
 def test_vectorised_secant_adapter_matches_the_per_robot_loop():
     """The batched adapter reproduces the per-robot loop reference step by step: active sets that
-    change (ids enter and leave), robots that finish, and new obstacle ids beyond the initial table."""
+    change (ids enter and leave), robots that finish, new obstacle ids beyond the initial table,
+    weights at their bounds, ports applied from outside, robots arriving (the targets' taper)."""
     from tests.secant_reference import LoopSecantAdapter
 
     rng = np.random.default_rng(5)
@@ -249,10 +280,13 @@ def test_vectorised_secant_adapter_matches_the_per_robot_loop():
             active[[1, 4]] = False
         ids = [sorted(rng.choice(200, size=rng.integers(0, 9), replace=False).tolist()) if t % 3 else
                list(range(b, b + 3)) for b in range(B)]
-        vals = [[alpha.setdefault((b, i), 1.5) for i in ids[b]] for b in range(B)]
-        clr, dist, speed = rng.uniform(0.0, 0.4, B), rng.uniform(0.5, 3.0, B), rng.uniform(0.0, 0.6, B)
-        out_f = fast.step(active, clr, dist, speed, beta, lam, mu, ids, vals)
-        out_r = ref.step(active, clr, dist, speed, beta, lam, mu, ids, vals)
+        # new obstacles start mid-box or at a bound (the box-aware solve drops a blocked weight)
+        vals = [[alpha.setdefault((b, i), float(rng.choice([cfg.alpha_box[0], 1.5, cfg.alpha_box[1]])))
+                 for i in ids[b]] for b in range(B)]
+        clr, dist, speed = rng.uniform(0.0, 0.4, B), rng.uniform(0.05, 3.0, B), rng.uniform(0.0, 0.6, B)
+        port = rng.uniform(-1, 1, B) if t % 2 else None   # the applied port, or the adapter's last
+        out_f = fast.step(active, clr, dist, speed, beta, lam, mu, ids, vals, port=port)
+        out_r = ref.step(active, clr, dist, speed, beta, lam, mu, ids, vals, port=port)
         for k in (0, 1, 2, 4, 5, 6):
             np.testing.assert_allclose(out_f[k], out_r[k], rtol=1e-7, atol=1e-9)
         for b in range(B):
@@ -334,11 +368,12 @@ def test_through_contact_counts_contacts_and_goes_on():
     through it with the switch, counting every step in contact; up to the contact both agree."""
     scene = doorway_scene()
     cfg = dict(velocity_noise=0.3, t_max=600)
-    ours = navigate([scene], NavigatorConfig(**cfg), seeds=[1])[0]
-    theirs = navigate([scene], NavigatorConfig(through_contact=True, **cfg), seeds=[1])[0]
+    ours = navigate([scene], NavigatorConfig(**cfg), seeds=[3])[0]
+    theirs = navigate([scene], NavigatorConfig(through_contact=True, **cfg), seeds=[3])[0]
     assert ours["termination"] == "collision" and ours["collisions"] == 1
     assert theirs["steps"] > ours["steps"]
-    assert theirs["collisions"] > 1 and theirs["config"]["through_contact"]
+    assert theirs["contact_events"] > 1 and theirs["collisions"] >= theirs["contact_events"]
+    assert theirs["config"]["through_contact"]
     n = ours["steps"]
     assert np.allclose(np.array(theirs["trajectory"])[:n], np.array(ours["trajectory"])[:n])
 
@@ -396,3 +431,25 @@ def test_frame_rollout_is_for_the_log_only():
     assert all(v is None for v in off["log"]["frame_speed"])
     assert all(v is not None and np.isfinite(v) and v >= 0 for v in on["log"]["frame_speed"])
     assert max(on["log"]["frame_speed"]) > 0.05
+
+
+def test_the_ring_backs_out_of_a_dead_end():
+    """A pocket the straight plan runs into (its far wall unsensed until the ring is inside): the
+    ring enters, senses the end wall, re-plans, turns round and reaches the goal round the pocket;
+    neither "stuck" nor a collision ends it while it turns."""
+    res = 0.05
+    grid = np.zeros((100, 160), dtype=bool)
+
+    def wall(x0, y0, x1, y1):
+        grid[round(y0 / res):round(y1 / res), round(x0 / res):round(x1 / res)] = True
+
+    wall(2.5, 1.6, 5.0, 1.8)
+    wall(2.5, 3.2, 5.0, 3.4)
+    wall(4.8, 1.6, 5.0, 3.4)   # the dead end's far wall
+    scene = Scene("dead-end", [0, 0, 8, 5], [1.0, 2.5], [7.0, 2.5], occupancy=Occupancy(grid, res, np.zeros(2)))
+    ep = navigate([scene])[0]
+    traj = np.array(ep["trajectory"])
+    in_pocket = (traj[:, 0] > 2.5) & (traj[:, 0] < 4.8) & (traj[:, 1] > 1.8) & (traj[:, 1] < 3.2)
+    assert in_pocket.any() and traj[in_pocket, 0].max() > 4.0, "the plan through unknown space led in"
+    assert ep["termination"] == "success" and ep["collisions"] == 0 and ep["replans"] >= 1
+    assert ep["path_length"] > np.linalg.norm(scene.goal - scene.start) + 2.0   # in and out again

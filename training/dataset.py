@@ -102,8 +102,6 @@ class _WindowRecorder:
         self.stage = stage
         self.windows = []
         self.seen = np.full(nav.B, -1)
-        r = nav.robot
-        self.r_small = r.s_min * r.rest_radius * r.shrink
 
     def __call__(self, t, nav: Navigator, active):
         index = np.array([sm.stage.index if sm.stage is not None else -1 for sm in nav.stages])
@@ -113,7 +111,7 @@ class _WindowRecorder:
             return
         st = nav.sim.state.numpy()
         start_clear = ph.min_clearance(nav.model, nav.truth, nav.sim.state).astype(np.float64)
-        free = nav.free_clear.lookup(st["center"].astype(np.float64))
+        m_target = nav.clearance_target(st["center"].astype(np.float64))
         for b in np.nonzero(active & pick)[0]:
             sm = nav.stages[b]
             if sm.stage is None or not sm.stage.feasible or start_clear[b] <= 0.01:
@@ -129,7 +127,7 @@ class _WindowRecorder:
                 "q0": {k: st[k][b].astype(np.float64) for k in STATE_INPUTS},
                 "target": target,
                 "exit": sm.stage.exit.copy(),
-                "m_target": float(max(nav.cfg.adaptation.m_floor, free[b] - self.r_small)),
+                "m_target": float(m_target[b]),
                 "sensed_circles": sensed.copy(),
             })
 

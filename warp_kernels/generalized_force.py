@@ -171,7 +171,8 @@ def generalized_force_kernel(
 ):
     """Generalized forces (F_o, tau, F_s, F_psi) of one robot by virtual work (eqs. 42-44): per
     sample f_j = f_direct_j - lambda k (A - A_target) [dA/dX_j + A_target' dS_j/dX_j / (kappa S)],
-    plus the goal force -beta dE_goal/do and the target-shape force. ``f_psi`` must be zeroed."""
+    plus the goal force -beta dE_goal/do (or, with GOAL_PER_SAMPLE, -beta w_j dE_goal/dX_j on
+    every sample) and the target-shape force. ``f_psi`` must be zeroed."""
     b = wp.tid()
     n_samples = weights.shape[0]
     n = psi.shape[1]
@@ -186,11 +187,17 @@ def generalized_force_kernel(
     coeff = lam[b] * model[t.K_BULK] * (area[b] - target)
     ca = -coeff
     cs = -coeff * dtarget / (kappa * total)
+    per_sample = model[t.GOAL_PER_SAMPLE] > type(s)(0.5)
+    w = type(s)(1.0) / type(s)(n_samples)
     fo = -goal_energy_grad(center[b] - goal[b], model[t.GOAL_HUBER]) * beta[b]
+    if per_sample:
+        fo = fo - fo
     fth = s - s
     fs = s - s
     for j in range(n_samples):
         f = f_direct[b, j] + g_area[b, j] * ca + g_soft[b, j] * cs
+        if per_sample:  # the goal force on sample j (Algorithm 1 line 9): -beta w_j dE_goal/dX_j
+            f = f - goal_energy_grad(center[b] + rel[b, j] - goal[b], model[t.GOAL_HUBER]) * (beta[b] * w)
         ft = f_tangent[b, j]
         r = rel[b, j]
         xt = tangent[b, j]

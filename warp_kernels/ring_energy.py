@@ -1,6 +1,7 @@
 """Energies of the ring: per-sample sums (B x K launch) and per-robot totals (B launch).
 
 Potential R(q) = beta ||c - x_g||^2 + U_barrier + lambda E_obj              (eq. 45)
+  (with GOAL_PER_SAMPLE: beta sum_j w_j ||X_j - x_g||^2, the goal on every sample, Algorithm 1 line 9)
 E_obj = U_bulk + k_smooth E_smooth + k_stretch E_stretch + k_target E_target (eqs. 40, 57-59)
 U_barrier = sum_j w_j l_j sum_k alpha_k b(d_jk), w_j = 1/K, l_j = ||X'_j||     (eq. 38)
 """
@@ -37,6 +38,7 @@ def ring_sums_kernel(
     theta: wp.array(dtype=Any),
     scale: wp.array(dtype=Any),
     psi: wp.array2d(dtype=Any),
+    goal: wp.array(dtype=Any),
     obs_center: wp.array2d(dtype=Any),
     obs_radius: wp.array2d(dtype=Any),
     obs_count: wp.array(dtype=wp.int32),
@@ -51,10 +53,12 @@ def ring_sums_kernel(
     u_barrier: wp.array(dtype=Any),
     e_smooth: wp.array(dtype=Any),
     e_stretch: wp.array(dtype=Any),
+    e_goal_samples: wp.array(dtype=Any),
     stored: wp.array2d(dtype=Any),
 ):
-    """Accumulate area, soft-clearance sum S, U_barrier, E_smooth and E_stretch per robot (the
-    energy report; a dynamics step gets A and S from the force pass)."""
+    """Accumulate area, soft-clearance sum S, U_barrier, E_smooth, E_stretch and the samples'
+    goal energy sum_j w_j E_goal(X_j - x_g) per robot (the energy report; a dynamics step gets A
+    and S from the force pass)."""
     b, j = wp.tid()
     n_samples = weights.shape[0]
     w = type(scale[b])(1.0) / type(scale[b])(n_samples)
@@ -78,13 +82,14 @@ def ring_sums_kernel(
     friction += r_friction
     wp.atomic_add(soft_sum, b, soft)
     wp.atomic_add(u_barrier, b, w * wp.length(xt) * energy)
+    wp.atomic_add(e_goal_samples, b, w * goal_energy(x - goal[b], model[t.GOAL_HUBER]))
     wp.atomic_add(e_smooth, b, w * smoothness_density(a1, a2, kappa_ref[j]))
     wp.atomic_add(e_stretch, b, w * stretch_density(a1, l_ref[j]))
 
 
 overload_all(
     ring_sums_kernel,
-    ["aT"] + GEOMETRY_CODES + STATE_CODES + WORLD_CODES + ["aT"] * 5 + ["a2S"],
+    ["aT"] + GEOMETRY_CODES + STATE_CODES + ["aV"] + WORLD_CODES + ["aT"] * 6 + ["a2S"],
 )
 
 
@@ -107,6 +112,7 @@ def ring_energy_kernel(
     u_barrier: wp.array(dtype=Any),
     e_smooth: wp.array(dtype=Any),
     e_stretch: wp.array(dtype=Any),
+    e_goal_samples: wp.array(dtype=Any),
     energies: wp.array2d(dtype=Any),
 ):
     """Per-robot energy report (columns in :mod:`warp_kernels.types`), H = T + R."""
@@ -129,6 +135,8 @@ def ring_energy_kernel(
     target = area_target(dsoft, model[t.AREA_ALPHA], model[t.AREA_BETA], model[t.A_REF])
     u_bulk = half * model[t.K_BULK] * (area[b] - target) * (area[b] - target)
     e_goal = goal_energy(center[b] - goal[b], model[t.GOAL_HUBER])
+    if model[t.GOAL_PER_SAMPLE] > half:
+        e_goal = e_goal_samples[b]
     e_obj = u_bulk + model[t.K_SMOOTH] * e_smooth[b] + model[t.K_STRETCH] * e_stretch[b] + model[t.K_TARGET] * e_target
     potential = beta[b] * e_goal + u_barrier[b] + lam[b] * e_obj
     energies[b, t.E_GOAL] = e_goal
@@ -146,5 +154,5 @@ def ring_energy_kernel(
 
 overload_all(
     ring_energy_kernel,
-    ["aT"] + STATE_CODES + MOMENTUM_CODES + ["aV", "aT", "aT"] + ["aT"] * 5 + ["a2T"],
+    ["aT"] + STATE_CODES + MOMENTUM_CODES + ["aV", "aT", "aT"] + ["aT"] * 6 + ["a2T"],
 )

@@ -37,13 +37,14 @@ S_MIN = wp.constant(21)        # scale lower bound
 S_MAX = wp.constant(22)        # scale upper bound
 BARRIER_DC = wp.constant(23)   # barrier continuation starts at d_c = BARRIER_DC * d_hat
 GOAL_HUBER = wp.constant(24)   # goal attraction is quadratic within this distance, linear beyond (<= 0: quadratic)
-N_MODEL = 25
+GOAL_PER_SAMPLE = wp.constant(25)  # 1: E_goal = sum_j w_j E(X_j - x_g) on the samples (Algorithm 1 line 9); 0: on the centre
+N_MODEL = 26
 
 MODEL_FIELDS = (
     "dhat", "k_bulk", "area_alpha", "area_beta", "a_ref", "k_smooth", "k_stretch",
     "k_target", "soft_kappa", "soft_dclip", "soft_dcap", "mass_center", "inertia",
     "mass_scale", "mass_shape", "gamma_center", "gamma_theta", "gamma_scale",
-    "gamma_shape", "contact_mu", "dt", "s_min", "s_max", "barrier_dc", "goal_huber",
+    "gamma_shape", "contact_mu", "dt", "s_min", "s_max", "barrier_dc", "goal_huber", "goal_per_sample",
 )
 assert len(MODEL_FIELDS) == N_MODEL
 

@@ -1,6 +1,7 @@
 """Staged control-barrier-function filter: a nominal velocity towards the waypoint, filtered by
 the QP  min ||u - u_nom||^2 + rho s^2  s.t.  grad h_i . u + gamma h_i + s >= 0 (every sensed
-obstacle near the robot, h_i = d_i - r), |u_x|, |u_y| <= v_max, s >= 0, solved with OSQP.
+obstacle near the robot, h_i = d_i - r - margin less the braking distance of the current approach
+speed, :func:`braking_barrier`), |u_x|, |u_y| <= v_max, s >= 0, solved with OSQP.
 The slack makes an infeasible QP degrade gracefully (logged as ``slack`` > 0); a solver failure
 brakes (u = 0) and is logged, never raised."""
 
@@ -31,10 +32,20 @@ class CBFController(Controller):
         if n > self.v_max:
             u_nom *= self.v_max / n
         d, g = world.obstacles(x, self.body + self.sense_radius)
-        h = d - self.body - self.margin
+        h = braking_barrier(d - self.body - self.margin, g, v, self.a_max)
         u, slack, status = solve_cbf_qp(u_nom, h, g, self.gamma, self.rho, self.v_max)
         return u, {"h": h.tolist(), "grad": g.tolist(), "slack": slack, "status": status,
                    "u": u.tolist(), "gamma": self.gamma}
+
+
+def braking_barrier(h, grad, v, a_max: float):
+    """h_i minus the braking distance of the current approach speed towards obstacle i,
+    max(0, -grad_i . v)^2 / (2 a_max): the loop turns a command into a velocity at most a_max dt
+    per step, so a barrier on the distance alone lets a robot arriving at speed overshoot it."""
+    if not np.isfinite(a_max) or len(h) == 0:
+        return h
+    approach = np.maximum(0.0, -(grad @ np.asarray(v, dtype=np.float64)))
+    return h - approach ** 2 / (2.0 * a_max)
 
 
 def solve_cbf_qp(u_nom, h, grad, gamma, rho, v_max):

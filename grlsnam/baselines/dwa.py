@@ -36,8 +36,8 @@ class DWAController(Controller):
     clear_min: float = 0.01     # admissible rollouts keep this much clearance on the sensed map
     name: str = "dwa"
 
-    def reset(self, scene, body_radius):
-        super().reset(scene, body_radius)
+    def reset(self, scene, body_radius, a_max=np.inf):
+        super().reset(scene, body_radius, a_max)
         d = scene.goal - scene.start
         self.theta = float(np.arctan2(d[1], d[0]))
         self.v = 0.0

@@ -70,8 +70,11 @@ class Controller:
 
     stage = None
 
-    def reset(self, scene: Scene, body_radius: float):
+    def reset(self, scene: Scene, body_radius: float, a_max: float = np.inf):
+        """A new episode: the body radius the controller keeps clear, and the loop's acceleration
+        limit (what its commands can reach in one step)."""
         self.body = body_radius
+        self.a_max = a_max
 
     def control(self, x, v, waypoint, goal, world: SensedWorld, dt: float):  # pragma: no cover
         raise NotImplementedError
@@ -86,7 +89,7 @@ def run_local(scene: Scene, controller: Controller, cfg: LocalConfig = LocalConf
     belief = BeliefMap(scene, cfg.noise, np.random.default_rng([seed, 7]))
     world = SensedWorld(belief)
     stages = StageManager(belief, scene.goal, body, body, cfg.stage)
-    controller.reset(scene, body)
+    controller.reset(scene, body, cfg.a_max)
     straight = float(np.linalg.norm(scene.goal - scene.start))
     t_max = cfg.t_max or default_t_max(straight, dt, AdaptationConfig().v_min)  # the navigator's rule
     x = scene.start.astype(np.float64).copy()

@@ -1,0 +1,169 @@
+"""Ship a trained meta-policy: copy a training run's ``meta_policy.pt`` to
+``grlsnam/checkpoints/meta_policy_default.pt`` and write its record ``meta_policy_default.json``
+from the files the commands wrote, so that no number in the record is typed by hand:
+
+    python -m eval.ship_checkpoint [--train results/train] [--learned results/learned]
+        [--learned-train results/learned-train] [--robustness results/robustness]
+
+The record holds the training command, seed, times and data, the teacher against the constant
+policy on its windows, the held-out loss, the ``learned`` / ``learned-train`` / ``robustness``
+suites' success, SPL and clearance, and whether issue 11's acceptance rule makes the learned policy
+the default (both numbers must hold: learned >= constant in success on each split of ``learned``
+and strictly better there in SPL over all episodes or in minimum clearance; and >= 87 % at the
+robustness suite's severe level under the first-contact rule).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import platform
+import shutil
+import time
+from pathlib import Path
+
+from grlsnam import jsonio
+from grlsnam.errors import GrlsnamInputError
+from grlsnam.meta_policy_net import load_checkpoint
+
+ROOT = Path(__file__).resolve().parent.parent
+SHIPPED = ROOT / "grlsnam" / "checkpoints" / "meta_policy_default.pt"
+TRAIN_COMMAND = "grlsnam train --config training/configs/default.json --out results/train"
+SEVERE_TARGET = 0.87
+
+
+def _summary(folder: Path) -> list[dict]:
+    path = folder / "summary.csv"
+    if not path.exists():
+        raise GrlsnamInputError("summary", str(path), "file not found: run the suite first")
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _row(rows, split: str, method: str, perturbation: str | None = None) -> dict:
+    for r in rows:
+        if r["split"] == split and r["method"] == method and (perturbation is None or perturbation in r["perturbation"]):
+            return r
+    raise GrlsnamInputError("summary", f"{split}/{method}/{perturbation}", "no such row")
+
+
+def _only_split(rows) -> str:
+    """The robustness suite's split ("all" when it has several)."""
+    names = {r["split"] for r in rows}
+    return "all" if "all" in names else sorted(names)[0]
+
+
+def _count(r: dict, key: str = "collisions", label: str = "collision") -> str:
+    """'s/n' with the episodes' total of ``key`` (a per-episode mean in summary.csv), if any."""
+    n = round(float(r[key]) * int(r["episodes"])) if r[key] not in ("", None) else 0
+    text = f"{r['successes']}/{r['episodes']}"
+    return text + (f" ({n} {label}{'s' if n > 1 else ''})" if n else "")
+
+
+def _num(r: dict, key: str, digits: int = 3):
+    return None if r[key] in ("", None) else round(float(r[key]), digits)
+
+
+def acceptance(learned_rows, robustness_rows) -> tuple[bool, list[str]]:
+    """Issue 11's rule on the suites' summaries: (holds, the reasons it does not)."""
+    short = []
+    for split in ("test-id", "test-ood"):
+        c, m = _row(learned_rows, split, "grlsnam"), _row(learned_rows, split, "grlsnam-learned")
+        if int(m["successes"]) < int(c["successes"]):
+            short.append(f"{split}: learned succeeds less often ({_count(m)} against {_count(c)})")
+        better = (float(m["spl_all"]) > float(c["spl_all"])
+                  or (m["min_clearance"] not in ("", None) and c["min_clearance"] not in ("", None)
+                      and float(m["min_clearance"]) > float(c["min_clearance"])))
+        if not better:
+            short.append(f"{split}: not strictly better in SPL over all episodes ({_num(m, 'spl_all')} against "
+                         f"{_num(c, 'spl_all')}) or minimum clearance ({_num(m, 'min_clearance')} against "
+                         f"{_num(c, 'min_clearance')} m)")
+    severe = _row(robustness_rows, _only_split(robustness_rows), "grlsnam-learned", "severe")
+    rate = int(severe["successes"]) / int(severe["episodes"])
+    if rate < SEVERE_TARGET:
+        short.append(f"robustness severe level: learned {severe['successes']}/{severe['episodes']} "
+                     f"({100 * rate:.1f} %) against the {100 * SEVERE_TARGET:.0f} % asked")
+    return not short, short
+
+
+def build_record(train: Path, learned: Path, learned_train: Path, robustness: Path) -> dict:
+    _, extra = load_checkpoint(train / "meta_policy.pt")
+    log = list(csv.DictReader(open(train / "train_log.csv", newline="")))
+    held = {f"step_{int(r['step'])}": round(float(r["val_loss"]), 4) for r in log if r.get("val_loss") not in ("", None)}
+    lr, lt, rb = _summary(learned), _summary(learned_train), _summary(robustness)
+    holds, short = acceptance(lr, rb)
+    split_pair = lambda key, fn: {s: {"constant": fn(_row(lr, s, "grlsnam"), key), "learned": fn(_row(lr, s, "grlsnam-learned"), key)}
+                                  for s in ("test-id", "test-ood")}
+    scores = extra.get("teacher_on_windows", {})
+    def level(name, method, contact=False):
+        row = _row(rb, _only_split(rb), method + (" (through contact)" if contact else ""), name)
+        return _count(row, "contact_events", "contact") if contact else _count(row)
+
+    robust = {"command": f"grlsnam eval --suite robustness --out {robustness.as_posix()}"}
+    for name in ("mild", "severe"):
+        robust[f"{name}_success"] = {"constant": level(name, "grlsnam"), "learned": level(name, "grlsnam-learned")}
+        try:
+            robust[f"{name}_success_through_contact"] = {"constant": level(name, "grlsnam", True),
+                                                         "learned": level(name, "grlsnam-learned", True)}
+        except GrlsnamInputError:
+            pass
+    return {
+        "checkpoint": SHIPPED.name,
+        "command": TRAIN_COMMAND,
+        "seed": extra.get("seed"),
+        "steps": extra.get("step"),
+        "skipped_steps": extra.get("skipped_steps"),
+        "wall_s": {"dataset_and_teacher": round(float(extra.get("dataset_wall_s", 0.0)), 1),
+                   "training": round(float(extra.get("train_wall_s", 0.0)), 1)},
+        "machine": f"{platform.machine()} CPU, {time.strftime('%Y-%m-%d')}",
+        "dataset_windows": extra.get("dataset_windows"),
+        "validation_windows": extra.get("validation_windows"),
+        "teacher_on_training_windows": scores,
+        "teacher_on_validation_windows": jsonio.read(train / "validation" / "manifest.json",
+                                                     "validation manifest").get("scores_on_windows"),
+        "held_out_loss": held,
+        "evaluation": {
+            "command": f"grlsnam eval --suite learned --out {learned.as_posix()}",
+            "success": split_pair(None, lambda r, _: _count(r)),
+            "spl_all_episodes": split_pair("spl_all", _num),
+            "min_clearance_successful": split_pair("min_clearance", _num),
+            "held_out_train": {"command": f"grlsnam eval --suite learned-train --out {learned_train.as_posix()}",
+                               "success": {"constant": _count(_row(lt, _only_split(lt), "grlsnam")),
+                                           "learned": _count(_row(lt, _only_split(lt), "grlsnam-learned"))}},
+        },
+        "robustness": robust,
+        "default_for_eval": holds,
+        "why_not_default": None if holds else "issue 11's rule (both acceptance numbers must hold): " + "; ".join(short),
+    }
+
+
+def ship(train: Path, learned: Path, learned_train: Path, robustness: Path, dest: Path = SHIPPED) -> dict:
+    record = build_record(train, learned, learned_train, robustness)
+    tmp = dest.with_name(dest.name + ".tmp")
+    shutil.copyfile(train / "meta_policy.pt", tmp)
+    load_checkpoint(tmp)   # what is shipped loads
+    tmp.replace(dest)
+    jsonio.write(dest.with_suffix(".json"), record, indent=1)
+    return record
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m eval.ship_checkpoint", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--train", default="results/train", help="the training run's output folder")
+    ap.add_argument("--learned", default="results/learned", help="grlsnam eval --suite learned output")
+    ap.add_argument("--learned-train", default="results/learned-train", help="grlsnam eval --suite learned-train output")
+    ap.add_argument("--robustness", default="results/robustness", help="grlsnam eval --suite robustness output")
+    args = ap.parse_args(argv)
+    try:
+        rec = ship(Path(args.train), Path(args.learned), Path(args.learned_train), Path(args.robustness))
+    except GrlsnamInputError as exc:
+        print(f"error: {exc}")
+        return 2
+    print(f"shipped {SHIPPED} (default for eval: {rec['default_for_eval']})")
+    if rec["why_not_default"]:
+        print(rec["why_not_default"])
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
