@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from grlsnam.metrics import SUMMARY_METRICS, mean_finite, summarize_group
+
 # Paper Table 1 / Table 4 (success-only runs) and Table 6, as printed; for comparison only.
 PAPER_TABLE1 = {
     "potential-field": {"spl": 0.77, "detour": 1.42, "min_clearance": 0.18, "mapping_pct": 10.3},
@@ -23,46 +25,18 @@ PAPER_TABLE1 = {
 PAPER_TABLE6 = [("Nominal (0.0, 1.0)", 98.7, 0.82, 0.36, 0.3), ("Mild Noise (0.05, 0.9)", 91.3, 0.79, 0.33, 0.7),
                 ("Severe Noise (0.10, 0.7)", 87.1, 0.72, 0.29, 1.1)]
 
-COLUMNS = ("split", "method", "perturbation", "episodes", "successes", "errors", "success_rate", "spl_all", "spl", "detour",
-           "min_clearance", "mean_clearance", "mapping_pct", "smoothness", "ompl_smoothness", "collisions", "contact_events",
-           "spl_straight", "steps", "wall_s",
-           # the authors' definitions beside ours (docs/metrics.md, "Both sets of definitions")
-           "paper_success_rate", "paper_spl", "paper_detour", "paper_min_clearance", "paper_mapping_pct")
-
-
-def _mean(vals):
-    vals = [v for v in vals if v is not None and np.isfinite(v)]
-    return float(np.mean(vals)) if vals else None
+COLUMNS = ("split", "method", "perturbation", "episodes", "successes", "errors",
+           *(m.column for m in SUMMARY_METRICS))   # the metric registry (grlsnam.metrics) orders them
 
 
 def aggregate(records: list[dict], split: str | None, method: str, perturbation: str | None = None) -> dict:
+    """One summary row: the group's counts and every registered metric over its population."""
     rs = [r for r in records if r["method"] == method and (split is None or r["split"] == split)
           and (perturbation is None or r.get("perturbation") == perturbation)]
     ok = [r for r in rs if r.get("error") is None]
-    succ = [r for r in ok if r["success"]]
     row = {"split": split or "all", "method": method, "perturbation": perturbation or "all", "episodes": len(rs),
-           "successes": len(succ),
-           "errors": len(rs) - len(ok),
-           "success_rate": _mean([float(r["success"]) for r in ok]),
-           "spl_all": _mean([r.get("spl", 0.0) for r in ok]),
-           # success-only quality (as the paper's Table 1)
-           "spl": _mean([r["spl"] for r in succ]), "detour": _mean([r["detour"] for r in succ]),
-           "min_clearance": _mean([r["min_clearance"] for r in succ]),
-           "mean_clearance": _mean([r["mean_clearance"] for r in succ]),
-           "mapping_pct": _mean([100 * r["mapping_ratio"] for r in succ]),
-           "smoothness": _mean([r["smoothness"] for r in succ]),
-           "ompl_smoothness": _mean([r["ompl_smoothness"] for r in succ]),
-           "collisions": _mean([r["collisions"] for r in ok]),
-           "contact_events": _mean([r.get("contact_events") for r in ok]),
-           "spl_straight": _mean([r["spl_straight"] for r in succ]),
-           "steps": _mean([r["steps"] for r in succ]), "wall_s": _mean([r.get("wall_s") for r in rs])}
-    # the authors' definitions: their success (within 0.30 m), quality over their successful runs
-    have = [r for r in ok if "paper_success" in r]
-    psucc = [r for r in have if r["paper_success"]]
-    row.update({"paper_success_rate": _mean([float(r["paper_success"]) for r in have]),
-                "paper_spl": _mean([r["paper_spl"] for r in psucc]), "paper_detour": _mean([r["paper_detour"] for r in psucc]),
-                "paper_min_clearance": _mean([r["paper_min_clearance"] for r in psucc]),
-                "paper_mapping_pct": _mean([100 * r["paper_mapping_ratio"] for r in psucc])})
+           "successes": sum(1 for r in ok if r["success"]), "errors": len(rs) - len(ok)}
+    row.update(summarize_group(rs))
     return row
 
 
@@ -80,9 +54,9 @@ def paired_lines(records: list[dict], methods: list, splits: list, perturbation)
         both = [v for v in by.values() if all(m in v and v[m]["success"] for m in methods)]
         for m in methods:
             rs = [v[m] for v in both]
-            L.append(f"| {sp} | {m} | {len(rs)} | {_fmt(_mean([r['spl'] for r in rs]), 3)} | "
-                     f"{_fmt(_mean([r['min_clearance'] for r in rs]), 4)} | {_fmt(_mean([r['steps'] for r in rs]), 0)} | "
-                     f"{_fmt(_mean([r['time_s'] for r in rs]), 1)} |")
+            L.append(f"| {sp} | {m} | {len(rs)} | {_fmt(mean_finite([r['spl'] for r in rs]), 3)} | "
+                     f"{_fmt(mean_finite([r['min_clearance'] for r in rs]), 4)} | {_fmt(mean_finite([r['steps'] for r in rs]), 0)} | "
+                     f"{_fmt(mean_finite([r['time_s'] for r in rs]), 1)} |")
     return L + [""]
 
 
@@ -108,7 +82,7 @@ def rl_lines(records: list[dict], methods: list, perturbation) -> list[str]:
         rate = [r["termination"] == "collision" for r in records if r["method"] == m and r.get("error") is None
                 and (perturbation is None or r.get("perturbation") == perturbation)]
         L.append(f"| {algo.upper()} | {control} | {_fmt(a['success_rate'])} | {_fmt(a['spl_all'])} | "
-                 f"{_fmt(a['min_clearance'], 3)} | {_fmt(a['mapping_pct'], 1)} | {_fmt(_mean(rate))} | "
+                 f"{_fmt(a['min_clearance'], 3)} | {_fmt(a['mapping_pct'], 1)} | {_fmt(mean_finite(rate))} | "
                  f"{(tr.get('best') or {}).get('timesteps', '—')} of {tr.get('timesteps', '—')} | {tr.get('wall_s', '—')} | "
                  f"{_fmt(se.get('normalised_auc'))} | "
                  f"{'—' if se.get('steps_to_50pct') is None else se['steps_to_50pct']} |")

@@ -14,9 +14,10 @@ import warp as wp
 
 from . import physics as ph
 from .errors import GrlsnamInputError
+from .robot import STATE_FIELDS
 
 TORCH_DTYPES = {wp.float32: torch.float32, wp.float64: torch.float64}
-STATE_INPUTS = ("center", "theta", "scale", "psi", "p_center", "p_theta", "p_scale", "p_psi")
+STATE_INPUTS = STATE_FIELDS   # the bridge's state inputs are the physics state, in its order
 CONTROL_INPUTS = ("beta", "lam", "alpha", "mu", "port")
 OUTPUTS = ("center", "theta", "scale", "psi", "p_center")
 # per step t < T: the soft-clearance sum S_t of state t (d_soft = -ln(S)/kappa, Appendix C.2)

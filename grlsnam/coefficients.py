@@ -65,3 +65,10 @@ def near_bound(name: str, values, fraction: float = 0.01) -> np.ndarray:
     lo, hi = BOX[name]
     v = np.asarray(values, dtype=np.float64)
     return (v < lo + fraction * (hi - lo)) | (v > hi - fraction * (hi - lo))
+
+
+def port_direction(target, position) -> np.ndarray:
+    """The unit vector u_hat (B, 2) from each position to its target: the scalar port u_f acts as
+    the force u_f u_hat on the centre (the navigator, the teacher and the coeff control alike)."""
+    d = np.asarray(target, dtype=np.float64) - np.asarray(position, dtype=np.float64)
+    return d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import GrlsnamInputError
-from .physics import RingParams
+from .robot import RingParams
 from .scene import Occupancy, Scene, read_png
 
 SHIPPED_MAPS = Path(__file__).resolve().parent / "data" / "dungeon"  # test/1-3.png, train/1-2.png (MIT)

@@ -19,7 +19,7 @@ from scipy.stats import qmc
 
 from .errors import GrlsnamInputError
 from .grid_path import feasible_path, segment_clear
-from .physics import RingParams
+from .robot import RingParams
 from .scene import Scene
 
 MAX_TRIES = 60

@@ -20,6 +20,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -156,3 +157,73 @@ def paper_metrics(ep: dict, scene) -> dict:
         "paper_min_clearance": clearance,
         "paper_mapping_ratio": paper_mapping_ratio(scene, upto),
     }
+
+
+# ---------------------------------------------------------------------------------- the registry
+@dataclass(frozen=True)
+class Metric:
+    """One column of summary.csv and the report: the mean of an episode record's ``field``
+    (times ``scale``) over a population of a (split, method, perturbation) group's episodes:
+
+    ``every``: all of them (errors included); ``all``: those that ran (no error); ``success``: the
+    successful ones (the paper's Table 1 reports quality over these); ``paper_all`` / ``paper_success``:
+    the records with the authors' definitions, all or successful under their 0.30 m rule.
+    ``default``: the value of a record without the field (None: left out of the mean)."""
+
+    column: str
+    field: str
+    population: str
+    scale: float = 1.0
+    default: float | None = None
+    doc: str = ""
+
+
+POPULATIONS = ("every", "all", "success", "paper_all", "paper_success")
+
+# summary.csv's columns after split, method, perturbation, episodes, successes, errors (docs/metrics.md)
+SUMMARY_METRICS = (
+    Metric("success_rate", "success", "all", doc="reached the goal (ours: centre within 0.05 m)"),
+    Metric("spl_all", "spl", "all", default=0.0, doc="SPL over every episode (0 for a failure)"),
+    Metric("spl", "spl", "success", doc="SPL, l = shortest feasible path"),
+    Metric("detour", "detour", "success", doc="path length / shortest feasible path"),
+    Metric("min_clearance", "min_clearance", "success", doc="ring boundary to the true map, m"),
+    Metric("mean_clearance", "mean_clearance", "success"),
+    Metric("mapping_pct", "mapping_ratio", "success", scale=100.0, doc="% of the world's cells sensed"),
+    Metric("smoothness", "smoothness", "success", doc="mean |heading change| per metre"),
+    Metric("ompl_smoothness", "ompl_smoothness", "success"),
+    Metric("collisions", "collisions", "all", doc="steps in contact per episode"),
+    Metric("contact_events", "contact_events", "all", doc="contact onsets per episode"),
+    Metric("spl_straight", "spl_straight", "success", doc="SPL against the straight line"),
+    Metric("steps", "steps", "success"),
+    Metric("wall_s", "wall_s", "every"),
+    # the authors' definitions beside ours (docs/metrics.md, "Both sets of definitions")
+    Metric("paper_success_rate", "paper_success", "paper_all", doc="centre within 0.30 m"),
+    Metric("paper_spl", "paper_spl", "paper_success", doc="SPL against the straight line up to 0.30 m"),
+    Metric("paper_detour", "paper_detour", "paper_success"),
+    Metric("paper_min_clearance", "paper_min_clearance", "paper_success", doc="centre to obstacle surface, m"),
+    Metric("paper_mapping_pct", "paper_mapping_ratio", "paper_success", scale=100.0,
+           doc="% of a 0.1 m lattice over the obstacles' extent + 2 m within 1 m of the centre"),
+)
+
+
+def mean_finite(vals):
+    vals = [v for v in vals if v is not None and np.isfinite(v)]
+    return float(np.mean(vals)) if vals else None
+
+
+def populations(records: list[dict]) -> dict:
+    """The populations of a group of episode records (see :class:`Metric`)."""
+    ok = [r for r in records if r.get("error") is None]
+    have = [r for r in ok if "paper_success" in r]
+    return {"every": records, "all": ok, "success": [r for r in ok if r["success"]],
+            "paper_all": have, "paper_success": [r for r in have if r["paper_success"]]}
+
+
+def summarize_group(records: list[dict]) -> dict:
+    """Every SUMMARY_METRICS column of one group of episode records."""
+    pops = populations(records)
+    out = {}
+    for m in SUMMARY_METRICS:
+        vals = [r.get(m.field, m.default) for r in pops[m.population]]
+        out[m.column] = mean_finite([None if v is None else m.scale * v for v in vals])
+    return out

@@ -23,6 +23,7 @@ from tqdm import tqdm
 
 from . import physics as ph
 from .adaptation import AdaptationConfig, SecantAdapter
+from .coefficients import port_direction
 from .episode import STUCK_PATH, default_t_max, is_stuck, summarize
 from .errors import GrlsnamInputError
 from .meta_policy import ConstantMetaPolicy, MetaPolicy, state_tokens
@@ -166,6 +167,29 @@ class StepLog:
             else:
                 out[k] = col.tolist()
         return out
+
+
+@dataclass
+class _Loop:
+    """What one run carries from step to step (the rest lives on the navigator)."""
+
+    t: int
+    done: np.ndarray
+    termination: list
+    end_step: np.ndarray
+    log: StepLog
+    rings: list
+    history: np.ndarray          # the last stuck_window + 1 centres, newest first
+    heading: np.ndarray          # the sensor's heading, set every T_y
+    frame_v: np.ndarray          # pi_f's velocities (frame_rollout only)
+    clear_sensed: np.ndarray | None = None   # the last step's sensed clearance (the shape policy reuses it)
+    shape_clear: np.ndarray | None = None
+
+    @classmethod
+    def start(cls, batch: int, stuck_window: int) -> "_Loop":
+        return cls(0, np.zeros(batch, dtype=bool), [None] * batch, np.zeros(batch, dtype=int), StepLog(batch),
+                   [[] for _ in range(batch)], np.zeros((stuck_window + 1, batch, 2)), np.zeros((batch, 2)),
+                   np.zeros((batch, 2)))
 
 
 class Navigator:
@@ -347,216 +371,232 @@ class Navigator:
 
     # ------------------------------------------------------------------ one episode batch
     def run(self, progress: bool = False, on_step=None) -> list[dict]:
-        """Run to termination. ``on_step(t, navigator, active)``, if given, is called after every
-        step's integration and adaptation (the training dataset records states and weights there)."""
-        cfg, B, model = self.cfg, self.B, self.model
-        done = np.zeros(B, dtype=bool)
-        termination = [None] * B
-        end_step = np.zeros(B, dtype=int)
-        log = StepLog(B)
-        rings = [[] for _ in range(B)]
-        history = np.zeros((cfg.stuck_window + 1, B, 2))
-        frame_v = np.zeros((B, 2))
-        heading = np.zeros((B, 2))
-        clear_sensed = None
+        """Run to termination: Algorithm 3's phases per step, sense -> stages -> policies ->
+        integrate -> adapt -> terminate (each a method below, timed in ``self.timing``).
+        ``on_step(t, navigator, active)``, if given, is called after every step's integration and
+        adaptation (the training dataset records states and weights there)."""
+        loop = _Loop.start(self.B, self.cfg.stuck_window)
         bar = tqdm(total=self.t_max, desc="navigate", unit="step", disable=not progress)
-        t = 0
-        tm = self.timing
-        while t < self.t_max and not done.all():
-            active = ~done
+        while loop.t < self.t_max and not loop.done.all():
+            active = ~loop.done
             st = self.sim.state
             center = st.center.numpy().astype(np.float64)
-            scale = st.scale.numpy().astype(np.float64)
-            extent = self._ring_extent(scale)
-
-            # 1. sensor policy
-            t0 = time.perf_counter()
-            if t % cfg.T_y == 0:
-                goal_now = self.controls.goal.numpy()
-                for b in range(B):
-                    d = goal_now[b] - center[b]
-                    heading[b] = d / max(np.linalg.norm(d), 1e-9)
-                known = [self.beliefs[b].known[self.beliefs[b].near(center[b], 3.0)] if self.beliefs[b].tree is not None
-                         else np.zeros((0, 3)) for b in range(B)]
-                free = [self.stages[b].stage.path[:8:2] if self.stages[b].stage is not None else np.zeros((0, 2))
-                        for b in range(B)]
-                resp = self.sensor.query(center, heading, extent, known, free, cfg.T_y)
-                y = resp.qoi["y"]
-                phys, truth = [], []
-                for b in range(B):
-                    if active[b]:
-                        half = extent[b] + y[b, 0]
-                        wc = center[b] + heading[b] * y[b, 1]
-                        self.window[b] = [wc[0], wc[1], half]
-                        v0 = self.beliefs[b].version
-                        self.beliefs[b].sense(wc, half, robot=(center[b], extent[b]))
-                        if self.scenes[b].occupancy is not None and self.beliefs[b].version != v0:
-                            sdf = sensed_raster(self.scenes[b], self.beliefs[b])[0]
-                            slot = self.world.sdf[b]  # robot b's raster only, not the whole stack
-                            grid = slot.numpy()
-                            grid[: sdf.shape[0], : sdf.shape[1]] = sdf
-                            slot.assign(grid)
-                    phys.append(self._refresh_physics_obstacles(b, center[b], extent[b]))
-                    truth.append(self._truth_circles(b, center[b], extent[b] + 2.0))
-                self._write_world(phys, self.world)
-                self._truth_np = self._write_world(truth, self.truth)
-                self.n_known = np.array([len(bm.known) for bm in self.beliefs], dtype=np.int64)
-            tm["sensing"] += time.perf_counter() - t0
-
-            # 2. stages (+ meta-policy proposal at stage starts)
-            t0 = time.perf_counter()
-            goals = self.controls.goal.numpy().astype(np.float64)
-            if t % cfg.T_f == 0:
-                visit = np.nonzero(active)[0]
-            else:  # between re-plan checks only an arrival at the exit changes a stage (update decides)
-                near_exit = (np.linalg.norm(center - self.stage_exit, axis=1) < cfg.stage.advance + 1e-6) & ~self.stage_is_last
-                visit = np.nonzero(active & near_exit)[0]
-            for b in visit:
-                prev = self.stages[b].stage.index if self.stages[b].stage is not None else -1
-                stage, changed = self.stages[b].update(center[b], allow_replan=(t % cfg.T_f == 0))
-                if changed or t % cfg.T_f == 0:  # the waypoint moves 0.6 m ahead; refresh it every T_f
-                    goals[b] = self.stages[b].waypoint(center[b], cfg.stage.lookahead) if cfg.waypoints else stage.exit
-                self.stage_index[b] = stage.index
-                self.stage_exit[b], self.stage_is_last[b] = stage.exit, stage.is_last
-                self.free_clear.refresh(b)
-                if stage.index != prev:
-                    n_slots = len(self.slot_list(b))
-                    prop = self.meta.propose(self.tokens(b, center[b], self.slot_circles[b, :n_slots])).clipped()
-                    self.beta[b], self.lam[b], self.mu[b], self.port[b] = prop.beta, prop.lam, prop.mu, prop.port
-            if t % cfg.T_y == 0 or self._alpha_pending:  # sensing rewrote the slots: alpha follows them
-                self._propose_alpha(center)
-            self.controls.goal.assign(goals)
-            self.controls.beta.assign(self.beta)
-            self.controls.lam.assign(self.lam)
-            self.controls.mu.assign(self.mu)
-            to_exit = goals - center
-            u_dir = to_exit / np.maximum(np.linalg.norm(to_exit, axis=1, keepdims=True), 1e-9)
-            port_vec = (self.port[:, None] * u_dir) if cfg.port else np.zeros((B, 2))
-            self.controls.port.assign(port_vec)
-            self.controls.active.assign(active.astype(np.int32))
-            tm["stages"] += time.perf_counter() - t0
-
-            # 3. frame and shape policies
-            t0 = time.perf_counter()
-            terms = dict(goal=goals, beta=self.beta, lam=self.lam, alpha=self.controls.alpha.numpy(),
-                         alpha_raster=np.full(B, cfg.alpha_raster), mu=self.mu, port=port_vec,
-                         active=active.astype(np.int32))
-            if self.frame is not None and t % cfg.T_f == 0:
-                fr = self.frame.query(PolicyQuery(terms, st, cfg.T_f), clearance=False)
-                frame_v = fr.qoi["velocities"]
-            if t % cfg.T_o == 0:
-                # z_0 is the state the last step ended in: its sensed clearance is known unless
-                # sensing changed the world since
-                reuse = clear_sensed if (t > 0 and t % cfg.T_y != 0) else None
-                sh = self.shape.query(PolicyQuery(terms, st, cfg.T_o), clearance=True, start_clearance=reuse)
-                shape_clear = sh.qoi["clearance"].min(axis=0)
-            tm["policies"] += time.perf_counter() - t0
-
-            # 4. integrate the full state
-            t0 = time.perf_counter()
-            st = self.sim.step()
-            new_center = st.center.numpy().astype(np.float64)
-            p_center = st.p_center.numpy().astype(np.float64)
-            if cfg.velocity_noise > 0:  # dynamics perturbation: a random velocity kick per robot and step
-                kick = np.stack([g.normal(0.0, cfg.velocity_noise, 2) for g in self._vel_rng])
-                p_center = p_center + self.robot.mass_center * kick * active[:, None]
-                st.p_center.assign(p_center)
-            clear_sensed = ph.min_clearance(model, self.world, st, out=self._clear_buf[0]).astype(np.float64)
-            clear_true = ph.min_clearance(model, self.truth, st, out=self._clear_buf[1]).astype(np.float64)
-            numerical = self.sim.numerical.numpy().astype(bool)
-            tm["physics"] += time.perf_counter() - t0
-
-            # 5. observables and adaptation
-            t0 = time.perf_counter()
-            clr = np.minimum(clear_sensed, shape_clear)
-            dist = np.linalg.norm(new_center - self._scene_goals, axis=1)
-            speed = np.linalg.norm(p_center, axis=1) / self.robot.mass_center
-            new_scale = st.scale.numpy().astype(np.float64)
-            residual = np.zeros((B, 3))
-            dy = np.zeros((B, 3))
-            if cfg.adapt:
-                # active set I_t: slot obstacles within d_hat of the ring, nearest first
-                sc = self.slot_circles
-                gap = (np.linalg.norm(sc[:, :, :2] - new_center[:, None, :], axis=2) - sc[:, :, 2]
-                       - self._ring_extent(new_scale)[:, None])
-                gap = np.where((self.slot_ids >= 0) & (gap <= self.dhat), gap, np.inf)
-                order = np.argsort(gap, axis=1, kind="stable")[:, : cfg.adaptation.max_active]
-                near = np.isfinite(np.take_along_axis(gap, order, axis=1))
-                ids = np.where(near, np.take_along_axis(self.slot_ids, order, axis=1), -1)
-                if ids.shape[1] < cfg.adaptation.max_active:
-                    ids = np.pad(ids, ((0, 0), (0, cfg.adaptation.max_active - ids.shape[1])), constant_values=-1)
-                self.active_ids = ids
-                vals = self._alpha_at(ids, 0.0)
-                m_target = self.clearance_target(new_center)
-                beta, lam, mu, alpha_new, u, residual, dy = self.adapter.step(
-                    active, clr, dist, speed, self.beta, self.lam, self.mu, ids, vals, m_target,
-                    port=self.port if cfg.port else np.zeros(B))
-                self.beta, self.lam, self.mu = np.where(active, beta, self.beta), np.where(active, lam, self.lam), \
-                    np.where(active, mu, self.mu)
-                if cfg.port:
-                    self.port = np.where(active, u, self.port)
-                bb, ss = np.nonzero((ids >= 0) & active[:, None])
-                self.alpha_val[bb, ids[bb, ss]] = alpha_new[bb, ss]
-                self._write_alpha()
-            tm["adaptation"] += time.perf_counter() - t0
-
-            # 6. termination and logs
-            t0 = time.perf_counter()
-            center_inside = self._centre_inside_true_obstacle(new_center)
-            t += 1
-            history = np.roll(history, 1, axis=0)
-            history[0] = new_center
-            contact = (clear_true < 0) | center_inside
-            reasons = np.select(
-                [numerical, contact & (not cfg.through_contact), dist < cfg.goal_tolerance,
-                 (t > cfg.stuck_window) & is_stuck(history, cfg.stuck_distance, cfg.stuck_path),
-                 np.full(B, t >= self.t_max)],
-                ["numerical", "collision", "success", "stuck", "timeout"], default="")
-            ending = active & (reasons != "")
-            for b in np.nonzero(ending)[0]:
-                termination[b] = str(reasons[b])
-                end_step[b] = t
-            done |= ending
-            log_now = (t - 1) % cfg.log_every == 0
-            energy = ph.energies(model, self.world, st, self.controls)["hamiltonian"] if (t - 1) % cfg.energy_log_every == 0 else None
-            ring_now = (t - 1) % cfg.ring_log_every == 0
-            if ring_now or ending.any():
-                outline = ph.batch_ring_samples(model, st)
-                for b in np.nonzero(active & (ring_now | ending))[0]:
-                    rings[b].append({"t": t, "points": outline[b].tolist()})
-            record = active & (log_now | ending)
-            if record.any():
-                e_goal = goals - center
-                r_goal = np.maximum(np.linalg.norm(e_goal, axis=1), 1e-12)
-                hub = self.robot.goal_huber
-                f_goal = self.beta[:, None] * e_goal * np.where((hub <= 0) | (r_goal <= hub), 2.0, 2.0 * hub / r_goal)[:, None]
-                act = self.active_ids >= 0
-                n_act = act.sum(axis=1)
-                alpha_mean = np.where(n_act > 0, np.sum(self._alpha_at(self.active_ids, 0.0), axis=1) / np.maximum(n_act, 1),
-                                      np.nan)
-                log.append(record, t=t, center=new_center, theta=st.theta.numpy(), scale=new_scale,
-                           stage=self.stage_index, window=self.window, beta=self.beta, lam=self.lam, mu=self.mu,
-                           port=self.port, alpha_mean=alpha_mean, y=np.column_stack([-clr, dist, -speed]),
-                           residual=residual, clearance_sensed=clear_sensed, clearance_true=clear_true, speed=speed,
-                           f_goal=np.linalg.norm(f_goal, axis=1),
-                           f_barrier=np.linalg.norm(self.sim.scratch.f_center.numpy() - f_goal, axis=1),
-                           hamiltonian=energy, n_known=self.n_known, n_active=n_act,
-                           # QoI_f of the last frame query (None unless frame_rollout)
-                           frame_speed=np.linalg.norm(frame_v, axis=1) if self.frame is not None else None,
-                           contact=contact)  # a sample in a true obstacle, or the centre (a wrapped ring)
-            tm["bookkeeping"] += time.perf_counter() - t0
+            extent = self._ring_extent(st.scale.numpy().astype(np.float64))
+            self._timed("sensing", self._sense, loop, active, center, extent)
+            goals, port_vec = self._timed("stages", self._plan_stages, loop.t, active, center)
+            shape_clear = self._timed("policies", self._run_policies, loop, st, goals, port_vec, active)
+            step = self._timed("physics", self._integrate, active)
+            step.update(self._timed("adaptation", self._adapt, active, step, shape_clear))
+            self._timed("bookkeeping", self._terminate_and_log, loop, active, center, goals, step)
             if on_step is not None:
-                on_step(t, self, active)
+                on_step(loop.t, self, active)
             bar.update(1)
-        for b in range(B):
-            if termination[b] is None:
-                termination[b], end_step[b] = "timeout", t
+        for b in range(self.B):
+            if loop.termination[b] is None:
+                loop.termination[b], loop.end_step[b] = "timeout", loop.t
         # an episode that ends early ends its bar at 100 %: the total becomes the steps taken
-        bar.total = t
-        counts = {k: termination.count(k) for k in dict.fromkeys(termination)}
-        bar.set_postfix_str(", ".join(f"{k}: {v}" if B > 1 else k for k, v in counts.items()), refresh=True)
+        bar.total = loop.t
+        counts = {k: loop.termination.count(k) for k in dict.fromkeys(loop.termination)}
+        bar.set_postfix_str(", ".join(f"{k}: {v}" if self.B > 1 else k for k, v in counts.items()), refresh=True)
         bar.close()
-        return [self._episode(b, termination[b], int(end_step[b]), log.episode(b), rings[b]) for b in range(B)]
+        return [self._episode(b, loop.termination[b], int(loop.end_step[b]), loop.log.episode(b), loop.rings[b])
+                for b in range(self.B)]
+
+    def _timed(self, phase: str, fn, *args):
+        t0 = time.perf_counter()
+        out = fn(*args)
+        self.timing[phase] += time.perf_counter() - t0
+        return out
+
+    def _sense(self, loop, active, center, extent):
+        """1. Every T_y: the sensor policy pi_y picks each robot's window, the belief map adds what
+        it sees, and the physics and truth worlds are rewritten (Algorithm 3 lines 5-7)."""
+        cfg, B = self.cfg, self.B
+        if loop.t % cfg.T_y != 0:
+            return
+        goal_now = self.controls.goal.numpy()
+        for b in range(B):
+            d = goal_now[b] - center[b]
+            loop.heading[b] = d / max(np.linalg.norm(d), 1e-9)
+        known = [self.beliefs[b].known[self.beliefs[b].near(center[b], 3.0)] if self.beliefs[b].tree is not None
+                 else np.zeros((0, 3)) for b in range(B)]
+        free = [self.stages[b].stage.path[:8:2] if self.stages[b].stage is not None else np.zeros((0, 2))
+                for b in range(B)]
+        resp = self.sensor.query(center, loop.heading, extent, known, free, cfg.T_y)
+        y = resp.qoi["y"]
+        phys, truth = [], []
+        for b in range(B):
+            if active[b]:
+                half = extent[b] + y[b, 0]
+                wc = center[b] + loop.heading[b] * y[b, 1]
+                self.window[b] = [wc[0], wc[1], half]
+                v0 = self.beliefs[b].version
+                self.beliefs[b].sense(wc, half, robot=(center[b], extent[b]))
+                if self.scenes[b].occupancy is not None and self.beliefs[b].version != v0:
+                    sdf = sensed_raster(self.scenes[b], self.beliefs[b])[0]
+                    slot = self.world.sdf[b]  # robot b's raster only, not the whole stack
+                    grid = slot.numpy()
+                    grid[: sdf.shape[0], : sdf.shape[1]] = sdf
+                    slot.assign(grid)
+            phys.append(self._refresh_physics_obstacles(b, center[b], extent[b]))
+            truth.append(self._truth_circles(b, center[b], extent[b] + 2.0))
+        self._write_world(phys, self.world)
+        self._truth_np = self._write_world(truth, self.truth)
+        self.n_known = np.array([len(bm.known) for bm in self.beliefs], dtype=np.int64)
+
+    def _plan_stages(self, t, active, center):
+        """2. The stage manager's exit and waypoint on the sensed map, the meta-policy's proposal at
+        each stage start and for obstacles entering the physics (lines 13-15), and the controls the
+        physics reads. Returns (goals, port vectors) (B, 2) each."""
+        cfg, B = self.cfg, self.B
+        goals = self.controls.goal.numpy().astype(np.float64)
+        if t % cfg.T_f == 0:
+            visit = np.nonzero(active)[0]
+        else:  # between re-plan checks only an arrival at the exit changes a stage (update decides)
+            near_exit = (np.linalg.norm(center - self.stage_exit, axis=1) < cfg.stage.advance + 1e-6) & ~self.stage_is_last
+            visit = np.nonzero(active & near_exit)[0]
+        for b in visit:
+            prev = self.stages[b].stage.index if self.stages[b].stage is not None else -1
+            stage, changed = self.stages[b].update(center[b], allow_replan=(t % cfg.T_f == 0))
+            if changed or t % cfg.T_f == 0:  # the waypoint moves 0.6 m ahead; refresh it every T_f
+                goals[b] = self.stages[b].waypoint(center[b], cfg.stage.lookahead) if cfg.waypoints else stage.exit
+            self.stage_index[b] = stage.index
+            self.stage_exit[b], self.stage_is_last[b] = stage.exit, stage.is_last
+            self.free_clear.refresh(b)
+            if stage.index != prev:
+                n_slots = len(self.slot_list(b))
+                prop = self.meta.propose(self.tokens(b, center[b], self.slot_circles[b, :n_slots])).clipped()
+                self.beta[b], self.lam[b], self.mu[b], self.port[b] = prop.beta, prop.lam, prop.mu, prop.port
+        if t % cfg.T_y == 0 or self._alpha_pending:  # sensing rewrote the slots: alpha follows them
+            self._propose_alpha(center)
+        self.controls.goal.assign(goals)
+        self.controls.beta.assign(self.beta)
+        self.controls.lam.assign(self.lam)
+        self.controls.mu.assign(self.mu)
+        port_vec = (self.port[:, None] * port_direction(goals, center)) if cfg.port else np.zeros((B, 2))
+        self.controls.port.assign(port_vec)
+        self.controls.active.assign(active.astype(np.int32))
+        return goals, port_vec
+
+    def _run_policies(self, loop, st, goals, port_vec, active):
+        """3. The frame policy pi_f every T_f (its rollout only when logging asks for it) and the
+        shape policy pi_o every T_o (lines 9-12). Returns the shape policy's clearance (B,)."""
+        cfg, B = self.cfg, self.B
+        terms = dict(goal=goals, beta=self.beta, lam=self.lam, alpha=self.controls.alpha.numpy(),
+                     alpha_raster=np.full(B, cfg.alpha_raster), mu=self.mu, port=port_vec,
+                     active=active.astype(np.int32))
+        t = loop.t
+        if self.frame is not None and t % cfg.T_f == 0:
+            fr = self.frame.query(PolicyQuery(terms, st, cfg.T_f), clearance=False)
+            loop.frame_v = fr.qoi["velocities"]
+        if t % cfg.T_o == 0:
+            # z_0 is the state the last step ended in: its sensed clearance is known unless
+            # sensing changed the world since
+            reuse = loop.clear_sensed if (t > 0 and t % cfg.T_y != 0) else None
+            sh = self.shape.query(PolicyQuery(terms, st, cfg.T_o), clearance=True, start_clearance=reuse)
+            loop.shape_clear = sh.qoi["clearance"].min(axis=0)
+        return loop.shape_clear
+
+    def _integrate(self, active) -> dict:
+        """4. One symplectic Euler step of the full ring state (lines 16-20), the velocity kick of
+        the robustness levels, and the clearances to the sensed and the true world."""
+        model = self.model
+        st = self.sim.step()
+        p_center = st.p_center.numpy().astype(np.float64)
+        if self.cfg.velocity_noise > 0:  # dynamics perturbation: a random velocity kick per robot and step
+            kick = np.stack([g.normal(0.0, self.cfg.velocity_noise, 2) for g in self._vel_rng])
+            p_center = p_center + self.robot.mass_center * kick * active[:, None]
+            st.p_center.assign(p_center)
+        return dict(st=st, center=st.center.numpy().astype(np.float64), p_center=p_center,
+                    clear_sensed=ph.min_clearance(model, self.world, st, out=self._clear_buf[0]).astype(np.float64),
+                    clear_true=ph.min_clearance(model, self.truth, st, out=self._clear_buf[1]).astype(np.float64),
+                    numerical=self.sim.numerical.numpy().astype(bool))
+
+    def _adapt(self, active, step: dict, shape_clear) -> dict:
+        """5. The observables y_t and the secant Gauss-Newton update of zeta with the port
+        correction on the active set I_t (lines 21-32)."""
+        cfg, B = self.cfg, self.B
+        new_center = step["center"]
+        clr = np.minimum(step["clear_sensed"], shape_clear)
+        dist = np.linalg.norm(new_center - self._scene_goals, axis=1)
+        speed = np.linalg.norm(step["p_center"], axis=1) / self.robot.mass_center
+        new_scale = step["st"].scale.numpy().astype(np.float64)
+        residual = np.zeros((B, 3))
+        if cfg.adapt:
+            # active set I_t: slot obstacles within d_hat of the ring, nearest first
+            sc = self.slot_circles
+            gap = (np.linalg.norm(sc[:, :, :2] - new_center[:, None, :], axis=2) - sc[:, :, 2]
+                   - self._ring_extent(new_scale)[:, None])
+            gap = np.where((self.slot_ids >= 0) & (gap <= self.dhat), gap, np.inf)
+            order = np.argsort(gap, axis=1, kind="stable")[:, : cfg.adaptation.max_active]
+            near = np.isfinite(np.take_along_axis(gap, order, axis=1))
+            ids = np.where(near, np.take_along_axis(self.slot_ids, order, axis=1), -1)
+            if ids.shape[1] < cfg.adaptation.max_active:
+                ids = np.pad(ids, ((0, 0), (0, cfg.adaptation.max_active - ids.shape[1])), constant_values=-1)
+            self.active_ids = ids
+            vals = self._alpha_at(ids, 0.0)
+            m_target = self.clearance_target(new_center)
+            beta, lam, mu, alpha_new, u, residual, _ = self.adapter.step(
+                active, clr, dist, speed, self.beta, self.lam, self.mu, ids, vals, m_target,
+                port=self.port if cfg.port else np.zeros(B))
+            self.beta, self.lam, self.mu = np.where(active, beta, self.beta), np.where(active, lam, self.lam), \
+                np.where(active, mu, self.mu)
+            if cfg.port:
+                self.port = np.where(active, u, self.port)
+            bb, ss = np.nonzero((ids >= 0) & active[:, None])
+            self.alpha_val[bb, ids[bb, ss]] = alpha_new[bb, ss]
+            self._write_alpha()
+        return dict(clr=clr, dist=dist, speed=speed, scale=new_scale, residual=residual)
+
+    def _terminate_and_log(self, loop, active, center, goals, step: dict):
+        """6. The termination rules (E.3) on the true world, the step log and the ring outlines."""
+        cfg, model = self.cfg, self.model
+        st, new_center, clear_true = step["st"], step["center"], step["clear_true"]
+        center_inside = self._centre_inside_true_obstacle(new_center)
+        loop.t += 1
+        t = loop.t
+        loop.history = np.roll(loop.history, 1, axis=0)
+        loop.history[0] = new_center
+        contact = (clear_true < 0) | center_inside
+        reasons = np.select(
+            [step["numerical"], contact & (not cfg.through_contact), step["dist"] < cfg.goal_tolerance,
+             (t > cfg.stuck_window) & is_stuck(loop.history, cfg.stuck_distance, cfg.stuck_path),
+             np.full(self.B, t >= self.t_max)],
+            ["numerical", "collision", "success", "stuck", "timeout"], default="")
+        ending = active & (reasons != "")
+        for b in np.nonzero(ending)[0]:
+            loop.termination[b] = str(reasons[b])
+            loop.end_step[b] = t
+        loop.done |= ending
+        log_now = (t - 1) % cfg.log_every == 0
+        energy = ph.energies(model, self.world, st, self.controls)["hamiltonian"] if (t - 1) % cfg.energy_log_every == 0 else None
+        ring_now = (t - 1) % cfg.ring_log_every == 0
+        if ring_now or ending.any():
+            outline = ph.batch_ring_samples(model, st)
+            for b in np.nonzero(active & (ring_now | ending))[0]:
+                loop.rings[b].append({"t": t, "points": outline[b].tolist()})
+        record = active & (log_now | ending)
+        if record.any():
+            e_goal = goals - center
+            r_goal = np.maximum(np.linalg.norm(e_goal, axis=1), 1e-12)
+            hub = self.robot.goal_huber
+            f_goal = self.beta[:, None] * e_goal * np.where((hub <= 0) | (r_goal <= hub), 2.0, 2.0 * hub / r_goal)[:, None]
+            act = self.active_ids >= 0
+            n_act = act.sum(axis=1)
+            alpha_mean = np.where(n_act > 0, np.sum(self._alpha_at(self.active_ids, 0.0), axis=1) / np.maximum(n_act, 1),
+                                  np.nan)
+            loop.log.append(record, t=t, center=new_center, theta=st.theta.numpy(), scale=step["scale"],
+                            stage=self.stage_index, window=self.window, beta=self.beta, lam=self.lam, mu=self.mu,
+                            port=self.port, alpha_mean=alpha_mean,
+                            y=np.column_stack([-step["clr"], step["dist"], -step["speed"]]),
+                            residual=step["residual"], clearance_sensed=step["clear_sensed"], clearance_true=clear_true,
+                            speed=step["speed"], f_goal=np.linalg.norm(f_goal, axis=1),
+                            f_barrier=np.linalg.norm(self.sim.scratch.f_center.numpy() - f_goal, axis=1),
+                            hamiltonian=energy, n_known=self.n_known, n_active=n_act,
+                            # QoI_f of the last frame query (None unless frame_rollout)
+                            frame_speed=np.linalg.norm(loop.frame_v, axis=1) if self.frame is not None else None,
+                            contact=contact)  # a sample in a true obstacle, or the centre (a wrapped ring)
+        loop.clear_sensed = step["clear_sensed"]
 
     def _episode(self, b, termination, steps, log, rings) -> dict:
         scene = self.scenes[b]

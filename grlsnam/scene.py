@@ -20,7 +20,7 @@ import numpy as np
 from scipy import ndimage
 
 from .errors import GrlsnamInputError
-from .physics import RingParams
+from .robot import RingParams
 
 FORMAT = "grlsnam-scene/1"
 MAX_GRID_CELLS = 20_000_000  # rasters (world grids, maps): about 160 MB per float64 map

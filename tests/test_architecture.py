@@ -45,3 +45,24 @@ def test_the_checker_sees_function_level_and_relative_imports(tmp_path):
     probe = tmp_path / "grlsnam" / "sub" / "probe.py"
     probe.write_text("from .. import scene\nfrom ... import eval\ndef f():\n    from eval import suite\n")
     assert list(_imports(probe, "grlsnam", tmp_path)) == [(1, "grlsnam"), (2, "?"), (4, "eval")]
+
+
+def test_scene_data_does_not_start_the_physics_engine():
+    """Scenes, generators, families and dungeon maps need only the robot's parameters
+    (grlsnam.robot): importing them loads neither Warp nor the kernels."""
+    import subprocess
+    import sys
+    code = ("import sys, grlsnam.scene, grlsnam.generators, grlsnam.families, grlsnam.dungeon, grlsnam.robot; "
+            "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('warp', 'warp_kernels', 'torch') "
+            "or m == 'grlsnam.physics'); print(bad); sys.exit(1 if bad else 0)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_the_state_has_one_list_of_names():
+    """The physics state, the torch bridge's inputs and the dataset's windows share one order."""
+    from grlsnam import bridge, physics, robot
+    from training import dataset
+    assert physics.STATE_FIELDS is robot.STATE_FIELDS and bridge.STATE_INPUTS is robot.STATE_FIELDS
+    assert dataset.STATE_INPUTS is robot.STATE_FIELDS
+    assert physics.RingParams is robot.RingParams

@@ -76,3 +76,28 @@ def test_paper_definitions_known_answers():
     short = paper_metrics({"trajectory": traj[:60].tolist()}, scene)
     assert not short["paper_success"] and short["paper_spl"] == 0.0 and short["paper_detour"] is None
     assert short["paper_mapping_ratio"] < m["paper_mapping_ratio"]
+
+
+def test_registry_populations_known_answer():
+    """Each registered metric is averaged over its population: success-only quality, all-run rates,
+    the wall time over every record (errors included), the authors' quality over their successes;
+    and summary.csv's columns are the registry's, in its order."""
+    from eval.report import COLUMNS, aggregate
+    from grlsnam.metrics import SUMMARY_METRICS
+    base = dict(method="m", split="s", collisions=0, contact_events=0, mean_clearance=0.2, mapping_ratio=0.5,
+                smoothness=1.0, ompl_smoothness=1.0, spl_straight=0.5, detour=1.2, steps=100)
+    recs = [dict(base, success=True, spl=0.8, min_clearance=0.10, wall_s=1.0, paper_success=True, paper_spl=0.6,
+                 paper_detour=1.5, paper_min_clearance=0.3, paper_mapping_ratio=0.2),
+            dict(base, success=True, spl=0.6, min_clearance=0.30, wall_s=3.0, paper_success=False, paper_spl=0.0,
+                 paper_detour=None, paper_min_clearance=0.1, paper_mapping_ratio=0.4),
+            dict(base, success=False, spl=0.0, min_clearance=-0.01, collisions=1, contact_events=1, wall_s=5.0),
+            {"method": "m", "split": "s", "error": "boom", "wall_s": 7.0}]
+    row = aggregate(recs, "s", "m")
+    assert (row["episodes"], row["successes"], row["errors"]) == (4, 2, 1)
+    assert row["success_rate"] == pytest.approx(2 / 3) and row["spl_all"] == pytest.approx(1.4 / 3)
+    assert row["spl"] == pytest.approx(0.7) and row["min_clearance"] == pytest.approx(0.2)
+    assert row["collisions"] == pytest.approx(1 / 3) and row["wall_s"] == pytest.approx(4.0)
+    assert row["mapping_pct"] == pytest.approx(50.0)
+    assert row["paper_success_rate"] == pytest.approx(0.5) and row["paper_spl"] == pytest.approx(0.6)
+    assert row["paper_mapping_pct"] == pytest.approx(20.0) and row["paper_min_clearance"] == pytest.approx(0.3)
+    assert COLUMNS[6:] == tuple(m.column for m in SUMMARY_METRICS)

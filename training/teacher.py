@@ -34,7 +34,7 @@ from tqdm import tqdm
 
 from grlsnam import physics as ph
 from grlsnam.bridge import STATE_INPUTS, RolloutEngine, warp_rollout
-from grlsnam.coefficients import E2_DEFAULTS, box_width, from_unconstrained, to_unconstrained
+from grlsnam.coefficients import E2_DEFAULTS, box_width, from_unconstrained, port_direction, to_unconstrained
 from grlsnam.errors import GrlsnamInputError, is_int
 
 DTYPE = torch.float64
@@ -84,8 +84,7 @@ class WindowBatch:
         self.init = {k: torch.as_tensor(np.stack([np.asarray(w["q0"][k], dtype=np.float64) for w in windows]))
                      for k in STATE_INPUTS}
         c0 = self.init["center"].numpy()
-        head = self.target - c0
-        self.heading = torch.as_tensor(head / np.maximum(np.linalg.norm(head, axis=1, keepdims=True), 1e-9))
+        self.heading = torch.as_tensor(port_direction(self.target, c0))
         self.m_target = torch.as_tensor([float(w["m_target"]) for w in windows], dtype=DTYPE)
         self.noise = torch.as_tensor([float(w.get("noise", 0.0)) for w in windows], dtype=DTYPE)
         n_max = self.world.n_max

@@ -10,6 +10,7 @@ from typing import Any
 
 import warp as wp
 
+from . import types as t
 from .types import overload_all
 
 
@@ -81,7 +82,7 @@ def bspline_basis_kernel(
     first[j] = (i0 - 1 + n_ctrl) % n_ctrl
 
 
-overload_all(bspline_basis_kernel, ["i", "i", "T", "a2T", "a2T", "a2T", "ai"])
+overload_all(bspline_basis_kernel, ("n_ctrl", "i"), ("n_samples", "i"), ("unit", "T"), t.BASIS)
 
 
 @wp.func
@@ -187,4 +188,4 @@ def ring_geometry_kernel(
     tangents[b, j] = rotate(theta[b], a1) * scale[b]
 
 
-overload_all(ring_geometry_kernel, ["aV", "a2T", "a2T", "a2T", "ai", "aV", "aT", "aT", "a2V", "a2V", "a2V"])
+overload_all(ring_geometry_kernel, ("rest", "aV"), t.BASIS, t.CONFIG, ("points", "a2V"), ("tangents", "a2V"))

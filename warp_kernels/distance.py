@@ -10,6 +10,7 @@ from typing import Any
 import warp as wp
 
 from .bspline import body_point, rotate_cs
+from . import types as t
 from .types import overload_all
 
 
@@ -79,7 +80,8 @@ def raster_distance_kernel(
     grad[i] = g
 
 
-overload_all(raster_distance_kernel, ["a3T", "i", "V", "T", "aV", "aT", "aV"])
+overload_all(raster_distance_kernel, ("sdf", "a3T"), ("rid", "i"), ("origin", "V"), ("res", "T"), ("points", "aV"),
+             ("dist", "aT"), ("grad", "aV"))
 
 
 @wp.kernel
@@ -130,7 +132,4 @@ def min_clearance_kernel(
     clearance[b] = best
 
 
-overload_all(
-    min_clearance_kernel,
-    ["aV", "a2T", "a2T", "a2T", "ai", "aV", "aT", "aT", "a2V", "a2V", "a2T", "ai", "a3T", "ai", "aV", "aT", "T", "aT"],
-)
+overload_all(min_clearance_kernel, ("rest", "aV"), t.BASIS, t.CONFIG, t.CIRCLES, t.RASTER, ("cap", "T"), ("clearance", "aT"))

@@ -23,13 +23,10 @@ from .bspline import body_curve, body_point, cross2, perp, rotate_cs, rotate_cs_
 from .bulk import area_target, area_target_grad, shoelace_area_grad, soft_clearance
 from .contact import contact_sums, raster_contact, unpack_contact_sums
 from .goal import goal_energy_grad
-from .ring_energy import GEOMETRY_CODES, MOMENTUM_CODES, STATE_CODES, WORLD_CODES
 from .shape_energy import smoothness_density_grad, stretch_density_grad
 from . import types as t
 from .types import overload_all
 
-FORCE_CODES = ["aV", "aT", "aT", "a2V"]
-SAMPLE_CODES = ["a2V"] * 8   # rel, tangent, f_direct, f_tangent, g_area, g_soft, g_a1, g_a2
 
 
 @wp.kernel
@@ -62,8 +59,8 @@ def contact_force_kernel(
     lam: wp.array(dtype=Any),
     area: wp.array(dtype=Any),
     soft_sum: wp.array(dtype=Any),
-    rel_out: wp.array2d(dtype=Any),
-    tangent_out: wp.array2d(dtype=Any),
+    rel: wp.array2d(dtype=Any),
+    tangent: wp.array2d(dtype=Any),
     f_direct: wp.array2d(dtype=Any),
     f_tangent: wp.array2d(dtype=Any),
     g_area: wp.array2d(dtype=Any),
@@ -85,8 +82,8 @@ def contact_force_kernel(
     a, a1, a2 = body_curve(rest, psi, b, j, weights, dweights, ddweights, first)
     ap = body_point(rest, psi, b, wrap_index(j + n_samples - 1, n_samples), weights, first)
     an = body_point(rest, psi, b, wrap_index(j + 1, n_samples), weights, first)
-    rel = rotate_cs(c, sn, a) * s
-    x = center[b] + rel
+    rj = rotate_cs(c, sn, a) * s
+    x = center[b] + rj
     xt = rotate_cs(c, sn, a1) * s
     length = wp.length(xt)
 
@@ -96,8 +93,8 @@ def contact_force_kernel(
         psidot += p_psi[b, wrap_index(first[j] + m, n)] * weights[j, m]
     v = (
         p_center[b] / model[t.M_O]
-        + perp(rel) * (p_theta[b] / model[t.INERTIA])
-        + rel * (p_scale[b] / (model[t.M_S] * s))
+        + perp(rj) * (p_theta[b] / model[t.INERTIA])
+        + rj * (p_scale[b] / (model[t.M_S] * s))
         + rotate_cs(c, sn, psidot) * (s / model[t.M_PSI])
     )
 
@@ -122,8 +119,8 @@ def contact_force_kernel(
     g1, g2 = smoothness_density_grad(a1, a2, kappa_ref[j])
     gs = stretch_density_grad(a1, l_ref[j])
 
-    rel_out[b, j] = rel
-    tangent_out[b, j] = xt
+    rel[b, j] = rj
+    tangent[b, j] = xt
     # barrier (through X_j and its length weight l_j = |X'_j|) and contact friction
     f_direct[b, j] = -grad * (w * length) - friction * (model[t.CONTACT_MU] * w * length)
     f_tangent[b, j] = -wp.normalize(xt) * (w * energy)
@@ -133,11 +130,8 @@ def contact_force_kernel(
     g_a2[b, j] = g2 * (model[t.K_SMOOTH] * w * lam[b])
 
 
-overload_all(
-    contact_force_kernel,
-    ["aT"] + GEOMETRY_CODES + STATE_CODES + MOMENTUM_CODES + WORLD_CODES + ["aT", "aT", "aT"] + SAMPLE_CODES
-    + ["a2S"],
-)
+overload_all(contact_force_kernel, t.MODEL, t.GEOMETRY, t.STATE, t.WORLD, ("lam", "aT"), ("area", "aT"),
+             ("soft_sum", "aT"), t.SAMPLES, ("stored", "a2S"))
 
 
 @wp.kernel
@@ -216,7 +210,5 @@ def generalized_force_kernel(
     f_scale[b] = fs
 
 
-overload_all(
-    generalized_force_kernel,
-    ["aT", "a2T", "a2T", "a2T", "ai"] + STATE_CODES + ["aV", "aT", "aT", "aT", "aT"] + SAMPLE_CODES + FORCE_CODES,
-)
+overload_all(generalized_force_kernel, t.MODEL, t.BASIS, t.CONFIG, ("goal", "aV"), ("beta", "aT"), ("lam", "aT"),
+             ("area", "aT"), ("soft_sum", "aT"), t.SAMPLES, t.FORCES)

@@ -114,8 +114,5 @@ def symplectic_euler_kernel(
         p_psi_out[b, i] = pp
 
 
-_STATE = ["aV", "aT", "aT", "a2V"]
-overload_all(
-    symplectic_euler_kernel,
-    ["aT"] + _STATE + _STATE + _STATE + ["aT", "aV", "ai"] + _STATE + _STATE + ["ai"],
-)
+overload_all(symplectic_euler_kernel, t.MODEL, t.STATE, t.FORCES, ("mu", "aT"), ("port", "aV"), ("active", "ai"),
+             t.suffixed(t.STATE, "_out"), ("numerical", "ai"))

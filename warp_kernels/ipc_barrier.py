@@ -13,6 +13,7 @@ from typing import Any
 
 import warp as wp
 
+from . import types as t
 from .types import overload_all
 
 
@@ -107,4 +108,4 @@ def ipc_barrier_kernel(
     grad[i] = ipc_barrier_grad(d[i], dhat, dc)
 
 
-overload_all(ipc_barrier_kernel, ["aT", "T", "T", "aT", "aT"])
+overload_all(ipc_barrier_kernel, ("d", "aT"), ("dhat", "T"), ("dc", "T"), ("energy", "aT"), ("grad", "aT"))

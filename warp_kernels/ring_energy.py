@@ -18,10 +18,6 @@ from .shape_energy import smoothness_density, stretch_density
 from . import types as t
 from .types import overload_all
 
-GEOMETRY_CODES = ["aV", "a2T", "a2T", "a2T", "ai", "aT", "aT"]
-STATE_CODES = ["aV", "aT", "aT", "a2V"]
-MOMENTUM_CODES = ["aV", "aT", "aT", "a2V"]
-WORLD_CODES = ["a2V", "a2T", "ai", "a2T", "aT", "a3T", "ai", "aV", "aT"]
 
 
 @wp.kernel
@@ -87,10 +83,7 @@ def ring_sums_kernel(
     wp.atomic_add(e_stretch, b, w * stretch_density(a1, l_ref[j]))
 
 
-overload_all(
-    ring_sums_kernel,
-    ["aT"] + GEOMETRY_CODES + STATE_CODES + ["aV"] + WORLD_CODES + ["aT"] * 6 + ["a2S"],
-)
+overload_all(ring_sums_kernel, t.MODEL, t.GEOMETRY, t.CONFIG, ("goal", "aV"), t.WORLD, t.SUMS, ("stored", "a2S"))
 
 
 @wp.kernel
@@ -152,7 +145,5 @@ def ring_energy_kernel(
     energies[b, t.AREA] = area[b]
 
 
-overload_all(
-    ring_energy_kernel,
-    ["aT"] + STATE_CODES + MOMENTUM_CODES + ["aV", "aT", "aT"] + ["aT"] * 6 + ["a2T"],
-)
+overload_all(ring_energy_kernel, t.MODEL, t.STATE, ("goal", "aV"), ("beta", "aT"), ("lam", "aT"), t.SUMS,
+             ("energies", "a2T"))

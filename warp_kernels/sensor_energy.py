@@ -122,4 +122,6 @@ def sensor_flow_kernel(
     y[b, 1] = y_traj[b, n_iter, 1]
 
 
-overload_all(sensor_flow_kernel, ["aT", "aV", "aV", "aT", "a2V", "ai", "a2V", "ai", "i", "a2T", "a3T", "a3T", "a2T"])
+overload_all(sensor_flow_kernel, ("prm", "aT"), ("center", "aV"), ("heading", "aV"), ("extent", "aT"), ("obs", "a2V"),
+             ("obs_count", "ai"), ("free", "a2V"), ("free_count", "ai"), ("n_iter", "i"), ("y", "a2T"), ("y_traj", "a3T"),
+             ("scores", "a3T"), ("energy", "a2T"))

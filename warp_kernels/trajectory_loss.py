@@ -4,6 +4,7 @@ from typing import Any
 
 import warp as wp
 
+from . import types as t
 from .types import overload_all
 
 
@@ -28,4 +29,4 @@ def state_tracking_loss_kernel(
     wp.atomic_add(loss, 0, weight * e)
 
 
-overload_all(state_tracking_loss_kernel, ["aV", "aT", "aT", "a2V", "aV", "aV", "T", "aT"])
+overload_all(state_tracking_loss_kernel, t.CONFIG, ("p_center", "aV"), ("ref_center", "aV"), ("weight", "T"), ("loss", "aT"))

@@ -67,14 +67,79 @@ def signature(codes, scalar):
     return out
 
 
+# ----------------------------------------------------------------------- kernel argument groups
+# Every kernel's arguments are declared once as (name, type code) pairs, mostly in these shared
+# groups; overload_all checks the names against the kernel's own parameters (two same-typed arrays
+# swapped fail at import), its type codes come from the same pairs, and grlsnam.physics builds
+# its launch lists from the names (``gather``).
+MODEL = (("model", "aT"),)
+BASIS = (("weights", "a2T"), ("dweights", "a2T"), ("ddweights", "a2T"), ("first", "ai"))
+GEOMETRY = (("rest", "aV"),) + BASIS + (("l_ref", "aT"), ("kappa_ref", "aT"))
+CONFIG = (("center", "aV"), ("theta", "aT"), ("scale", "aT"), ("psi", "a2V"))          # q = (o, theta, s, psi)
+MOMENTA = (("p_center", "aV"), ("p_theta", "aT"), ("p_scale", "aT"), ("p_psi", "a2V"))
+STATE = CONFIG + MOMENTA
+CIRCLES = (("obs_center", "a2V"), ("obs_radius", "a2T"), ("obs_count", "ai"))
+RASTER = (("sdf", "a3T"), ("raster_id", "ai"), ("raster_origin", "aV"), ("raster_res", "aT"))
+WORLD = CIRCLES + (("alpha", "a2T"), ("alpha_raster", "aT")) + RASTER                  # obstacles and their alpha
+SUMS = (("area", "aT"), ("soft_sum", "aT"), ("u_barrier", "aT"), ("e_smooth", "aT"), ("e_stretch", "aT"),
+        ("e_goal_samples", "aT"))
+SAMPLES = tuple((n, "a2V") for n in ("rel", "tangent", "f_direct", "f_tangent", "g_area", "g_soft", "g_a1", "g_a2"))
+FORCES = (("f_center", "aV"), ("f_theta", "aT"), ("f_scale", "aT"), ("f_psi", "a2V"))
+
+
+def suffixed(group, suffix: str):
+    """The same group with ``suffix`` on every name (an output copy of a state)."""
+    return tuple((n + suffix, c) for n, c in group)
+
+
+def names(*parts) -> list:
+    """The argument names of groups and single (name, code) pairs, flattened in order."""
+    return [n for n, _ in _flatten(parts)]
+
+
+def _flatten(parts):
+    out = []
+    for p in parts:
+        out.extend([p] if isinstance(p[0], str) else p)
+    return out
+
+
+def gather(group, *sources) -> list:
+    """The arrays named by ``group``, each from the first source that has an attribute of its name."""
+    out = []
+    for n in names(group):
+        for src in sources:
+            if hasattr(src, n):
+                out.append(getattr(src, n))
+                break
+        else:
+            raise AttributeError(f"no source has the kernel argument {n!r}")
+    return out
+
+
 _CODES = {}
+ARGUMENTS = {}   # kernel key -> its declared argument names (the test compares them with the kernels)
 
 
-def overload_all(kernel, codes):
-    """Instantiate ``kernel`` for every scalar type in :data:`SCALAR_TYPES`."""
+def kernel_parameters(kernel) -> list:
+    """The parameter names of a kernel's Python function."""
+    import inspect
+    return list(inspect.signature(kernel.func).parameters)
+
+
+def overload_all(kernel, *parts):
+    """Instantiate ``kernel`` for every scalar type in :data:`SCALAR_TYPES` from its declared
+    arguments (groups and (name, code) pairs); refuses a declaration whose names differ from the
+    kernel's parameters."""
+    pairs = _flatten(parts)
+    declared, codes = [n for n, _ in pairs], [c for _, c in pairs]
+    actual = kernel_parameters(kernel)
+    if declared != actual:
+        raise TypeError(f"{kernel.key}: declared arguments {declared} differ from its parameters {actual}")
     for scalar in SCALAR_TYPES:
         wp.overload(kernel, signature(codes, scalar))
     _CODES[kernel.key] = codes
+    ARGUMENTS[kernel.key] = declared
     return kernel
 
 

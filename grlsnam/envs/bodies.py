@@ -21,7 +21,7 @@ import numpy as np
 
 from .. import physics as ph
 from ..baselines.local import saturate
-from ..coefficients import E2_DEFAULTS, from_fraction, to_fraction
+from ..coefficients import E2_DEFAULTS, from_fraction, port_direction, to_fraction
 from ..navigator import sensed_raster, world_raster
 from ..scene import Scene
 
@@ -199,10 +199,8 @@ class RingBody:
     def set_waypoints(self, waypoints: np.ndarray, live: np.ndarray):
         self.waypoints[live] = waypoints[live]
         x = self.sim.state.center.numpy().astype(np.float64)
-        d = self.waypoints - x
-        u = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
         self.controls.goal.assign(self.waypoints)
-        self.controls.port.assign(self.coeff["port"][:, None] * u)
+        self.controls.port.assign(self.coeff["port"][:, None] * port_direction(self.waypoints, x))
         self.controls.active.assign(live.astype(np.int32))
 
     def set_obstacles(self, b: int, belief):

@@ -1,0 +1,62 @@
+"""Each kernel's arguments are declared once (warp_kernels.types groups); the declarations match
+the kernels' parameters, and the launch lists of grlsnam.physics pass each named array where the
+kernel expects it (two same-typed arrays swapped in either place fail here)."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from grlsnam import physics as ph
+from grlsnam.robot import STATE_FIELDS
+from warp_kernels import types as wt
+
+
+def test_every_kernel_declares_its_parameters():
+    import warp_kernels.generalized_force, warp_kernels.integrator, warp_kernels.sensor_energy  # noqa: F401,E401
+    import warp_kernels.trajectory_loss  # noqa: F401
+    assert len(wt.ARGUMENTS) >= 12
+    kernels = {k.key: k for k in (ph.ring_sums_kernel, ph.ring_energy_kernel, ph.contact_force_kernel,
+                                  ph.generalized_force_kernel, ph.symplectic_euler_kernel, ph.min_clearance_kernel)}
+    for key, kernel in kernels.items():
+        assert wt.ARGUMENTS[key] == wt.kernel_parameters(kernel)
+    assert wt.names(wt.STATE) == list(STATE_FIELDS)
+
+
+@wp.kernel
+def _probe_kernel(first: wp.array(dtype=float), second: wp.array(dtype=float)):
+    i = wp.tid()
+    second[i] = first[i]
+
+
+def test_a_swapped_declaration_is_refused():
+    with pytest.raises(TypeError, match="differ from its parameters"):
+        wt.overload_all(_probe_kernel, ("second", "aT"), ("first", "aT"))
+
+
+def _check_launch(args, sources):
+    """Each argument of the launch whose name some source has is that source's very array."""
+    names = wt.ARGUMENTS[args["kernel"].key]
+    passed = list(args["inputs"]) + list(args["outputs"])
+    assert len(passed) == len(names)
+    checked = 0
+    for name, arr in zip(names, passed):
+        for src in sources:
+            if hasattr(src, name) and isinstance(getattr(src, name), wp.array):
+                assert arr is getattr(src, name), name
+                checked += 1
+                break
+    return checked
+
+
+def test_physics_launch_lists_follow_the_declarations():
+    model = ph.RingModel(ph.RingParams(), wp.float64)
+    world = ph.RingWorld.build(model, [np.array([[1.0, 0.0, 0.3]])], None)
+    state = ph.RingState.zeros(model, 1)
+    controls = ph.RingControls.constant(model, 1, world.n_max)
+    scratch = ph.StepScratch.zeros(model, 1)
+    out = ph.RingState.zeros(model, 1)
+    numerical = wp.zeros(1, dtype=wp.int32)
+    srcs = (model, state, controls, world, scratch)
+    assert _check_launch(ph._sums_args(model, world, state, controls, scratch), srcs) >= 25
+    launches = ph._step_launches(model, world, state, controls, scratch, out, numerical)
+    assert [_check_launch(a, srcs) for a in launches[:2]] and min(_check_launch(a, srcs) for a in launches[:2]) >= 15
