@@ -79,6 +79,9 @@ def _worker_init(parent: int):
     import threading
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    from grlsnam.device import ENV, select
+    if os.environ.get(ENV):   # the parent's --device
+        select(None)
 
     def watch():
         while True:

@@ -369,6 +369,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_scene_dungeon)
 
     p = sub.add_parser("navigate", help="run the GRL-SNAM navigator (Algorithm 3) on one scene")
+    _add_device(p)
     _add_scene_args(p)
     p.add_argument("--out", required=True, help="output folder: episode.json, rollout.png, trace.png")
     p.add_argument("--method", default="grlsnam",
@@ -408,6 +409,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_field)
 
     p = sub.add_parser("eval", help="evaluate methods on a suite; writes report.md, summary.csv and figures")
+    _add_device(p)
     from eval.suite import SUITE_DIR
 
     suites = sorted(q.stem for q in SUITE_DIR.glob("*.json"))
@@ -430,6 +432,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_eval)
 
     p = sub.add_parser("train", help="train the meta-policy g_xi (Algorithm 2) with gradients from Warp rollouts")
+    _add_device(p)
     from training.configs import DEFAULT_CONFIG
 
     p.add_argument("--config", default=str(DEFAULT_CONFIG),
@@ -472,12 +475,14 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmarks")
     bsub = bench.add_subparsers(dest="bench_command", required=True)
     p = bsub.add_parser("kernels", help="Warp vs torch: one step and a 6-step forward+backward")
+    _add_device(p)
     p.add_argument("--batches", type=int, nargs="+", default=[1, 16, 64, 256, 1024],
                    help="batch sizes (robots per launch), each >= 1 (default: %(default)s)")
     p.add_argument("--repeats", type=int, default=7, help="timed repeats per case, in [1, 1000]; the median counts (default: %(default)s)")
     p.add_argument("--out", default="results/bench/kernels.json", help="JSON file to write (default: %(default)s)")
     p.set_defaults(func=cmd_bench_kernels)
     p = bsub.add_parser("navigator", help="navigator env-steps per second and where the time goes")
+    _add_device(p)
     p.add_argument("--batches", type=int, nargs="+", default=[1, 16, 128],
                    help="scenes run side by side, each >= 1 (default: %(default)s)")
     p.add_argument("--steps", type=int, default=300, help="navigator steps per run, >= 1 (default: %(default)s)")
@@ -487,6 +492,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also run the frame policy's logging-only rollout (the navigator before it became optional)")
     p.set_defaults(func=cmd_bench_navigator)
     p = bsub.add_parser("env", help="StageNav env-steps per second: the batched VecEnv against SB3's Dummy/SubprocVecEnv")
+    _add_device(p)
     p.add_argument("--controls", nargs="+", default=["kin", "coeff"], choices=list(CONTROLS),
                    help="action parameterisations to time (default: %(default)s)")
     p.add_argument("--envs", type=int, nargs="+", default=[1, 8, 32],
@@ -496,12 +502,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results/bench/env.json", help="JSON file to write (default: %(default)s)")
     p.set_defaults(func=cmd_bench_env)
     p = bsub.add_parser("eval", help="evaluation episodes per minute per method, one and two workers")
+    _add_device(p)
     p.add_argument("--scenes", type=int, default=4, help="test-id scenes per method, >= 1 (default: %(default)s)")
     p.add_argument("--backend", choices=["pool", "ray"], default="pool",
                    help="ray: also time the same jobs as Ray tasks on a local instance, beside the pool")
     p.add_argument("--out", default="results/bench/eval.json", help="JSON file to write (default: %(default)s)")
     p.set_defaults(func=cmd_bench_eval)
     return ap
+
+
+def _add_device(p):
+    p.add_argument("--device", default=None,
+                   help="Warp device for the physics: cpu (default), cuda or cuda:N (grlsnam.device)")
 
 
 def main(argv=None) -> int:
@@ -511,6 +523,9 @@ def main(argv=None) -> int:
         print(f"grlsnam: error: --steps: must be >= 1 (got {args.steps})", file=sys.stderr)
         return 2
     try:
+        if getattr(args, "device", None) is not None:
+            from .device import select
+            select(args.device)
         return int(args.func(args) or 0)
     except GrlsnamInputError as exc:
         print(f"grlsnam: error: {exc}", file=sys.stderr)

@@ -45,6 +45,8 @@ def test_dungeon_convert(tmp_path):
     (["field", "--generator", "gates", "--seed", "1", "--at", "1", "x"], "--at"),
     (["scene", "show", str(DATA / "dungeon" / "1.png"), "--path", "--resolution", "nan"], "--resolution"),
     (["bench", "kernels", "--repeats", "0"], "--repeats"),
+    (["navigate", "--generator", "gates", "--seed", "1", "--device", "gpu"], "--device"),
+    (["eval", "--suite", "ablation", "--device", "cpu:1"], "--device"),
 ])
 def test_bad_input_one_line_exit_2_nothing_written(tmp_path, args, field):
     out = tmp_path / ("out.png" if args[0] in ("field", "scene") and args[1:2] != ["dungeon"] else "out.file")
@@ -140,3 +142,18 @@ def test_navigate_progress_bar_ends_at_100_percent(tmp_path):
     assert r.returncode == 0, r.stderr
     last = r.stderr.replace("\r", "\n").strip().splitlines()[-1]
     assert "100%" in last and "success" in last, last
+
+
+def test_device_cpu_runs_and_cuda_is_refused_without_a_gpu(tmp_path):
+    """--device cpu runs the navigator on the CPU; --device cuda on a machine without a CUDA device
+    is one line naming the flag, exit 2, nothing written (a GPU machine runs it instead)."""
+    import warp as wp
+    ok = run("navigate", "--generator", "gates", "--seed", "1", "--t-max", "20", "--quiet", "--device", "cpu",
+             "--out", str(tmp_path / "cpu"))
+    assert ok.returncode == 0, ok.stderr
+    assert json.loads((tmp_path / "cpu" / "episode.json").read_text())["steps"] == 20
+    if wp.get_cuda_device_count() == 0:
+        r = run("navigate", "--generator", "gates", "--seed", "1", "--device", "cuda:0", "--out", str(tmp_path / "gpu"))
+        lines = [l for l in r.stderr.splitlines() if l.strip()]
+        assert r.returncode == 2 and len(lines) == 1 and "--device" in lines[0] and "no CUDA device" in lines[0]
+        assert not (tmp_path / "gpu").exists()
