@@ -79,9 +79,6 @@ def _worker_init(parent: int):
     import threading
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    from grlsnam.device import ENV, select
-    if os.environ.get(ENV):   # the parent's --device
-        select(None)
 
     def watch():
         while True:
@@ -228,6 +225,9 @@ def plan_tasks(todo: list[dict], batch_size: int) -> list[list[dict]]:
 
 
 def run_task(task: list[dict], trace_dir: str | None = None) -> list[dict]:
+    from grlsnam.device import ENV, select
+    if os.environ.get(ENV):   # the parent's --device (pool workers inherit it; on a Ray cluster set it on the nodes)
+        select(None)
     if len(task) > 1:
         return run_grlsnam_batch(task, trace_dir)
     return [run_job(task[0], trace_dir)]

@@ -1,10 +1,14 @@
-"""Ship a trained meta-policy: copy a training run's ``meta_policy.pt`` to
-``grlsnam/checkpoints/meta_policy_default.pt`` and write its record ``meta_policy_default.json``
-from the files the commands wrote, so that no number in the record is typed by hand:
+"""Ship a trained meta-policy: write the record ``meta_policy_default.json`` of the checkpoint
+``grlsnam/checkpoints/meta_policy_default.pt`` from the files the commands wrote, so that no number
+in the record is typed by hand. The order: copy the training run's ``meta_policy.pt`` there, run the
+three suites (they evaluate the shipped file), then
+
 
     python -m eval.ship_checkpoint [--train results/train] [--learned results/learned]
         [--learned-train results/learned-train] [--robustness results/robustness]
 
+It refuses (exit 2) unless the shipped file has the training run's bytes and every episode of the
+three suites was run on them (each record's key carries a digest of the checkpoint's bytes).
 The record holds the training command, seed, times and data, the teacher against the constant
 policy on its windows, the held-out loss, the ``learned`` / ``learned-train`` / ``robustness``
 suites' success, SPL and clearance, and whether issue 11's acceptance rule makes the learned policy
@@ -17,19 +21,41 @@ from __future__ import annotations
 
 import argparse
 import csv
-import platform
-import shutil
-import time
+import hashlib
+import json
+import sys
 from pathlib import Path
 
 from grlsnam import jsonio
 from grlsnam.errors import GrlsnamInputError
 from grlsnam.meta_policy_net import load_checkpoint
 
+from .suite import jobs, load_suite
+
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = ROOT / "grlsnam" / "checkpoints" / "meta_policy_default.pt"
 TRAIN_COMMAND = "grlsnam train --config training/configs/default.json --out results/train"
 SEVERE_TARGET = 0.87
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def check_evaluated(folder: Path, suite_name: str) -> int:
+    """The suite's episodes in ``folder`` are exactly this suite's jobs on today's files (the
+    shipped checkpoint's bytes among them); returns how many."""
+    path = folder / "episodes.jsonl"
+    if not path.exists():
+        raise GrlsnamInputError("episodes", str(path), f"file not found: run grlsnam eval --suite {suite_name} first")
+    want = {j["key"] for j in jobs(load_suite(suite_name))}
+    with open(path) as fh:
+        have = {json.loads(line)["key"] for line in fh if line.strip()}
+    if have != want:
+        raise GrlsnamInputError("episodes", str(path), f"not the {suite_name} suite run on the shipped checkpoint "
+                                f"({len(want - have)} of its {len(want)} episodes missing or run on other files): "
+                                f"rerun grlsnam eval --suite {suite_name}")
+    return len(have)
 
 
 def _summary(folder: Path) -> list[dict]:
@@ -53,15 +79,26 @@ def _only_split(rows) -> str:
     return "all" if "all" in names else sorted(names)[0]
 
 
+def _ran(r: dict) -> int:
+    """Episodes that ran (summary.csv's means are over these: errors are left out)."""
+    return int(r["episodes"]) - int(r.get("errors") or 0)
+
+
 def _count(r: dict, key: str = "collisions", label: str = "collision") -> str:
     """'s/n' with the episodes' total of ``key`` (a per-episode mean in summary.csv), if any."""
-    n = round(float(r[key]) * int(r["episodes"])) if r[key] not in ("", None) else 0
+    n = round(float(r[key]) * _ran(r)) if r.get(key) not in ("", None) else 0
     text = f"{r['successes']}/{r['episodes']}"
     return text + (f" ({n} {label}{'s' if n > 1 else ''})" if n else "")
 
 
 def _num(r: dict, key: str, digits: int = 3):
-    return None if r[key] in ("", None) else round(float(r[key]), digits)
+    return None if r.get(key) in ("", None) else round(float(r[key]), digits)
+
+
+def _above(a: dict, b: dict, key: str) -> bool:
+    """a's value is strictly above b's (False where either is missing)."""
+    x, y = _num(a, key, 12), _num(b, key, 12)
+    return x is not None and y is not None and x > y
 
 
 def acceptance(learned_rows, robustness_rows) -> tuple[bool, list[str]]:
@@ -71,24 +108,31 @@ def acceptance(learned_rows, robustness_rows) -> tuple[bool, list[str]]:
         c, m = _row(learned_rows, split, "grlsnam"), _row(learned_rows, split, "grlsnam-learned")
         if int(m["successes"]) < int(c["successes"]):
             short.append(f"{split}: learned succeeds less often ({_count(m)} against {_count(c)})")
-        better = (float(m["spl_all"]) > float(c["spl_all"])
-                  or (m["min_clearance"] not in ("", None) and c["min_clearance"] not in ("", None)
-                      and float(m["min_clearance"]) > float(c["min_clearance"])))
+        better = _above(m, c, "spl_all") or _above(m, c, "min_clearance")
         if not better:
             short.append(f"{split}: not strictly better in SPL over all episodes ({_num(m, 'spl_all')} against "
                          f"{_num(c, 'spl_all')}) or minimum clearance ({_num(m, 'min_clearance')} against "
                          f"{_num(c, 'min_clearance')} m)")
     severe = _row(robustness_rows, _only_split(robustness_rows), "grlsnam-learned", "severe")
-    rate = int(severe["successes"]) / int(severe["episodes"])
+    rate = int(severe["successes"]) / max(int(severe["episodes"]), 1)   # an error counts as a failure
     if rate < SEVERE_TARGET:
         short.append(f"robustness severe level: learned {severe['successes']}/{severe['episodes']} "
                      f"({100 * rate:.1f} %) against the {100 * SEVERE_TARGET:.0f} % asked")
     return not short, short
 
 
-def build_record(train: Path, learned: Path, learned_train: Path, robustness: Path) -> dict:
+def build_record(train: Path, learned: Path, learned_train: Path, robustness: Path, shipped: Path = SHIPPED) -> dict:
+    for f in (train / "meta_policy.pt", train / "train_log.csv", shipped):
+        if not f.exists():
+            raise GrlsnamInputError("file", str(f), "not found")
+    if _sha256(train / "meta_policy.pt") != _sha256(shipped):
+        raise GrlsnamInputError("checkpoint", str(shipped), f"is not {train / 'meta_policy.pt'}: copy it there, "
+                                "rerun the learned, learned-train and robustness suites, then ship")
+    episodes = {name: check_evaluated(folder, name) for name, folder in
+                (("learned", learned), ("learned-train", learned_train), ("robustness", robustness))}
     _, extra = load_checkpoint(train / "meta_policy.pt")
-    log = list(csv.DictReader(open(train / "train_log.csv", newline="")))
+    with open(train / "train_log.csv", newline="") as fh:
+        log = list(csv.DictReader(fh))
     held = {f"step_{int(r['step'])}": round(float(r["val_loss"]), 4) for r in log if r.get("val_loss") not in ("", None)}
     lr, lt, rb = _summary(learned), _summary(learned_train), _summary(robustness)
     holds, short = acceptance(lr, rb)
@@ -115,7 +159,9 @@ def build_record(train: Path, learned: Path, learned_train: Path, robustness: Pa
         "skipped_steps": extra.get("skipped_steps"),
         "wall_s": {"dataset_and_teacher": round(float(extra.get("dataset_wall_s", 0.0)), 1),
                    "training": round(float(extra.get("train_wall_s", 0.0)), 1)},
-        "machine": f"{platform.machine()} CPU, {time.strftime('%Y-%m-%d')}",
+        "sha256": _sha256(shipped),
+        "machine": extra.get("machine"),
+        "evaluated_episodes": episodes,
         "dataset_windows": extra.get("dataset_windows"),
         "validation_windows": extra.get("validation_windows"),
         "teacher_on_training_windows": scores,
@@ -138,11 +184,8 @@ def build_record(train: Path, learned: Path, learned_train: Path, robustness: Pa
 
 
 def ship(train: Path, learned: Path, learned_train: Path, robustness: Path, dest: Path = SHIPPED) -> dict:
-    record = build_record(train, learned, learned_train, robustness)
-    tmp = dest.with_name(dest.name + ".tmp")
-    shutil.copyfile(train / "meta_policy.pt", tmp)
-    load_checkpoint(tmp)   # what is shipped loads
-    tmp.replace(dest)
+    record = build_record(train, learned, learned_train, robustness, dest)
+    load_checkpoint(dest)   # what is shipped loads
     jsonio.write(dest.with_suffix(".json"), record, indent=1)
     return record
 
@@ -157,7 +200,7 @@ def main(argv=None) -> int:
     try:
         rec = ship(Path(args.train), Path(args.learned), Path(args.learned_train), Path(args.robustness))
     except GrlsnamInputError as exc:
-        print(f"error: {exc}")
+        print(f"python -m eval.ship_checkpoint: error: {exc}", file=sys.stderr)
         return 2
     print(f"shipped {SHIPPED} (default for eval: {rec['default_for_eval']})")
     if rec["why_not_default"]:

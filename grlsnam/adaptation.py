@@ -15,8 +15,12 @@ physically signed prior instead of a random matrix; the clearance target is one-
 only when clr < m_safe, "at least 15 cm") and the progress target asks for the *shortfall* of
 the last step's progress below eps_prog (a constant -eps_prog would drive beta up forever);
 zeta is projected onto a box of sane values, not only onto R_+ (beta >= 1 keeps the goal pull
-alive: a clearance-only objective would otherwise stall the robot in every narrow gate); and the
-clearance target is capped by what the sensed passage allows (``m_target``).
+alive: a clearance-only objective would otherwise stall the robot in every narrow gate); the
+clearance target is capped by what the sensed passage allows (``m_target``); every secant entry
+keeps its prior's sign (``sign_floor``, :func:`keep_prior_sign`); eq. 79 is solved on the box with
+one active-set pass (:func:`box_least_squares`); the speed and progress targets taper near the
+goal (``arrive_distance``, :func:`arrival_taper`); and P's secant pairs each dy with the change of
+the port applied in the steps that produced it.
 """
 
 from __future__ import annotations

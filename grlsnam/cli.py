@@ -523,7 +523,7 @@ def main(argv=None) -> int:
         print(f"grlsnam: error: --steps: must be >= 1 (got {args.steps})", file=sys.stderr)
         return 2
     try:
-        if getattr(args, "device", None) is not None:
+        if hasattr(args, "device"):  # every command with --device: the flag, else $GRLSNAM_DEVICE, else the CPU
             from .device import select
             select(args.device)
         return int(args.func(args) or 0)

@@ -177,6 +177,10 @@ class Metric:
     default: float | None = None
     doc: str = ""
 
+    def __post_init__(self):
+        if self.population not in POPULATIONS:
+            raise ValueError(f"metric {self.column}: population {self.population!r} not in {POPULATIONS}")
+
 
 POPULATIONS = ("every", "all", "success", "paper_all", "paper_success")
 

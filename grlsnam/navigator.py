@@ -122,7 +122,7 @@ def world_raster(scene: Scene, true_map: bool):
 
 
 LOG_INT_FIELDS = ("t", "stage", "n_known", "n_active")
-LOG_OPTIONAL_FIELDS = ("alpha_mean", "hamiltonian", "frame_speed")   # None where there is no value (NaN / not computed)
+LOG_OPTIONAL_FIELDS = ("alpha_mean", "hamiltonian", "frame_speed", "f_goal", "f_barrier")   # None where there is no value (NaN / not computed)
 
 
 class StepLog:
@@ -309,14 +309,16 @@ class Navigator:
                             noise_sigma=self.cfg.noise.position_sigma)
 
     def clearance_target(self, centers: np.ndarray) -> np.ndarray:
-        """m_target (B,): the clearance the sensed passage allows the smallest ring here and on the
-        way to the goal, floored at m_floor (the adaptation caps m_safe by it). The free clearance is
-        1-Lipschitz, so a goal with free clearance g bounds the clearance at distance d from it by
-        g + d (ours: a goal next to an obstacle would otherwise keep asking for a margin it
-        cannot give, and the barrier holds the ring off the goal)."""
-        free = self.free_clear.lookup(centers)
+        """m_target (B,): the clearance the sensed passage allows the smallest ring, floored at
+        m_floor (the adaptation caps m_safe by it): the known map's free clearance here, and on the
+        way into the goal no more than the goal's own, c(x_g) + max(0, d - arrive_distance) at a
+        distance d from it (ours: a goal next to an obstacle would otherwise keep asking for a
+        margin it cannot give, and the barrier holds the ring off the goal). Far from the goal, or
+        with a goal in the open (c(x_g) >= m_safe + s_min r), this is the local clearance alone."""
         goals = self._scene_goals
-        free = np.minimum(free, self.free_clear.lookup(goals) + np.linalg.norm(centers - goals, axis=1))
+        ahead = self.free_clear.lookup(goals) + np.maximum(
+            0.0, np.linalg.norm(centers - goals, axis=1) - self.cfg.adaptation.arrive_distance)
+        free = np.minimum(self.free_clear.lookup(centers), ahead)
         return np.maximum(self.cfg.adaptation.m_floor, free - self.robot.s_min * self.extent0)
 
     def slot_list(self, b: int) -> list:
@@ -590,8 +592,11 @@ class Navigator:
                             port=self.port, alpha_mean=alpha_mean,
                             y=np.column_stack([-step["clr"], step["dist"], -step["speed"]]),
                             residual=step["residual"], clearance_sensed=step["clear_sensed"], clearance_true=clear_true,
-                            speed=step["speed"], f_goal=np.linalg.norm(f_goal, axis=1),
-                            f_barrier=np.linalg.norm(self.sim.scratch.f_center.numpy() - f_goal, axis=1),
+                            speed=step["speed"],
+                            # the centre form's goal force; with goal_per_sample the split is not logged
+                            f_goal=None if cfg.goal_per_sample else np.linalg.norm(f_goal, axis=1),
+                            f_barrier=None if cfg.goal_per_sample else
+                            np.linalg.norm(self.sim.scratch.f_center.numpy() - f_goal, axis=1),
                             hamiltonian=energy, n_known=self.n_known, n_active=n_act,
                             # QoI_f of the last frame query (None unless frame_rollout)
                             frame_speed=np.linalg.norm(loop.frame_v, axis=1) if self.frame is not None else None,

@@ -40,7 +40,7 @@ class RingModel:
 
     def __init__(self, params: RingParams = RingParams(), dtype=wp.float32, goal_per_sample: bool = False):
         """``goal_per_sample``: the goal attraction on every sample (Algorithm 1 line 9) instead of
-        on the centre (docs/physics.md compares the two)."""
+        on the centre (docs/physics.md, "Where the goal force acts", compares the two)."""
         self.params = params
         self.goal_per_sample = bool(goal_per_sample)
         self.dtype = DTYPES.get(dtype, dtype)

@@ -24,7 +24,6 @@ def test_targets_taper_on_arrival():
     dy = ad.targets(np.array([0.5, 0.5]), np.array([3.0, 0.03]), np.array([0.0, 0.0]))
     assert dy[0, 2] == pytest.approx(-c.v_min) and dy[1, 2] == pytest.approx(-c.v_min * 0.03 / c.arrive_distance)
     assert dy[0, 1] == 0.0   # first step: no previous distance, no shortfall
-    dy = ad.targets(np.array([0.5, 0.5]), np.array([3.0, 0.03]), np.array([0.0, 0.0]))
     ad.prev_dist = np.array([3.0, 0.03])          # no progress since the last step
     dy = ad.targets(np.array([0.5, 0.5]), np.array([3.0, 0.03]), np.array([0.0, 0.0]))
     assert dy[0, 1] == pytest.approx(-c.eps_prog) and dy[1, 1] == pytest.approx(-c.eps_prog * 0.1)

@@ -16,6 +16,7 @@ import copy
 import csv
 import json
 import os
+import platform
 import time
 from pathlib import Path
 
@@ -295,6 +296,8 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
     last = {}
     skipped = 0
     record = {"dataset_windows": len(samples), "validation_windows": len(vsamples),
+              "machine": f"{platform.machine()}, {os.cpu_count()} cores, Warp device {wp.get_device()}, "
+                         f"{time.strftime('%Y-%m-%d')}",
               "teacher_on_windows": data["manifest"].get("scores_on_windows", {})}
     snap_every = config.get("snapshot_every")
 

@@ -13,7 +13,6 @@ from typing import Any
 
 import warp as wp
 
-from . import types as t
 from .types import overload_all
 
 

@@ -149,7 +149,7 @@ def concrete(kernel, scalar):
     return kernel.get_overload(signature(_CODES[kernel.key], scalar))
 
 # columns of the per-robot energy report written by ring_energy_kernel
-E_GOAL = wp.constant(0)        # Huber ||c - x_g||^2 (unweighted, eq. 45 / 62)
+E_GOAL = wp.constant(0)        # Huber ||c - x_g||^2, or sum_j w_j of it at the samples with GOAL_PER_SAMPLE (unweighted, eq. 45 / 62)
 U_BARRIER = wp.constant(1)     # sum_j w_j l_j sum_k alpha_k b(d_jk) (eq. 38, alpha-weighted)
 U_BULK = wp.constant(2)        # k_bulk/2 (A - A_target)^2 (eq. 40)
 E_SMOOTH = wp.constant(3)      # sum_j w_j (kappa_j - kappa_ref_j)^2 (eq. 57)
