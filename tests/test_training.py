@@ -79,6 +79,20 @@ def test_dataset_is_deterministic_from_train_scenes_and_round_trips(small_datase
     assert np.array_equal(back["rasters"][0][0], a["rasters"][0][0])
 
 
+def test_a_saved_dataset_is_reused_only_by_the_code_that_built_it(small_dataset, tmp_path, monkeypatch):
+    """load_or_build reuses a saved dataset of the same config and code, and rebuilds it when the
+    code that makes datasets changed (a stale dataset of an older navigator passed for new)."""
+    ds.save(small_dataset, tmp_path / "d")
+    assert small_dataset["manifest"]["code"] == ds.code_digest()
+    built = []
+    monkeypatch.setattr(ds, "build", lambda config, progress=False: built.append(config) or small_dataset)
+    ds.load_or_build(tmp_path / "d", DCFG)
+    assert built == []                                   # same config, same code: reused
+    monkeypatch.setattr(ds, "code_digest", lambda: "another-code")
+    ds.load_or_build(tmp_path / "d", DCFG)
+    assert built == [DCFG]                               # the code changed: rebuilt
+
+
 def test_dataset_and_navigator_build_identical_tokens():
     """The tokens the navigator really hands its meta-policy (at stage starts and when obstacles
     enter the physics) equal the dataset's builder applied to the same state."""

@@ -20,6 +20,8 @@ constant policy's scores on these windows, version).
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import json
 import os
 from dataclasses import asdict, dataclass, field, fields
@@ -241,7 +243,8 @@ def build(config: DatasetConfig = DatasetConfig(), progress: bool = False) -> di
                            "closest_distance": float(np.mean(r["closest_distance"])),
                            "min_clearance": float(np.mean(r["min_clearance"])),
                            "penetrating_windows": int(np.sum(r["min_clearance"] <= 0))}
-    manifest = {"format": FORMAT, "version": __version__, "family": config.family, "config": asdict(config),
+    manifest = {"format": FORMAT, "version": __version__, "code": code_digest(), "family": config.family,
+                "config": asdict(config),
                 "teacher": asdict(tcfg), "scenes": [s.name for s in scenes], "windows": len(windows),
                 "samples": len(samples), "scores_on_windows": score}
     return {"manifest": manifest, "samples": samples, "rasters": [list(r) for r in rasters]}
@@ -281,13 +284,31 @@ def save(dataset: dict, out_dir) -> Path:
     return out
 
 
+@functools.lru_cache(maxsize=1)
+def code_digest() -> str:
+    """A digest of the source that makes a dataset: the library and kernels (the navigator's runs
+    the windows come from, the physics) and this module and the teacher. A saved dataset is reused
+    only when it was built by the very same code (the package version alone did not change when
+    the navigator did, and a stale dataset passed for a new one)."""
+    root = Path(__file__).resolve().parent.parent
+    files = sorted([*(root / "grlsnam").rglob("*.py"), *(root / "warp_kernels").rglob("*.py"),
+                    root / "training" / "dataset.py", root / "training" / "teacher.py"])
+    h = hashlib.sha256()
+    for f in files:
+        h.update(f.relative_to(root).as_posix().encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def load_or_build(out_dir, config: DatasetConfig, progress: bool = False) -> dict:
-    """The dataset saved in ``out_dir`` if it was built from this very config; else built and saved."""
+    """The dataset saved in ``out_dir`` if it was built from this very config by this very code
+    (:func:`code_digest`); else built and saved."""
     man = Path(out_dir) / "manifest.json"
     if man.exists():
         data = load(out_dir)
         m = data["manifest"]
-        if m.get("config") == json.loads(json.dumps(asdict(config))) and m.get("version") == __version__:
+        if (m.get("config") == json.loads(json.dumps(asdict(config))) and m.get("version") == __version__
+                and m.get("code") == code_digest()):
             return data
     data = build(config, progress=progress)
     save(data, out_dir)
