@@ -26,7 +26,7 @@ import numpy as np
 from tqdm import tqdm
 
 from grlsnam import jsonio
-from grlsnam.distributed import ray_tasks
+from grlsnam.distributed import pool_worker_init, ray_tasks
 
 HEAVY = ("log", "rings", "controller_log", "stage_frames")
 
@@ -70,23 +70,6 @@ class EvalInterrupted(Exception):
     def __init__(self, done: int, total: int, path: Path):
         super().__init__(f"interrupted after {done} of {total} episodes")
         self.done, self.total, self.path = done, total, path
-
-
-def _worker_init(parent: int):
-    """Pool workers: Ctrl-C is the parent's to handle (no tracebacks from every worker), and a
-    worker whose parent died (SIGKILL) exits instead of computing on as an orphan."""
-    import signal
-    import threading
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-    def watch():
-        while True:
-            if os.getppid() != parent:
-                os._exit(1)
-            time.sleep(0.5)
-
-    threading.Thread(target=watch, daemon=True).start()
 
 
 def _stop_pool(pool: ProcessPoolExecutor):
@@ -265,7 +248,7 @@ def _worker_failed(task, exc) -> list[dict]:
 
 def _run_pool(tasks, trace_dir, write, workers: int):
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                               initializer=_worker_init, initargs=(os.getpid(),))
+                               initializer=pool_worker_init, initargs=(os.getpid(),))
     try:
         futs = {pool.submit(run_task, task, trace_dir): task for task in tasks}
         for f in as_completed(futs):

@@ -27,6 +27,8 @@ import numpy as np
 import warp as wp
 from tqdm import tqdm
 
+from grlsnam.distributed import pool_worker_init  # pool workers exit with their parent: no orphan trains on
+
 VARIANTS = [(0.0, 0.0), (0.0, 0.5), (0.1, 0.0), (0.1, 0.5)]
 
 
@@ -146,7 +148,8 @@ def table5_lines(base: dict, out: Path, workers: int, n_scenes: int) -> list:
             dst.mkdir(parents=True, exist_ok=True)
             for f in (shared / sub).iterdir():
                 (dst / f.name).write_bytes(f.read_bytes())
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=pool_worker_init,
+                             initargs=(os.getpid(),)) as pool:
         futures = [pool.submit(_train_variant, j) for j in jobs]
         for f in tqdm(as_completed(futures), total=len(futures), desc="Table 5: train variants", unit="variant"):
             f.result()

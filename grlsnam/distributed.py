@@ -7,6 +7,26 @@ from __future__ import annotations
 from .errors import GrlsnamInputError
 
 
+def pool_worker_init(parent: int):
+    """Initializer of every process pool's workers (evaluation, Table 5, deep-RL sweeps): Ctrl-C is
+    the parent's to handle (no tracebacks from every worker), and a worker whose parent died
+    (SIGKILL) exits instead of computing on as an orphan."""
+    import os
+    import signal
+    import threading
+    import time
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch():
+        while True:
+            if os.getppid() != parent:
+                os._exit(1)
+            time.sleep(0.5)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
 def ray_module():
     """Ray, or a one-line input error saying how to install it."""
     try:

@@ -66,3 +66,17 @@ def test_the_state_has_one_list_of_names():
     assert physics.STATE_FIELDS is robot.STATE_FIELDS and bridge.STATE_INPUTS is robot.STATE_FIELDS
     assert dataset.STATE_INPUTS is robot.STATE_FIELDS
     assert physics.RingParams is robot.RingParams
+
+
+def test_every_process_pool_kills_its_workers_with_the_parent():
+    """Every ProcessPoolExecutor of the project starts its workers with
+    grlsnam.distributed.pool_worker_init (a worker exits when its parent dies): Table 5's pool
+    lacked it, and the workers of a killed run trained on as orphans for half an hour."""
+    found = []
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+                if isinstance(node, ast.Call) and getattr(node.func, "id", getattr(node.func, "attr", "")) == "ProcessPoolExecutor":
+                    init = {k.arg: k.value for k in node.keywords}.get("initializer")
+                    found.append((path.relative_to(ROOT).as_posix(), getattr(init, "id", None)))
+    assert len(found) >= 3 and all(init == "pool_worker_init" for _, init in found), found

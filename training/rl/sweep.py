@@ -9,11 +9,12 @@ Ray worker died: one retry) continues from its last checkpoint. ``OUT/sweep.json
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from grlsnam import jsonio
-from grlsnam.distributed import check_backend, ray_tasks
+from grlsnam.distributed import check_backend, pool_worker_init, ray_tasks
 from grlsnam.errors import check_output_folder
 
 from .train_rl import check_algo_kwargs, validate_config
@@ -78,7 +79,8 @@ def sweep(algos, controls, seeds, configs: dict, out_dir, backend: str = "pool",
             except Exception as exc:  # noqa: BLE001 - recorded, the sweep goes on (as in the pool and on Ray)
                 done(spec, exc=exc)
     else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                 initializer=pool_worker_init, initargs=(os.getpid(),)) as pool:
             futs = {pool.submit(run_one, *spec, configs[spec[0]], folder[spec]): spec for spec in runs}
             for f in as_completed(futs):
                 try:
