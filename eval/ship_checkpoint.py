@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import csv
 import hashlib
-import json
 import sys
 from pathlib import Path
 
@@ -30,6 +29,7 @@ from grlsnam import jsonio
 from grlsnam.errors import GrlsnamInputError
 from grlsnam.meta_policy_net import load_checkpoint
 
+from .runner import read_done
 from .suite import jobs, load_suite
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -49,8 +49,7 @@ def check_evaluated(folder: Path, suite_name: str) -> int:
     if not path.exists():
         raise GrlsnamInputError("episodes", str(path), f"file not found: run grlsnam eval --suite {suite_name} first")
     want = {j["key"] for j in jobs(load_suite(suite_name))}
-    with open(path) as fh:
-        have = {json.loads(line)["key"] for line in fh if line.strip()}
+    have = set(read_done(path))   # the runner's own reader (a line cut by a kill counts as missing)
     if have != want:
         raise GrlsnamInputError("episodes", str(path), f"not the {suite_name} suite run on the shipped checkpoint "
                                 f"({len(want - have)} of its {len(want)} episodes missing or run on other files): "

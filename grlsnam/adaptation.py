@@ -147,8 +147,7 @@ class SecantAdapter:
         self.prev_ids = np.full((batch, m), -1, dtype=np.int64)
         self.prev_vals = np.zeros((batch, m))
         self.prev_u = np.zeros(batch)                   # the port this adapter last proposed
-        self.prev2_u = np.zeros(batch)                  # the port applied one step before the last
-        self.prev_valid_u = np.zeros(batch, dtype=bool)
+        self.prev2_u = np.zeros(batch)                  # the port applied one step before the last (paired once prev_y is finite)
         self.prev_dist = np.full(batch, np.nan)
         self.m = m
 
@@ -261,7 +260,7 @@ class SecantAdapter:
         if c.secant_port:
             du = applied - self.prev2_u
             ok = ((np.abs(du) > 1e-9) & np.all(np.isfinite(self.prev_y), axis=1) & np.all(np.isfinite(y), axis=1)
-                  & active_mask & self.prev_valid_u)
+                  & active_mask)   # a finite prev_y: the robot has applied a port before
             with np.errstate(invalid="ignore", over="ignore"):  # rows with a non-finite y are masked out by ok
                 tilde = (y - np.where(np.isfinite(self.prev_y), self.prev_y, y)) * (du / (du * du + c.eps))[:, None]
             self.P[ok, :, 0] = c.rho_port * self.P[ok, :, 0] + (1 - c.rho_port) * tilde[ok]
@@ -272,7 +271,6 @@ class SecantAdapter:
         u = np.clip(np.where(np.isfinite(u), u, 0.0), -c.u_max, c.u_max)  # never a NaN port
         u = np.where(active_mask, u, 0.0)
         self.prev2_u = np.where(active_mask, applied, self.prev2_u)
-        self.prev_valid_u |= active_mask
         self.prev_u = np.where(active_mask, u, self.prev_u)
         self.prev_y = np.where(active_mask[:, None], y, self.prev_y)
         self.prev_dist = np.where(active_mask, dist, self.prev_dist)

@@ -227,7 +227,8 @@ class Navigator:
         self.truth = ph.RingWorld.build(model, empty, true_r, list(range(B)))
         self.world.obs_count.zero_()
         self.truth.obs_count.zero_()
-        self.controls = ph.RingControls.constant(model, B, N, goal=np.array([s.goal for s in scenes]))
+        self._scene_goals = np.array([s.goal for s in scenes], dtype=np.float64)
+        self.controls = ph.RingControls.constant(model, B, N, goal=self._scene_goals)
         self.controls.alpha_raster.assign(np.full(B, cfg.alpha_raster))
         self.sim = ph.RingSimulator(model, self.world, self.controls)
         self.sim.state.assign(center=np.array([s.start for s in scenes]))
@@ -257,7 +258,6 @@ class Navigator:
         self._clear_buf = [wp.zeros(B, dtype=model.dtype), wp.zeros(B, dtype=model.dtype)]
         self._truth_np = np.zeros((B, 1, 3)) - np.array([0.0, 0.0, 1.0])
         self._truth_version = -1
-        self._scene_goals = np.array([s.goal for s in scenes], dtype=np.float64)
         straight = np.array([np.linalg.norm(s.goal - s.start) for s in scenes])
         self.t_max = cfg.t_max or default_t_max(straight.max(), robot.dt, cfg.adaptation.v_min)
         self.timing = {"sensing": 0.0, "stages": 0.0, "policies": 0.0, "physics": 0.0, "adaptation": 0.0,
