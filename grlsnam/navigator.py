@@ -29,7 +29,7 @@ from .errors import GrlsnamInputError
 from .meta_policy import ConstantMetaPolicy, MetaPolicy, state_tokens
 from .policies import PolicyQuery, SensorConfig, SensorPolicy, frame_policy, shape_policy
 from .scene import Scene, grid_sdf
-from .sensing import BeliefMap, SensingNoise
+from .sensing import BeliefMap, MapUncertainty, SensingNoise
 from .stages import ClearanceStack, StageConfig, StageManager
 
 WALL_RESOLUTION = 0.05
@@ -65,6 +65,7 @@ class NavigatorConfig:
     sensor: SensorConfig = field(default_factory=SensorConfig)
     stage: StageConfig = field(default_factory=StageConfig)
     noise: SensingNoise = field(default_factory=SensingNoise)
+    mapping: MapUncertainty = field(default_factory=MapUncertainty)  # how the noisy map is kept
     velocity_noise: float = 0.0         # robustness: Gaussian velocity perturbation (m/s) after every step
 
     def __post_init__(self):
@@ -235,7 +236,8 @@ class Navigator:
         self.sensor = SensorPolicy(B, cfg.sensor, adapt=cfg.sensor_adapt, dhat=self.dhat)
         self.frame = frame_policy(model, self.world, cfg.T_f) if cfg.frame_rollout else None
         self.shape = shape_policy(model, self.world, cfg.T_o)
-        self.beliefs = [BeliefMap(s, cfg.noise, np.random.default_rng([seed, 7])) for s, seed in zip(scenes, self.seeds)]
+        self.beliefs = [BeliefMap(s, cfg.noise, np.random.default_rng([seed, 7]), cfg.mapping)
+                        for s, seed in zip(scenes, self.seeds)]
         self._vel_rng = [np.random.default_rng([seed, 11]) for seed in self.seeds]
         self.stages = [StageManager(bm, s.goal, robot.rest_radius, robot.r_min, cfg.stage)
                        for bm, s in zip(self.beliefs, scenes)]
@@ -427,13 +429,16 @@ class Navigator:
         resp = self.sensor.query(center, loop.heading, extent, known, free, cfg.T_y)
         y = resp.qoi["y"]
         phys, truth = [], []
+        # with noise, the map keeps its estimates off the ring's own body (MapUncertainty)
+        body = ph.batch_ring_samples(self.model, self.sim.state) if cfg.noise.active else None
         for b in range(B):
             if active[b]:
                 half = extent[b] + y[b, 0]
                 wc = center[b] + loop.heading[b] * y[b, 1]
                 self.window[b] = [wc[0], wc[1], half]
                 v0 = self.beliefs[b].version
-                self.beliefs[b].sense(wc, half, robot=(center[b], extent[b]))
+                robot = (center[b], extent[b]) if body is None else (center[b], extent[b], body[b])
+                self.beliefs[b].sense(wc, half, robot=robot)
                 if self.scenes[b].occupancy is not None and self.beliefs[b].version != v0:
                     sdf = sensed_raster(self.scenes[b], self.beliefs[b])[0]
                     slot = self.world.sdf[b]  # robot b's raster only, not the whole stack

@@ -8,7 +8,7 @@ the path point at arc length L - overlap/2 (so it lies in the overlap with the n
 and the frame is oriented from the stage start towards it. The stage advances when the robot is within ``advance`` of the
 exit; it re-plans when newly sensed obstacles lie near the planned path (within r_rest + margin
 plus a cell diagonal: only there can they block the path or change its cost; an addition farther
-away leaves the plan optimal). The last stage's exit is the goal. It reads nothing but the :class:`~grlsnam.sensing.BeliefMap`.
+away leaves the plan optimal), and whenever a circle left the map (under sensing noise only). The last stage's exit is the goal. It reads nothing but the :class:`~grlsnam.sensing.BeliefMap`.
 """
 
 from __future__ import annotations
@@ -52,8 +52,8 @@ class Stage:
 class KnownOccupancy:
     """Known obstacles rasterised over the world bounds (cell blocked if its centre is inside).
 
-    The known map only grows, so each call rasterises just the circles added since the last one;
-    if earlier circles changed (re-measured under sensing noise) it starts over. The result is
+    The known map mostly grows, so each call rasterises just the circles added since the last one;
+    if earlier circles changed (under sensing noise: re-measured, clipped, retracted) it starts over. The result is
     the same grid as rasterising every known circle afresh."""
 
     def __init__(self, belief: BeliefMap, resolution: float):
@@ -77,7 +77,7 @@ class KnownOccupancy:
                 grid[j0:j1, i0:i1] |= dy2[:, None] + dx2[None, :] <= r * r
 
     def grid(self) -> Occupancy:
-        known = self.belief.known
+        known = self.belief.map_circles()
         n = len(self._done)
         if n > len(known) or not np.array_equal(known[:n], self._done):
             self._circles[:] = False
@@ -102,6 +102,7 @@ class StageManager:
         self.history: list[Stage] = []
         self._planned_version = -1
         self._seen_additions = 0
+        self._seen_removals = 0
         self.replans = 0
         self._occ = None
         self._clear = None
@@ -176,10 +177,13 @@ class StageManager:
         if not st.is_last and np.linalg.norm(position - st.exit) < self.cfg.advance:
             return self._start(st.index + 1, position), True
         if allow_replan and self.belief.version != self._planned_version:
-            # the known map only grows: re-plan when something new lies near the planned path
-            # (it may block the exit or change the passage cost); far-away additions change nothing
+            # re-plan when something new lies near the planned path (it may block the exit or
+            # change the passage cost; far-away additions change nothing), and whenever a circle
+            # left the map (under noise: a retracted false positive may open a shorter way anywhere)
             self._planned_version = self.belief.version
-            if not self._additions_touch_path(st):
+            removed = self.belief.removals != self._seen_removals
+            self._seen_removals = self.belief.removals
+            if not self._additions_touch_path(st) and not removed:
                 return st, False
             new = self._make_stage(st.index, position)
             self.replans += 1
@@ -221,6 +225,7 @@ class StageManager:
     def _start(self, index: int, position: np.ndarray) -> Stage:
         self._planned_version = self.belief.version
         self._seen_additions = len(self.belief.additions)
+        self._seen_removals = self.belief.removals
         self.stage = self._make_stage(index, position)
         self.history.append(self.stage)
         return self.stage

@@ -256,3 +256,26 @@ def test_ship_checkpoint_acceptance_rule(spl, clr, succ, severe, holds, why):
     assert ok is holds
     if why:
         assert any(why in s for s in short), short
+
+
+def test_robustness_factors_split_a_level_into_its_parts():
+    """Each variant switches exactly one thing against the level (a swapped field would give, e.g.,
+    'kicks only' with sensing noise), and a level or method the suite lacks is a one-line error."""
+    from eval.robustness_factors import level_jobs, main, variants
+    from grlsnam.sensing import MapUncertainty, SensingNoise
+
+    v = {r["name"]: r for r in variants(0.1, 0.1, 0.7)}
+    assert v["the level"]["noise"] == SensingNoise.from_level(0.1) and v["the level"]["kick"] == 0.1
+    assert v["the level"]["damping"] == 0.7 and v["the level"]["mapping"] == MapUncertainty()
+    assert v["the level, map at face value"]["mapping"] == MapUncertainty.off()
+    assert not v["kicks only"]["noise"].active and v["kicks only"]["damping"] == 1.0
+    assert v["sensing noise only"]["kick"] == 0.0 and v["sensing noise only"]["noise"].active
+    only = v["only false_positive_rate"]["noise"]
+    assert only == SensingNoise(false_positive_rate=0.2)
+    assert v["sensing only, + inflation kappa=1"]["mapping"].inflation == 1.0
+    picked, pert = level_jobs(load_suite("robustness-train"), "severe", "grlsnam")
+    assert len(picked) == 18 and pert["noise"] == 0.10
+    assert {j["method"]["name"] for j in picked} == {"grlsnam"}
+    with pytest.raises(GrlsnamInputError, match="--level"):
+        level_jobs(load_suite("robustness-train"), "nominal", "grlsnam")
+    assert main(["--level", "extreme"]) == 2

@@ -302,7 +302,7 @@ def _rasterise_all(belief, resolution):
     w, h = int(round((b[2] - b[0]) / resolution)), int(round((b[3] - b[1]) / resolution))
     gx, gy = np.meshgrid(b[0] + (np.arange(w) + 0.5) * resolution, b[1] + (np.arange(h) + 0.5) * resolution)
     grid = np.zeros((h, w), dtype=bool)
-    for cx, cy, r in belief.known:
+    for cx, cy, r in belief.map_circles():
         grid |= (gx - cx) ** 2 + (gy - cy) ** 2 <= r * r
     return grid
 

@@ -38,7 +38,7 @@ from grlsnam.errors import GrlsnamInputError, is_int
 from grlsnam.families import GENERATOR_ORDER, family_scenes
 from grlsnam.meta_policy import CIRCLE, Tokens, state_tokens
 from grlsnam.navigator import Navigator, NavigatorConfig, world_raster
-from grlsnam.sensing import SensingNoise
+from grlsnam.sensing import MapUncertainty, SensingNoise
 
 from .teacher import TeacherConfig, solve
 
@@ -192,8 +192,11 @@ def collect_windows(config: DatasetConfig, progress: bool = False, scenes=None, 
         idx = [i for i in range(len(scenes)) if (i // n_gen) % len(levels) == li]
         if not idx:
             continue
+        # the map at face value (MapUncertainty.off()), as when the shipped checkpoint's windows
+        # were collected: its record stays reproducible (docs/training.md, "Robustness")
         nav = Navigator([scenes[i] for i in idx],
-                        NavigatorConfig(noise=SensingNoise.from_level(sigma), velocity_noise=sigma, t_max=t_max),
+                        NavigatorConfig(noise=SensingNoise.from_level(sigma), velocity_noise=sigma, t_max=t_max,
+                                        mapping=MapUncertainty.off()),
                         seeds=[config.seed * 1000 + i for i in idx])
         rec = _WindowRecorder(nav, config.stride, tcfg.lead, sigma, idx, stage=stage)
         nav.run(progress=progress, on_step=rec)
