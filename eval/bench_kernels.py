@@ -10,7 +10,7 @@ For each batch size B (K = 64 samples, N = 16 circles per robot, float32) it tim
   from a CPU graph captured with ``wp.ScopedCapture``.
 ``recorded`` is the same step through :class:`grlsnam.physics.RingSimulator` (launches
 recorded once with ``record_cmd``), and for the rollout the same tape replayed through
-:class:`grlsnam.recorded_tape.RecordedTape` (forward and adjoint launches recorded once; the
+:class:`grlsnam.physics.recorded_tape.RecordedTape` (forward and adjoint launches recorded once; the
 benchmark checks that it gives the tape's gradient bit for bit). Times are the best of repeated runs (seconds). Ratios: torch / Warp (>1 means Warp is faster)
 and backward / forward. All functions of one batch size take turns within every repetition
 (:func:`interleaved_best`), so a drift in the machine's speed hits Warp and torch alike.

@@ -20,8 +20,8 @@ import time
 from pathlib import Path
 
 from grlsnam import jsonio
-from grlsnam.families import family_scenes
-from grlsnam.navigator import Navigator, NavigatorConfig
+from grlsnam.world.families import family_scenes
+from grlsnam.navigation.navigator import Navigator, NavigatorConfig
 
 
 def bench(batch: int, steps: int, scenes=None, frame_rollout: bool = False) -> dict:

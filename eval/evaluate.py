@@ -29,7 +29,7 @@ def build_suite(suite: str | None, scenes=None, methods=None, trials=None) -> Su
     if trials is not None and trials < 1:
         raise GrlsnamInputError("--trials", trials, "must be >= 1")
     if scenes:
-        from grlsnam.scene import load_scene
+        from grlsnam.world.scene import load_scene
 
         for i, p in enumerate(scenes):
             if not Path(p).is_file():

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from grlsnam.render import draw_scene, save_figure  # noqa: E402
+from grlsnam.viz.render import draw_scene, save_figure  # noqa: E402
 
 from .report import aggregate  # noqa: E402
 
@@ -91,7 +91,7 @@ def fig8(records, scene, split: str, index: int, out: Path):
 
 
 def fig10(trace_dir: Path, out: Path, dt: float = 0.03):
-    from grlsnam.render_nav import trace_figure
+    from grlsnam.viz.render_nav import trace_figure
 
     files = sorted(trace_dir.glob("*.json")) if trace_dir.exists() else []
     if not files:
@@ -101,7 +101,7 @@ def fig10(trace_dir: Path, out: Path, dt: float = 0.03):
 
 
 def fig4(scene, out: Path):
-    from grlsnam.field import field_figure
+    from grlsnam.viz.field import field_figure
 
     c = scene.start + 0.3 * (scene.goal - scene.start) / max(np.linalg.norm(scene.goal - scene.start), 1e-9) * 5
     field_figure(scene, out / "fig4_field.png", center=c, half=1.5, n=19)

@@ -23,19 +23,19 @@ EVAL_SCENES = {"family": "train", "start": 5000, "n": 12}   # the deep-RL runs' 
 
 def evaluate(policy, scenes, shortest) -> dict:
     """The navigator with ``policy`` on ``scenes`` (SPL against ``shortest``, their feasible lengths)."""
-    from grlsnam.metrics import success_summary
-    from grlsnam.navigator import NavigatorConfig, navigate
+    from grlsnam.navigation.metrics import success_summary
+    from grlsnam.navigation.navigator import NavigatorConfig, navigate
 
     return success_summary(navigate(scenes, NavigatorConfig(), policy, seeds=list(range(len(scenes)))), shortest)
 
 
 def run(config_path, every: int, out: Path, progress: bool = True) -> dict:
     from grlsnam import jsonio
-    from grlsnam.families import family_scenes
-    from grlsnam.grid_path import reference_length
-    from grlsnam.meta_policy import ConstantMetaPolicy
-    from grlsnam.meta_policy_net import LearnedMetaPolicy, load_checkpoint
-    from grlsnam.metrics import normalised_auc, steps_to_threshold
+    from grlsnam.world.families import family_scenes
+    from grlsnam.world.grid_path import reference_length
+    from grlsnam.navigation.meta_policy import ConstantMetaPolicy
+    from grlsnam.learning.meta_policy_net import LearnedMetaPolicy, load_checkpoint
+    from grlsnam.navigation.metrics import normalised_auc, steps_to_threshold
     from training.train import load_config, train
 
     cfg = load_config(config_path)

@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from grlsnam import jsonio
-from grlsnam.families import family_scenes
-from grlsnam.navigator import navigate
+from grlsnam.world.families import family_scenes
+from grlsnam.navigation.navigator import navigate
 
 
 def main(argv=None):

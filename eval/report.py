@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from grlsnam.metrics import SUMMARY_METRICS, mean_finite, summarize_group
+from grlsnam.navigation import metrics as registry
+from grlsnam.navigation.metrics import mean_finite, summarize_group, table_metrics
 
 # Paper Table 1 / Table 4 (success-only runs) and Table 6, as printed; for comparison only.
 PAPER_TABLE1 = {
@@ -25,8 +26,13 @@ PAPER_TABLE1 = {
 PAPER_TABLE6 = [("Nominal (0.0, 1.0)", 98.7, 0.82, 0.36, 0.3), ("Mild Noise (0.05, 0.9)", 91.3, 0.79, 0.33, 0.7),
                 ("Severe Noise (0.10, 0.7)", 87.1, 0.72, 0.29, 1.1)]
 
-COLUMNS = ("split", "method", "perturbation", "episodes", "successes", "errors",
-           *(m.column for m in SUMMARY_METRICS))   # the metric registry (grlsnam.metrics) orders them
+GROUP_COLUMNS = ("split", "method", "perturbation", "episodes", "successes", "errors")
+
+
+def columns() -> tuple:
+    """summary.csv's columns: the group's, then the metric registry's (grlsnam.navigation.metrics)
+    in its order, read when a report is written."""
+    return GROUP_COLUMNS + tuple(m.column for m in registry.SUMMARY_METRICS)
 
 
 def aggregate(records: list[dict], split: str | None, method: str, perturbation: str | None = None) -> dict:
@@ -126,15 +132,36 @@ def _fmt(v, nd=2):
     return f"{v:.{nd}f}"
 
 
+def _table(records, methods, perturbation, metrics, counts_after: str | None = None) -> list[str]:
+    """A markdown table of the registry's ``metrics`` per method (all splits); ``counts_after``: a
+    'successful / episodes' column after that metric's."""
+    head = ["method"]
+    for m in metrics:
+        head.append(m.label)
+        if m.column == counts_after:
+            head.append("successful / episodes")
+    L = ["| " + " | ".join(head) + " |", "|---|" + "---|" * (len(head) - 1)]
+    for name in methods:
+        a = aggregate(records, None, name, perturbation)
+        cells = [name]
+        for m in metrics:
+            cells.append(_fmt(a[m.column], m.digits))
+            if m.column == counts_after:
+                cells.append(f"{a['successes']} / {a['episodes']}")
+        L.append("| " + " | ".join(cells) + " |")
+    return L
+
+
 def write_tables(records: list[dict], out_dir, suite_name: str, command: str) -> list[dict]:
     out = Path(out_dir)
     rows = summary_rows(records)
     tmp = out / "summary.csv.tmp"
     with open(tmp, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS)
+        cols = columns()
+        w = csv.DictWriter(fh, fieldnames=cols)
         w.writeheader()
         for r in rows:
-            w.writerow({k: r[k] for k in COLUMNS})
+            w.writerow({k: r[k] for k in cols})
     os.replace(tmp, out / "summary.csv")
 
     methods = list(dict.fromkeys(r["method"] for r in records))
@@ -159,25 +186,14 @@ def write_tables(records: list[dict], out_dir, suite_name: str, command: str) ->
         L.append(f"| {m} | " + " | ".join(cells) + " |")
     L.append("")
 
-    L += ["## Table 1 — navigation quality (successful runs, all splits)", "",
-          "| method | SPL ↑ | detour ↓ | min clearance (m) ↑ | mapping ratio (%) ↓ | smoothness (rad/m) ↓ | SPL (straight) | success | successful / episodes | SPL (all episodes) ↑ |",
-          "|---|---|---|---|---|---|---|---|---|---|"]
-    for m in methods:
-        a = aggregate(records, None, m, nominal)
-        L.append(f"| {m} | {_fmt(a['spl'])} | {_fmt(a['detour'])} | {_fmt(a['min_clearance'], 3)} | "
-                 f"{_fmt(a['mapping_pct'], 1)} | {_fmt(a['smoothness'])} | {_fmt(a['spl_straight'])} | "
-                 f"{_fmt(a['success_rate'])} | {a['successes']} / {a['episodes']} | {_fmt(a['spl_all'])} |")
+    L += ["## Table 1 — navigation quality (successful runs, all splits)", ""]
+    L += _table(records, methods, nominal, table_metrics("table1"), counts_after="success_rate")
     L += ["", "`SPL (all episodes)` is SPL as Anderson et al. define it: the mean over every episode, a failed "
           "one counting 0."]
     L += ["", "**Table 1 under the authors' definitions** (measured here; success within 0.30 m of the goal, SPL and "
           "detour against the straight line, clearance of the robot centre to the obstacle surfaces, mapping ratio over "
-          "a 0.1 m lattice of the obstacles' extent plus 2 m within 1 m of the centre; their successful runs):", "",
-          "| method | SPL ↑ | detour ↓ | min clearance, centre (m) ↑ | mapping ratio (%) ↓ | success (0.30 m) |",
-          "|---|---|---|---|---|---|"]
-    for m in methods:
-        a = aggregate(records, None, m, nominal)
-        L.append(f"| {m} | {_fmt(a['paper_spl'])} | {_fmt(a['paper_detour'])} | {_fmt(a['paper_min_clearance'], 3)} | "
-                 f"{_fmt(a['paper_mapping_pct'], 1)} | {_fmt(a['paper_success_rate'])} |")
+          "a 0.1 m lattice of the obstacles' extent plus 2 m within 1 m of the centre; their successful runs):", ""]
+    L += _table(records, methods, nominal, table_metrics("paper_table1"))
     L += ["", "Our mapping ratio is the sensed area over the whole world (our strips are narrow, so windows cover much "
           "of them); theirs counts a 1 m disc round the centre over the obstacles' extent plus 2 m, a larger area "
           "than the robot ever passes near. The two clearances differ by the ring's radius (ours measures its "

@@ -25,13 +25,14 @@ from dataclasses import replace
 from pathlib import Path
 
 from grlsnam.errors import GrlsnamInputError
+from grlsnam.navigation.episode import TERMINATIONS as EPISODE_TERMINATIONS
 
-TERMINATIONS = ("success", "collision", "stuck", "timeout", "numerical")
+TERMINATIONS = tuple(t for t in EPISODE_TERMINATIONS if t != "no-path")   # the table's columns
 
 
 def variants(sigma: float, kick: float, damping: float) -> list[dict]:
     """(name, sensing noise parts, velocity kick, damping, mapping rules) of each rerun."""
-    from grlsnam.sensing import MapUncertainty, SensingNoise
+    from grlsnam.navigation.sensing import MapUncertainty, SensingNoise
 
     full = SensingNoise.from_level(sigma)
     default, off = MapUncertainty(), MapUncertainty.off()
@@ -68,8 +69,8 @@ def navigator_overrides(text: str | None) -> dict:
     """``--navigator`` JSON: NavigatorConfig fields, ``adaptation`` a dict of AdaptationConfig fields."""
     from dataclasses import fields
 
-    from grlsnam.adaptation import AdaptationConfig
-    from grlsnam.navigator import NavigatorConfig
+    from grlsnam.navigation.adaptation import AdaptationConfig
+    from grlsnam.navigation.navigator import NavigatorConfig
 
     if not text:
         return {}
@@ -95,7 +96,7 @@ def navigator_overrides(text: str | None) -> dict:
 
 def run_variant(picked: list[dict], v: dict, overrides: dict | None = None) -> Counter:
     from eval.runner import _meta_policy, _prepare
-    from grlsnam.navigator import NavigatorConfig, navigate
+    from grlsnam.navigation.navigator import NavigatorConfig, navigate
 
     scenes = []
     for j in picked:   # the job's jittered start, the variant's damping

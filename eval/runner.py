@@ -32,9 +32,9 @@ HEAVY = ("log", "rings", "controller_log", "stage_frames")
 
 
 def load_scene_ref(ref: dict):
-    from grlsnam.dungeon import load_dungeon
-    from grlsnam.families import family_scenes
-    from grlsnam.scene import load_scene
+    from grlsnam.world.dungeon import load_dungeon
+    from grlsnam.world.families import family_scenes
+    from grlsnam.world.scene import load_scene
 
     if "family" in ref:
         return family_scenes(ref["family"], 1, generators=ref.get("generators"), start=ref["index"])[0]
@@ -45,8 +45,8 @@ def load_scene_ref(ref: dict):
 
 def jitter_start(scene, trial: int, radius: float, seed: int):
     """Trial 0 keeps the start; later trials move it up to ``radius`` m (seeded, kept feasible)."""
-    from grlsnam.generators import START_MARGIN
-    from grlsnam.scene import Scene
+    from grlsnam.world.generators import START_MARGIN
+    from grlsnam.world.scene import Scene
 
     if trial == 0 or radius <= 0:
         return scene
@@ -92,7 +92,7 @@ def _error(job, exc, t0):
 
 def _prepare(job):
     """The job's scene (start jittered, dynamics perturbed) and its sensing noise."""
-    from grlsnam.sensing import SensingNoise
+    from grlsnam.navigation.sensing import SensingNoise
 
     scene = jitter_start(load_scene_ref(job["scene_ref"]), job["trial"], job["start_jitter"],
                          job.get("start_seed", job["seed"]))
@@ -124,8 +124,8 @@ def write_trace(trace_dir, key: str, trace: dict):
 
 
 def _finish(job, scene, ep, trace_dir, wall):
-    from grlsnam.grid_path import reference_length
-    from grlsnam.metrics import episode_metrics, paper_metrics
+    from grlsnam.world.grid_path import reference_length
+    from grlsnam.navigation.metrics import episode_metrics, paper_metrics
 
     ep.update(episode_metrics(ep, reference_length(scene)))
     ep.update(paper_metrics(ep, scene))
@@ -150,7 +150,7 @@ def _meta_policy(job):
         return None
     from pathlib import Path as _P
 
-    from grlsnam.meta_policy_net import LearnedMetaPolicy, load_checkpoint
+    from grlsnam.learning.meta_policy_net import LearnedMetaPolicy, load_checkpoint
 
     net, _ = load_checkpoint(path)
     return LearnedMetaPolicy(net, name=_P(path).stem)
@@ -162,7 +162,7 @@ def run_job(job: dict, trace_dir: str | None = None) -> dict:
     try:
         from grlsnam.baselines.local import LocalConfig
         from grlsnam.baselines.registry import run_method
-        from grlsnam.navigator import NavigatorConfig
+        from grlsnam.navigation.navigator import NavigatorConfig
 
         scene, noise = _prepare(job)
         sigma = float(job["perturbation"].get("noise", 0.0))
@@ -180,7 +180,7 @@ def run_grlsnam_batch(batch: list[dict], trace_dir: str | None = None) -> list[d
     equal single runs: robots never interact). Falls back to one job at a time on any error."""
     t0 = time.perf_counter()
     try:
-        from grlsnam.navigator import NavigatorConfig, navigate
+        from grlsnam.navigation.navigator import NavigatorConfig, navigate
 
         prepared = [_prepare(j) for j in batch]
         if len({repr(s.robot) for s, _ in prepared}) > 1:

@@ -27,7 +27,7 @@ from pathlib import Path
 
 from grlsnam import jsonio
 from grlsnam.errors import GrlsnamInputError
-from grlsnam.meta_policy_net import load_checkpoint
+from grlsnam.learning.meta_policy_net import load_checkpoint
 
 from .runner import read_done
 from .suite import jobs, load_suite

@@ -19,7 +19,7 @@ from grlsnam import jsonio
 from grlsnam.baselines.deep_rl import RL_METHODS, checkpoint_path, load_policy
 from grlsnam.baselines.registry import METHODS
 from grlsnam.errors import GrlsnamInputError, is_int, is_number
-from grlsnam.families import FAMILIES
+from grlsnam.world.families import FAMILIES
 
 FORMAT = "grlsnam-suite/1"
 SUITE_DIR = Path(__file__).parent / "suites"
@@ -82,7 +82,7 @@ def _method_entry(m, i, base: Path | None = None):
         p = _resolve(mp, base)
         if not p.is_file():
             raise GrlsnamInputError(f"methods[{i}].meta_policy", mp, "checkpoint not found")
-        from grlsnam.meta_policy_net import load_checkpoint
+        from grlsnam.learning.meta_policy_net import load_checkpoint
 
         load_checkpoint(p)  # a bad checkpoint is bad input now, not an error in every episode
         mp = str(p)
@@ -140,8 +140,8 @@ def check_scene(scene):
 
 
 def _split(s, i: int, base: Path | None) -> dict:
-    from grlsnam.dungeon import load_dungeon
-    from grlsnam.scene import load_scene
+    from grlsnam.world.dungeon import load_dungeon
+    from grlsnam.world.scene import load_scene
 
     if not isinstance(s, dict) or not isinstance(s.get("name"), str) or not s["name"]:
         raise GrlsnamInputError(f"splits[{i}]", s, "must be an object with a name")

@@ -63,8 +63,8 @@ def proposal_zeta(policy, windows, batch) -> dict:
 def stage_windows(progress: bool = False, n_scenes: int | None = None, dungeons=TABLE2_DUNGEONS):
     """Table 2's tasks: one window per stage entry (target: the stage exit) on held-out ``train``
     scenes (all three noise levels) and on dungeon test maps (no noise)."""
-    from grlsnam.dungeon import SHIPPED_MAPS, load_dungeon
-    from grlsnam.families import family_scenes
+    from grlsnam.world.dungeon import SHIPPED_MAPS, load_dungeon
+    from grlsnam.world.families import family_scenes
     from training.dataset import DatasetConfig, collect_windows
 
     cfg = DatasetConfig(**{k: v for k, v in TABLE2_SCENES.items() if k != "n_scenes"},
@@ -218,8 +218,8 @@ def rl_policies(specs) -> dict:
 
 def _make_tables(a) -> int:
     from grlsnam.errors import GrlsnamInputError, check_output_folder
-    from grlsnam.meta_policy import ConstantMetaPolicy
-    from grlsnam.meta_policy_net import LearnedMetaPolicy, default_checkpoint, load_checkpoint
+    from grlsnam.navigation.meta_policy import ConstantMetaPolicy
+    from grlsnam.learning.meta_policy_net import LearnedMetaPolicy, default_checkpoint, load_checkpoint
     from training.train import load_config
 
     for field, v in (("--workers", a.workers), ("--scenes", a.scenes)):

@@ -51,8 +51,8 @@ def _check_out_image(field: str, path) -> Path:
 
 
 def _load_any_scene(path: str, resolution: float):
-    from .dungeon import load_dungeon
-    from .scene import load_scene
+    from .world.dungeon import load_dungeon
+    from .world.scene import load_scene
 
     if path.lower().endswith(".png"):
         return load_dungeon(path, resolution)
@@ -70,8 +70,8 @@ def cmd_demo(args) -> int:
 
 
 def cmd_scene_show(args) -> int:
-    from .grid_path import feasible_path
-    from .render import scene_figure
+    from .world.grid_path import feasible_path
+    from .viz.render import scene_figure
 
     _check_number("--resolution", args.resolution, 0.005, 1.0)
     _check_out_image("--out", args.out)
@@ -87,8 +87,8 @@ def cmd_scene_show(args) -> int:
 
 
 def cmd_scene_generate(args) -> int:
-    from .families import FAMILIES
-    from .generators import generate
+    from .world.families import FAMILIES
+    from .world.generators import generate
 
     config = None
     if args.family:
@@ -102,7 +102,7 @@ def cmd_scene_generate(args) -> int:
 
 
 def cmd_scene_dungeon(args) -> int:
-    from .dungeon import load_dungeon
+    from .world.dungeon import load_dungeon
 
     _check_number("--resolution", args.resolution, 0.005, 1.0)
     out_json = Path(args.out)
@@ -118,9 +118,9 @@ def cmd_scene_dungeon(args) -> int:
 
 
 def _scene_from_args(args):
-    from .dungeon import load_dungeon
-    from .generators import generate
-    from .scene import load_scene
+    from .world.dungeon import load_dungeon
+    from .world.generators import generate
+    from .world.scene import load_scene
 
     chosen = [x for x in (args.scene, args.generator, args.dungeon) if x]
     if len(chosen) != 1:
@@ -135,16 +135,16 @@ def _scene_from_args(args):
 
 
 def _meta_policy(value):
-    from .meta_policy import ConstantMetaPolicy
+    from .navigation.meta_policy import ConstantMetaPolicy
 
     if value in (None, "constant"):
         return ConstantMetaPolicy()
     if value == "learned":
-        from .meta_policy_net import default_checkpoint
+        from .learning.meta_policy_net import default_checkpoint
 
         value = str(default_checkpoint())
     if Path(value).is_file():
-        from .meta_policy_net import LearnedMetaPolicy, load_checkpoint
+        from .learning.meta_policy_net import LearnedMetaPolicy, load_checkpoint
 
         net, _ = load_checkpoint(value)
         return LearnedMetaPolicy(net, name=Path(value).stem)
@@ -152,9 +152,9 @@ def _meta_policy(value):
 
 
 def cmd_navigate(args) -> int:
-    from .navigator import NavigatorConfig, navigate
-    from .render_nav import rollout_figure, rollout_gif, trace_figure
-    from .sensing import SensingNoise
+    from .navigation.navigator import NavigatorConfig, navigate
+    from .viz.render_nav import rollout_figure, rollout_gif, trace_figure
+    from .navigation.sensing import SensingNoise
 
     _check_number("--episode-seed", args.seed, 0, 2**31 - 1, integer=True)
     _check_number("--t-max", args.t_max, 1, 10**6, integer=True)
@@ -194,7 +194,7 @@ def cmd_navigate(args) -> int:
 
 
 def cmd_field(args) -> int:
-    from .field import field_figure
+    from .viz.field import field_figure
 
     _check_number("--n", args.n, 2, 400, integer=True)
     _check_number("--half", args.half, 0.05, 50.0)
@@ -287,7 +287,7 @@ def cmd_bench_eval(args) -> int:
 
 
 def _add_scene_args(p):
-    from .generators import GENERATORS
+    from .world.generators import GENERATORS
 
     p.add_argument("--scene", help="scene JSON")
     p.add_argument("--generator", choices=list(GENERATORS), help="scene generator (with --seed)")
@@ -309,7 +309,7 @@ def cmd_bench_env(args) -> int:
 
 
 def cmd_gradcheck(args) -> int:
-    from . import gradcheck
+    from .physics import gradcheck
 
     results = gradcheck.run_all()
     if args.json:
@@ -333,7 +333,7 @@ def cmd_bench_kernels(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from .baselines.registry import METHODS
-    from .generators import GENERATORS
+    from .world.generators import GENERATORS
 
     ap = argparse.ArgumentParser(
         prog="grlsnam", description="GRL-SNAM on NVIDIA Warp",

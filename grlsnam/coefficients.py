@@ -1,7 +1,7 @@
 """The Hamiltonian's coefficients zeta = (beta, lambda, alpha_i, mu, u_f) in one place: their E.2
 initial values and the box that the online adaptation projects onto (eq. 80, E.12).
 
-The learned meta-policy's outputs span exactly this box (``grlsnam.meta_policy_net``), so a
+The learned meta-policy's outputs span exactly this box (``grlsnam.learning.meta_policy_net``), so a
 proposal is never clipped away by the adaptation's first step, and no list of bounds has to be
 kept in step by hand. Every other module reads these values from here.
 """

@@ -16,7 +16,7 @@ from tqdm import tqdm
 
 from . import jsonio
 from . import physics as ph
-from .scene import Scene
+from .world.scene import Scene
 
 
 def doorway_scene(gap: float = 0.5, post_radius: float = 0.2) -> Scene:
@@ -63,7 +63,7 @@ def run_squeeze(scene: Scene, steps: int = 900, beta: float = 2.0, alpha: float 
 
 
 def write_demo(out_dir, steps: int = 900, progress: bool = True) -> dict:
-    from .render import draw_scene, save_figure
+    from .viz.render import draw_scene, save_figure
     import matplotlib.pyplot as plt
 
     out = Path(out_dir)

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from grlsnam.adaptation import PORT_SIGN_FLOOR, PRIOR_ALPHA, PRIOR_BASE, PRIOR_PORT, AdaptationConfig
+from grlsnam.navigation.adaptation import PORT_SIGN_FLOOR, PRIOR_ALPHA, PRIOR_BASE, PRIOR_PORT, AdaptationConfig
 
 
 def _signed(value: float, prior: float, floor: float) -> float:
@@ -16,7 +16,7 @@ def _signed(value: float, prior: float, floor: float) -> float:
 
 class LoopSecantAdapter:
     """The first, per-robot-loop implementation (dicts keyed by obstacle id), kept as the test's
-    reference for the vectorised :class:`grlsnam.adaptation.SecantAdapter`."""
+    reference for the vectorised :class:`grlsnam.navigation.adaptation.SecantAdapter`."""
 
     def __init__(self, batch: int, config: AdaptationConfig = AdaptationConfig()):
         self.cfg = config

@@ -1,13 +1,13 @@
-"""The online adaptation's safeguards (grlsnam/adaptation.py): the arrival taper of the targets, the
+"""The online adaptation's safeguards (grlsnam/navigation/adaptation.py): the arrival taper of the targets, the
 prior's sign kept by the secant entries, the box-aware least squares and the port secant's causal
 pairing (eq. 85)."""
 
 import numpy as np
 import pytest
 
-from grlsnam.adaptation import PRIOR_ALPHA, PRIOR_BASE, AdaptationConfig, SecantAdapter, arrival_taper
-from grlsnam.navigator import navigate
-from grlsnam.scene import scene_from_dict
+from grlsnam.navigation.adaptation import PRIOR_ALPHA, PRIOR_BASE, AdaptationConfig, SecantAdapter, arrival_taper
+from grlsnam.navigation.navigator import navigate
+from grlsnam.world.scene import scene_from_dict
 
 
 def _step(ad, clr, dist, speed, beta, lam, mu, ids=(), vals=(), port=None):

@@ -52,7 +52,7 @@ def test_scene_data_does_not_start_the_physics_engine():
     (grlsnam.robot): importing them loads neither Warp nor the kernels."""
     import subprocess
     import sys
-    code = ("import sys, grlsnam.scene, grlsnam.generators, grlsnam.families, grlsnam.dungeon, grlsnam.robot; "
+    code = ("import sys, grlsnam.world.scene, grlsnam.world.generators, grlsnam.world.families, grlsnam.world.dungeon, grlsnam.robot; "
             "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('warp', 'warp_kernels', 'torch') "
             "or m == 'grlsnam.physics'); print(bad); sys.exit(1 if bad else 0)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
@@ -61,7 +61,8 @@ def test_scene_data_does_not_start_the_physics_engine():
 
 def test_the_state_has_one_list_of_names():
     """The physics state, the torch bridge's inputs and the dataset's windows share one order."""
-    from grlsnam import bridge, physics, robot
+    from grlsnam.physics import bridge
+    from grlsnam import physics, robot
     from training import dataset
     assert physics.STATE_FIELDS is robot.STATE_FIELDS and bridge.STATE_INPUTS is robot.STATE_FIELDS
     assert dataset.STATE_INPUTS is robot.STATE_FIELDS
@@ -80,3 +81,47 @@ def test_every_process_pool_kills_its_workers_with_the_parent():
                     init = {k.arg: k.value for k in node.keywords}.get("initializer")
                     found.append((path.relative_to(ROOT).as_posix(), getattr(init, "id", None)))
     assert len(found) >= 3 and all(init == "pool_worker_init" for _, init in found), found
+
+
+def test_moved_modules_keep_their_old_import_paths():
+    """grlsnam.<old> is the very module at its new home (not a copy: one set of globals), and no
+    file is left at an old path."""
+    import importlib
+
+    from grlsnam._moved import MOVED
+
+    for old, new in MOVED.items():
+        assert not (ROOT / "grlsnam" / f"{old}.py").exists(), old
+        a = importlib.import_module(f"grlsnam.{old}")
+        b = importlib.import_module(f"grlsnam.{new}")
+        assert a is b and a.__spec__.name == f"grlsnam.{new}", old
+    from grlsnam.navigator import NavigatorConfig
+    from grlsnam.navigation.navigator import NavigatorConfig as New
+    assert NavigatorConfig is New
+
+
+def test_the_project_imports_moved_modules_by_their_new_paths():
+    """The aliases are for users: the project's own imports name the new homes."""
+    from grlsnam._moved import MOVED
+
+    bad = []
+    for package in PACKAGES + ("tests",):
+        for path in sorted((ROOT / package).rglob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            if rel in ("grlsnam/_moved.py", "tests/test_architecture.py"):
+                continue
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.ImportFrom) and not node.level and node.module:
+                    parts = node.module.split(".")
+                    if parts[0] == "grlsnam" and len(parts) > 1 and parts[1] in MOVED:
+                        bad.append(f"{rel}:{node.lineno} from {node.module}")
+                    if node.module == "grlsnam":
+                        bad += [f"{rel}:{node.lineno} from grlsnam import {a.name}" for a in node.names if a.name in MOVED]
+                elif isinstance(node, ast.Import):
+                    bad += [f"{rel}:{node.lineno} import {a.name}" for a in node.names
+                            if a.name.split(".")[0] == "grlsnam" and len(a.name.split(".")) > 1
+                            and a.name.split(".")[1] in MOVED]
+                elif isinstance(node, ast.ImportFrom) and node.level and path.parent == ROOT / "grlsnam":
+                    if node.module and node.module.split(".")[0] in MOVED and node.level == 1:
+                        bad.append(f"{rel}:{node.lineno} from .{node.module}")
+    assert bad == []

@@ -9,8 +9,8 @@ from grlsnam.baselines.cbf import CBFController, solve_cbf_qp
 from grlsnam.baselines.local import LocalConfig, run_local
 from grlsnam.demo import doorway_scene
 from grlsnam.errors import GrlsnamInputError
-from grlsnam.scene import Scene, scene_from_dict
-from grlsnam.sensing import BeliefMap, SensingNoise
+from grlsnam.world.scene import Scene, scene_from_dict
+from grlsnam.navigation.sensing import BeliefMap, SensingNoise
 
 
 def test_rigid_needs_rest_diameter_deformable_needs_min_diameter():
@@ -68,7 +68,7 @@ def test_potential_field_u_trap_ends_stuck():
     ep = run_method("potential-field", trap, local_config=LocalConfig(t_max=3000))
     assert ep["termination"] in ("stuck", "success")
     ep_nostage = run_local(trap, __import__("grlsnam.baselines.potential_field", fromlist=["x"]).PotentialField(),
-                           LocalConfig(t_max=3000, stage=__import__("grlsnam.stages", fromlist=["x"]).StageConfig(lookahead=50.0)))
+                           LocalConfig(t_max=3000, stage=__import__("grlsnam.navigation.stages", fromlist=["x"]).StageConfig(lookahead=50.0)))
     assert ep_nostage["termination"] == "stuck", "straight attraction into the U is a local minimum"
 
 
@@ -115,7 +115,7 @@ def test_frame_distances_known_answers():
 def test_astar_references_never_collide():
     """The scale comes from the exact clearance and the path keeps r_min + 1 cm at every cell
     centre: these test-ood scenes all ended in a 0.1-12 mm penetration with the grid clearance."""
-    from grlsnam.families import family_scenes
+    from grlsnam.world.families import family_scenes
 
     for scene in family_scenes("test-ood", 6, start=1):  # indices 1, 4 and 6 collided (2 and 5 were redrawn since)
         ep = run_astar(scene, rigid=False)
@@ -130,7 +130,7 @@ def test_astar_references_never_collide():
 def test_dwa_keeps_clear_of_what_it_sensed():
     """test-id 14: DWA used to command a rotation in place at 0.74 m/s; the real velocity lagged
     the command and the disc grazed a circle (-1.4 mm). It now brakes before turning in place."""
-    from grlsnam.families import family_scenes
+    from grlsnam.world.families import family_scenes
 
     ep = run_method("dwa", family_scenes("test-id", 1, start=14)[0], seed=0)
     assert ep["termination"] != "collision" and ep["min_clearance"] > 0.005

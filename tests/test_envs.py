@@ -18,8 +18,8 @@ from grlsnam.envs import ENV_ID, EnvConfig, ScenePool, StageNavCore, StageNavEnv
 from grlsnam.envs.bodies import action_from_coefficients, coefficients_from_action
 from grlsnam.envs.vec_env import StageNavVecEnv
 from grlsnam.errors import GrlsnamInputError
-from grlsnam.families import family_scenes
-from grlsnam.scene import Scene
+from grlsnam.world.families import family_scenes
+from grlsnam.world.scene import Scene
 
 
 @pytest.fixture(scope="module")

@@ -262,7 +262,7 @@ def test_robustness_factors_split_a_level_into_its_parts():
     """Each variant switches exactly one thing against the level (a swapped field would give, e.g.,
     'kicks only' with sensing noise), and a level or method the suite lacks is a one-line error."""
     from eval.robustness_factors import level_jobs, main, variants
-    from grlsnam.sensing import MapUncertainty, SensingNoise
+    from grlsnam.navigation.sensing import MapUncertainty, SensingNoise
 
     v = {r["name"]: r for r in variants(0.1, 0.1, 0.7)}
     assert v["the level"]["noise"] == SensingNoise.from_level(0.1) and v["the level"]["kick"] == 0.1

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from grlsnam.errors import GrlsnamInputError
-from grlsnam.families import FAMILIES, family_scenes
-from grlsnam.generators import generate
-from grlsnam.grid_path import feasible_path, segment_clear
+from grlsnam.world.families import FAMILIES, family_scenes
+from grlsnam.world.generators import generate
+from grlsnam.world.grid_path import feasible_path, segment_clear
 
 GENS = ["gates", "clutter", "sine-corridor", "paper"]
 
@@ -62,7 +62,7 @@ def test_paper_world_follows_the_authors_facts():
     """Start (9, 0.2), goal (-1, -0.5); 12-22 circles of radius 0.25-0.80, 3-5 gates of 0.50-0.59 m
     across the corridor and 2-4 intruders; clutter centres in x [-0.5, 9], y [-1.8, 1.8]; no walls
     (bounds = obstacles' extent + 2 m); case 2 (test-ood) has narrower gates and more intruders."""
-    from grlsnam.metrics import paper_workspace
+    from grlsnam.navigation.metrics import paper_workspace
 
     for seed in range(4):
         s = generate("paper", seed)

@@ -6,8 +6,8 @@ import pytest
 import torch
 import warp as wp
 
-from grlsnam import bridge
-from grlsnam import gradcheck as gc
+from grlsnam.physics import bridge
+from grlsnam.physics import gradcheck as gc
 from grlsnam import physics as ph
 
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from grlsnam.grid_path import clearance_map, shortest_path
-from grlsnam.scene import Occupancy
+from grlsnam.world.grid_path import clearance_map, shortest_path
+from grlsnam.world.scene import Occupancy
 
 SQ2 = np.sqrt(2.0)
 
@@ -53,7 +53,7 @@ def test_clearance_map_counts_walls():
 def test_cached_graph_equals_explicit_graph():
     from scipy.sparse.csgraph import dijkstra
 
-    from grlsnam.grid_path import BLOCKED, grid_graph, grid_graph_fast
+    from grlsnam.world.grid_path import BLOCKED, grid_graph, grid_graph_fast
 
     rng = np.random.default_rng(0)
     free = rng.uniform(size=(23, 31)) > 0.3

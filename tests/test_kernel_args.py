@@ -7,6 +7,7 @@ import pytest
 import warp as wp
 
 from grlsnam import physics as ph
+from grlsnam.physics import model as physics_model
 from grlsnam.robot import STATE_FIELDS
 from warp_kernels import types as wt
 
@@ -57,6 +58,6 @@ def test_physics_launch_lists_follow_the_declarations():
     out = ph.RingState.zeros(model, 1)
     numerical = wp.zeros(1, dtype=wp.int32)
     srcs = (model, state, controls, world, scratch)
-    assert _check_launch(ph._sums_args(model, world, state, controls, scratch), srcs) >= 25
-    launches = ph._step_launches(model, world, state, controls, scratch, out, numerical)
+    assert _check_launch(physics_model._sums_args(model, world, state, controls, scratch), srcs) >= 25
+    launches = physics_model._step_launches(model, world, state, controls, scratch, out, numerical)
     assert [_check_launch(a, srcs) for a in launches[:2]] and min(_check_launch(a, srcs) for a in launches[:2]) >= 15

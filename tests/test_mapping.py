@@ -1,12 +1,12 @@
-"""How the belief map keeps noisy detections (grlsnam.sensing.MapUncertainty)."""
+"""How the belief map keeps noisy detections (grlsnam.navigation.sensing.MapUncertainty)."""
 
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
 from grlsnam.errors import GrlsnamInputError
-from grlsnam.scene import Scene
-from grlsnam.sensing import BeliefMap, MapUncertainty, SensingNoise, _polygon_distance
+from grlsnam.world.scene import Scene
+from grlsnam.navigation.sensing import BeliefMap, MapUncertainty, SensingNoise, _polygon_distance
 
 
 def _scene(circles):
@@ -161,7 +161,7 @@ def test_rows_added_this_query_are_not_counted_as_unseen():
 
 
 def test_a_retracted_phantom_on_the_path_makes_the_planner_replan():
-    from grlsnam.stages import StageManager
+    from grlsnam.navigation.stages import StageManager
 
     sc = Scene("s", [0, 0, 6, 4], [0.5, 2.0], [5.5, 2.0], np.zeros((0, 3)))
     bm = BeliefMap(sc, SensingNoise(miss_probability=0.01), np.random.default_rng(0))
@@ -180,8 +180,8 @@ def test_a_retracted_phantom_on_the_path_makes_the_planner_replan():
 
 
 def test_the_navigator_without_noise_is_the_same_with_or_without_the_rules():
-    from grlsnam.families import family_scenes
-    from grlsnam.navigator import NavigatorConfig, navigate
+    from grlsnam.world.families import family_scenes
+    from grlsnam.navigation.navigator import NavigatorConfig, navigate
 
     scenes = family_scenes("train", 2, generators=["clutter", "gates"], start=3000)
     a = navigate(scenes, NavigatorConfig(t_max=150))

@@ -6,12 +6,11 @@ import pytest
 import torch
 import warp as wp
 
-from grlsnam import bridge
+from grlsnam.physics import bridge
 from grlsnam import physics as ph
 from grlsnam.errors import GrlsnamInputError
-from grlsnam.meta_policy import Tokens
-from grlsnam.meta_policy_net import (LearnedMetaPolicy, MetaPolicyConfig, SetEncoderMetaPolicy, load_checkpoint,
-                                     save_checkpoint, tokens_to_tensors)
+from grlsnam.navigation.meta_policy import Tokens
+from grlsnam.learning.meta_policy_net import LearnedMetaPolicy, MetaPolicyConfig, SetEncoderMetaPolicy, load_checkpoint, save_checkpoint, tokens_to_tensors
 
 
 def random_tokens(rng, n):
@@ -20,7 +19,7 @@ def random_tokens(rng, n):
 
 
 def test_outputs_start_at_the_constant_policy_inside_the_adaptation_box():
-    from grlsnam.adaptation import AdaptationConfig
+    from grlsnam.navigation.adaptation import AdaptationConfig
     from grlsnam.coefficients import E2_DEFAULTS
 
     torch.manual_seed(0)
@@ -185,11 +184,11 @@ class _Recording:
 
 def test_shipped_checkpoint_learned_something_and_responds_to_its_inputs():
     from grlsnam.coefficients import near_bound
-    from grlsnam.families import family_scenes
-    from grlsnam.meta_policy import build_tokens
-    from grlsnam.meta_policy_net import default_checkpoint
-    from grlsnam.navigator import NavigatorConfig, navigate
-    from grlsnam.sensing import SensingNoise
+    from grlsnam.world.families import family_scenes
+    from grlsnam.navigation.meta_policy import build_tokens
+    from grlsnam.learning.meta_policy_net import default_checkpoint
+    from grlsnam.navigation.navigator import NavigatorConfig, navigate
+    from grlsnam.navigation.sensing import SensingNoise
 
     net, extra = load_checkpoint(default_checkpoint())
     assert default_checkpoint().stat().st_size < 5_000_000 and extra["step"] >= 100

@@ -5,10 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from grlsnam.episode import heading_change_per_metre, summarize
-from grlsnam.metrics import (detour, normalised_auc, ompl_smoothness, paper_mapping_ratio, paper_metrics, spl,
-                             steps_to_threshold)
-from grlsnam.scene import Scene
+from grlsnam.navigation.episode import heading_change_per_metre, summarize
+from grlsnam.navigation.metrics import detour, normalised_auc, ompl_smoothness, paper_mapping_ratio, paper_metrics, spl, steps_to_threshold
+from grlsnam.world.scene import Scene
 
 
 def test_spl_and_detour():
@@ -82,8 +81,8 @@ def test_registry_populations_known_answer():
     """Each registered metric is averaged over its population: success-only quality, all-run rates,
     the wall time over every record (errors included), the authors' quality over their successes;
     and summary.csv's columns are the registry's, in its order."""
-    from eval.report import COLUMNS, aggregate
-    from grlsnam.metrics import SUMMARY_METRICS
+    from eval.report import aggregate, columns
+    from grlsnam.navigation.metrics import SUMMARY_METRICS
     base = dict(method="m", split="s", collisions=0, contact_events=0, mean_clearance=0.2, mapping_ratio=0.5,
                 smoothness=1.0, ompl_smoothness=1.0, spl_straight=0.5, detour=1.2, steps=100)
     recs = [dict(base, success=True, spl=0.8, min_clearance=0.10, wall_s=1.0, paper_success=True, paper_spl=0.6,
@@ -100,4 +99,28 @@ def test_registry_populations_known_answer():
     assert row["mapping_pct"] == pytest.approx(50.0)
     assert row["paper_success_rate"] == pytest.approx(0.5) and row["paper_spl"] == pytest.approx(0.6)
     assert row["paper_mapping_pct"] == pytest.approx(20.0) and row["paper_min_clearance"] == pytest.approx(0.3)
-    assert COLUMNS[6:] == tuple(m.column for m in SUMMARY_METRICS)
+    assert columns()[6:] == tuple(m.column for m in SUMMARY_METRICS)
+
+
+def test_a_metric_added_to_the_registry_reaches_summary_csv_and_table1(tmp_path, monkeypatch):
+    """Adding a metric is one registry entry: summary.csv gets its column and the report's Table 1
+    its column at the entry's position, with nothing else edited."""
+    import csv
+
+    from eval.report import write_tables
+    from grlsnam.navigation import metrics
+
+    extra = metrics.Metric("path_m", "path_length", "success", label="path (m) ↓", digits=1, table1=5)
+    monkeypatch.setattr(metrics, "SUMMARY_METRICS", metrics.SUMMARY_METRICS + (extra,))
+    base = dict(method="m", split="s", perturbation="nominal", error=None)
+    recs = [dict(base, success=True, spl=0.8, path_length=4.0, min_clearance=0.1),
+            dict(base, success=True, spl=0.6, path_length=6.0, min_clearance=0.2),
+            dict(base, success=False, spl=0.0, path_length=1.0, min_clearance=-0.1)]
+    write_tables(recs, tmp_path, "t", "cmd")
+    row = next(csv.DictReader(open(tmp_path / "summary.csv")))
+    assert float(row["path_m"]) == pytest.approx(5.0)   # over the successful runs
+    report = (tmp_path / "report.md").read_text()
+    table = report.split("## Table 1 —")[1].splitlines()
+    head = next(line for line in table if line.startswith("| method"))
+    assert head.split(" | ")[1:3] == ["SPL ↑", "path (m) ↓"]
+    assert "| m | 0.70 | 5.0 |" in report

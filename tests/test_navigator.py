@@ -7,15 +7,15 @@ import sys
 import numpy as np
 import pytest
 
-from grlsnam.adaptation import AdaptationConfig, SecantAdapter
+from grlsnam.navigation.adaptation import AdaptationConfig, SecantAdapter
 from grlsnam.demo import doorway_scene
-from grlsnam.families import family_scenes
-from grlsnam.generators import generate
-from grlsnam.navigator import NavigatorConfig, navigate
-from grlsnam.policies import SensorConfig, SensorPolicy
-from grlsnam.scene import Occupancy, Scene
-from grlsnam.sensing import BeliefMap, SensingNoise, circle_overlaps_window
-from grlsnam.stages import StageManager
+from grlsnam.world.families import family_scenes
+from grlsnam.world.generators import generate
+from grlsnam.navigation.navigator import NavigatorConfig, navigate
+from grlsnam.navigation.policies import SensorConfig, SensorPolicy
+from grlsnam.world.scene import Occupancy, Scene
+from grlsnam.navigation.sensing import BeliefMap, SensingNoise, circle_overlaps_window
+from grlsnam.navigation.stages import StageManager
 
 
 def test_doorway_success_and_squeeze():
@@ -69,7 +69,7 @@ def test_ablation_switches_change_what_they_switch():
     no port keeps u_f = 0, a rigid ring keeps s = 1, a fixed sensor keeps the window's margin
     round the ring, no waypoints drives at the stage exit itself, the per-sample goal force changes
     the forces (and so the path); none collides."""
-    from grlsnam.navigator import Navigator
+    from grlsnam.navigation.navigator import Navigator
     scene = doorway_scene(gap=0.9)
     r = scene.robot
 
@@ -230,13 +230,13 @@ def test_twenty_test_id_scenes():
 
 
 def test_dungeon_raster_scene_uses_the_sensed_raster():
-    from grlsnam.dungeon import load_dungeon
+    from grlsnam.world.dungeon import load_dungeon
 
     from .conftest import DATA
 
     scene = load_dungeon(DATA / "dungeon" / "1.png", resolution=0.05)
     nav_cfg = NavigatorConfig(t_max=150)
-    from grlsnam.navigator import Navigator
+    from grlsnam.navigation.navigator import Navigator
 
     nav = Navigator([scene], nav_cfg)
     ep = nav.run()[0]
@@ -309,7 +309,7 @@ def _rasterise_all(belief, resolution):
 
 @pytest.mark.parametrize("noise", [SensingNoise(), SensingNoise(position_sigma=0.03, radius_error=0.1)])
 def test_incremental_known_occupancy_equals_a_fresh_rasterisation(noise):
-    from grlsnam.stages import KnownOccupancy
+    from grlsnam.navigation.stages import KnownOccupancy
     scene = generate("clutter", 3)
     bm = BeliefMap(scene, noise, np.random.default_rng(5))
     inc = KnownOccupancy(bm, 0.05)
@@ -325,7 +325,7 @@ def test_incremental_known_occupancy_equals_a_fresh_rasterisation(noise):
 
 
 def test_clearance_stack_matches_each_stage_manager():
-    from grlsnam.stages import ClearanceStack
+    from grlsnam.navigation.stages import ClearanceStack
     scenes = [generate("clutter", s) for s in (11, 12, 13)]
     managers = []
     for sc in scenes:
@@ -351,8 +351,8 @@ def test_dhat_has_one_source_the_robot():
     margin alike (NavigatorConfig.dhat and SensorConfig.h0 used to keep their own 0.5)."""
     from dataclasses import replace
 
-    from grlsnam.navigator import Navigator
-    from grlsnam.scene import Scene
+    from grlsnam.navigation.navigator import Navigator
+    from grlsnam.world.scene import Scene
     from warp_kernels.types import DHAT
 
     base = Scene("d", [0, 0, 6, 3], [0.6, 1.5], [5.4, 1.5], np.array([[3.0, 0.4, 0.3]]))
@@ -381,7 +381,7 @@ def test_through_contact_counts_contacts_and_goes_on():
 def test_a_moving_ring_is_not_stuck():
     """The stuck rule needs a small net displacement *and* a short path: a U-turn at speed (net 7 mm,
     path 0.63 m over the window, as a paper-world run after a re-plan) is not stuck."""
-    from grlsnam.episode import is_stuck
+    from grlsnam.navigation.episode import is_stuck
 
     s = np.linspace(0.0, np.pi, 51)
     uturn = np.stack([0.3 * np.sin(s), 0.0035 * s / np.pi], 1)  # 0.3 m out and back again
@@ -401,7 +401,7 @@ def test_secant_adapter_survives_an_overflowing_secant():
     overflow and np.linalg.solve raise "Singular matrix", ending the episode in an exception.
     Now that robot gets no update that step, its Jacobians restart from the prior, and the other
     robot adapts as before."""
-    from grlsnam.adaptation import PRIOR_BASE
+    from grlsnam.navigation.adaptation import PRIOR_BASE
 
     ad, ref = SecantAdapter(2), SecantAdapter(1)
     ad.J_base[0] = 1e200
@@ -453,3 +453,18 @@ def test_the_ring_backs_out_of_a_dead_end():
     assert in_pocket.any() and traj[in_pocket, 0].max() > 4.0, "the plan through unknown space led in"
     assert ep["termination"] == "success" and ep["collisions"] == 0 and ep["replans"] >= 1
     assert ep["path_length"] > np.linalg.norm(scene.goal - scene.start) + 2.0   # in and out again
+
+
+def test_the_termination_rules_are_checked_in_the_e3_order():
+    """One function decides every method's ending: a step that is numerical and in contact ends
+    'numerical'; contact beats arrival; arrival beats stuck and the time limit; '' goes on."""
+    from grlsnam.navigation.episode import ENDINGS, termination_reason
+
+    assert ENDINGS == ("numerical", "collision", "success", "stuck", "timeout")
+    got = termination_reason([True, False, False, False, False, False],
+                             [True, True, False, False, False, False],
+                             [True, True, True, False, False, False],
+                             [True, True, True, True, False, False],
+                             [True, True, True, True, True, False])
+    assert got.tolist() == ["numerical", "collision", "success", "stuck", "timeout", ""]
+    assert str(termination_reason(False, True, True, False, np.True_)) == "collision"   # scalars

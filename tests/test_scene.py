@@ -6,10 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from grlsnam.dungeon import load_dungeon
+from grlsnam.world.dungeon import load_dungeon
 from grlsnam.errors import GrlsnamInputError
-from grlsnam.grid_path import feasible_path
-from grlsnam.scene import Scene, load_scene, scene_from_dict
+from grlsnam.world.grid_path import feasible_path
+from grlsnam.world.scene import Scene, load_scene, scene_from_dict
 
 from .conftest import DATA
 
@@ -152,8 +152,8 @@ def test_valid_robot_ranges_are_the_documented_ones():
 def test_generated_starts_clear_the_ring():
     """Every family scene starts with the ring at rest clear of obstacles and bounds: the
     test-ood sine corridors 2 and 5 used to start 2 cm inside a wall (baselines collided at step 1)."""
-    from grlsnam.families import family_scenes
-    from grlsnam.generators import START_MARGIN
+    from grlsnam.world.families import family_scenes
+    from grlsnam.world.generators import START_MARGIN
 
     for scene in family_scenes("test-ood", 4, start=2):
         assert scene.clearance(scene.start)[0] - scene.robot.rest_radius >= START_MARGIN
@@ -162,7 +162,7 @@ def test_generated_starts_clear_the_ring():
 def test_oversized_world_and_image_refused_before_allocation(tmp_path):
     from PIL import Image
 
-    from grlsnam.scene import MAX_GRID_CELLS, read_png
+    from grlsnam.world.scene import MAX_GRID_CELLS, read_png
 
     wide = scene_from_dict(_with(bounds=[0, 0, 1e5, 1e5], goal=[3.5, 1.0]))
     with pytest.raises(GrlsnamInputError, match="cells") as err:

@@ -12,7 +12,7 @@ from grlsnam.cli import main
 from grlsnam.envs import CONTROLS
 from grlsnam.baselines import deep_rl
 from grlsnam.errors import GrlsnamInputError
-from grlsnam.families import family_scenes
+from grlsnam.world.families import family_scenes
 from training.rl.train_rl import default_config, load_config, train_rl, validate_config
 
 
@@ -131,7 +131,7 @@ def test_ppo_learns_to_approach_the_goal_on_held_out_scenes():
     from grlsnam.baselines.local import LocalConfig
     from grlsnam.envs import EnvConfig
     from grlsnam.envs.vec_env import StageNavVecEnv
-    from grlsnam.scene import Scene
+    from grlsnam.world.scene import Scene
 
     def room(i):
         g = np.random.default_rng(i)

@@ -14,9 +14,9 @@ import warp as wp
 from grlsnam import physics as ph
 from grlsnam.coefficients import from_unconstrained, to_unconstrained
 from grlsnam.errors import GrlsnamInputError
-from grlsnam.families import family_scenes
-from grlsnam.navigator import Navigator, NavigatorConfig
-from grlsnam.sensing import SensingNoise
+from grlsnam.world.families import family_scenes
+from grlsnam.navigation.navigator import Navigator, NavigatorConfig
+from grlsnam.navigation.sensing import SensingNoise
 from training import dataset as ds
 from training.train import load_config, train, validate_config
 
@@ -96,7 +96,7 @@ def test_a_saved_dataset_is_reused_only_by_the_code_that_built_it(small_dataset,
 def test_dataset_and_navigator_build_identical_tokens():
     """The tokens the navigator really hands its meta-policy (at stage starts and when obstacles
     enter the physics) equal the dataset's builder applied to the same state."""
-    from grlsnam.meta_policy import ConstantMetaPolicy
+    from grlsnam.navigation.meta_policy import ConstantMetaPolicy
 
     scene = family_scenes("train", 1, generators=("clutter",))[0]
     asked = []
@@ -169,7 +169,7 @@ def test_training_runs_and_resume_is_bit_for_bit(tmp_path):
 def test_snapshots_are_a_curve_that_changes_nothing(tmp_path):
     """snapshot_every keeps step-0 and every N-th network (a learning curve) and leaves the trained
     network bit for bit as without it."""
-    from grlsnam.meta_policy_net import load_checkpoint
+    from grlsnam.learning.meta_policy_net import load_checkpoint
 
     plain = train(CONFIG, tmp_path / "plain", progress=False)
     snap = train(dict(CONFIG, snapshot_every=2), tmp_path / "snap", progress=False)
@@ -226,7 +226,7 @@ def test_bad_config_file_and_cli(tmp_path):
 
 
 def test_stage_table_scores_teacher_constant_and_a_policy():
-    from grlsnam.meta_policy import ConstantMetaPolicy
+    from grlsnam.navigation.meta_policy import ConstantMetaPolicy
     from eval.tables import stage_table
 
     model = ph.RingModel(ph.RingParams(), wp.float64)
@@ -246,7 +246,7 @@ def test_grlsnam_learning_curve_from_snapshots(tmp_path, monkeypatch):
     """eval.grlsnam_curve: one row per snapshot (step 0 first), each from a navigator run with that
     snapshot, the I.2 numbers computed from those rows, the data budget counted from the dataset."""
     from eval import grlsnam_curve
-    from grlsnam.metrics import normalised_auc
+    from grlsnam.navigation.metrics import normalised_auc
 
     monkeypatch.setitem(grlsnam_curve.EVAL_SCENES, "n", 2)
     cfg_path = tmp_path / "c.json"

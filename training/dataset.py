@@ -8,7 +8,7 @@ solved by the teacher (:mod:`training.teacher`), not copied from the navigator.
    x*), the clearance the sensed passage allows there, the circles its physics had (sensed,
    possibly noisy) and the true circles near it.
 2. The student's input is what the navigator would see there: the E.8 tokens of
-   ``grlsnam.meta_policy.build_tokens`` (the same builder the navigator calls) on the sensed
+   ``grlsnam.navigation.meta_policy.build_tokens`` (the same builder the navigator calls) on the sensed
    circles, the walls, the stage exit and the noise level.
 3. The teacher optimises zeta on the true map; its rollout gives q_ref, v_ref and its zeta gives
    (beta, lambda, mu, u_f)_ref, and alpha_ref per obstacle token (the alpha of the true circle
@@ -33,12 +33,12 @@ import warp as wp
 
 from grlsnam import __version__
 from grlsnam import physics as ph
-from grlsnam.bridge import STATE_INPUTS
+from grlsnam.physics.bridge import STATE_INPUTS
 from grlsnam.errors import GrlsnamInputError, is_int
-from grlsnam.families import GENERATOR_ORDER, family_scenes
-from grlsnam.meta_policy import CIRCLE, Tokens, state_tokens
-from grlsnam.navigator import Navigator, NavigatorConfig, world_raster
-from grlsnam.sensing import MapUncertainty, SensingNoise
+from grlsnam.world.families import GENERATOR_ORDER, family_scenes
+from grlsnam.navigation.meta_policy import CIRCLE, Tokens, state_tokens
+from grlsnam.navigation.navigator import Navigator, NavigatorConfig, world_raster
+from grlsnam.navigation.sensing import MapUncertainty, SensingNoise
 
 from .teacher import TeacherConfig, solve
 
@@ -365,7 +365,7 @@ def policy_fit(data: dict, checkpoint) -> dict:
     spread and correlation per coefficient (alpha in log space, circle tokens the teacher solved),
     and the fraction of outputs within 1 % of a bound of the box."""
     from grlsnam.coefficients import near_bound
-    from grlsnam.meta_policy_net import load_checkpoint, tokens_to_tensors
+    from grlsnam.learning.meta_policy_net import load_checkpoint, tokens_to_tensors
 
     net, _ = load_checkpoint(checkpoint)
     s = data["samples"]

@@ -33,7 +33,7 @@ import torch
 from tqdm import tqdm
 
 from grlsnam import physics as ph
-from grlsnam.bridge import STATE_INPUTS, RolloutEngine, warp_rollout
+from grlsnam.physics.bridge import STATE_INPUTS, RolloutEngine, warp_rollout
 from grlsnam.coefficients import E2_DEFAULTS, box_width, from_unconstrained, port_direction, to_unconstrained
 from grlsnam.errors import GrlsnamInputError, is_int
 

@@ -1,7 +1,7 @@
 """Algorithm 2: offline training of the meta-policy g_xi with gradients from Warp rollouts.
 
 For a batch (one horizon T per batch): g_xi proposes (beta, lambda, alpha_i, mu, u_f) from the
-tokens; the T-step port-Hamiltonian rollout runs in Warp through :mod:`grlsnam.bridge` (the
+tokens; the T-step port-Hamiltonian rollout runs in Warp through :mod:`grlsnam.physics.bridge` (the
 physics has no torch copy); the loss is eq. 48:
   w_q ||q - q_ref||^2 + w_v ||v - v_ref||^2 + w_mu (mu - mu_ref)^2 + w_d L_multi,
 where L_multi re-rolls M perturbed starts next to the nearest obstacle with momentum towards it
@@ -27,10 +27,10 @@ from tqdm import tqdm
 
 from grlsnam import __version__, jsonio
 from grlsnam import physics as ph
-from grlsnam.bridge import warp_rollout
+from grlsnam.physics.bridge import warp_rollout
 from grlsnam.coefficients import BOX, E2_DEFAULTS, box_width
 from grlsnam.errors import GrlsnamInputError, is_int, is_number
-from grlsnam.meta_policy_net import MetaPolicyConfig, SetEncoderMetaPolicy, save_checkpoint, tokens_to_tensors
+from grlsnam.learning.meta_policy_net import MetaPolicyConfig, SetEncoderMetaPolicy, save_checkpoint, tokens_to_tensors
 
 from . import dataset as ds
 from .teacher import WindowBatch, soft_clearance

@@ -1,6 +1,6 @@
 """Global grid references on the *true* map (paper G.2): rigid A* and deformable A*.
 
-Both use :func:`grlsnam.grid_path.shortest_path` (8-connected, no corner cutting, SciPy's
+Both use :func:`grlsnam.world.grid_path.shortest_path` (8-connected, no corner cutting, SciPy's
 Dijkstra: optimal, i.e. A* with a zero heuristic) on the true occupancy at 0.05 m.
 * rigid A*: cells whose exact clearance is at least r_rest + plan_margin (the ring as a rigid disc);
 * deformable A*: cells whose *exact* clearance (``Scene.clearance`` at the cell centre) is at least
@@ -11,7 +11,7 @@ ring's scale s(x) = clip((c(x) - m)/r_rest, s_min, 1) from the exact clearance c
 position, so it never collides: its clearance is m where s > s_min and c(x) - r_min >= plan_margin
 minus the chord sag between cell centres (< 3 mm for circles of radius >= 0.2 m) where s = s_min.
 No path ends the episode with termination ``no-path``. They read the whole true map: mapping
-ratio 1. The SPL reference is :func:`grlsnam.grid_path.reference_length` (the grid clearance map
+ratio 1. The SPL reference is :func:`grlsnam.world.grid_path.reference_length` (the grid clearance map
 at r_min; importable from here too).
 """
 
@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..episode import summarize
-from ..grid_path import reference_length, shortest_path  # noqa: F401 (reference_length: re-exported)
-from ..scene import Scene
+from ..navigation.episode import summarize
+from ..world.grid_path import reference_length, shortest_path  # noqa: F401 (reference_length: re-exported)
+from ..world.scene import Scene
 from .sensed_world import true_clearance
 
 

@@ -141,7 +141,7 @@ class RLCoeffMetaPolicy:
     def propose(self, tokens):
         from ..envs.bodies import coefficients_from_action
         from ..envs.observation import flat_observation
-        from ..meta_policy import Proposal
+        from ..navigation.meta_policy import Proposal
 
         obs = flat_observation(tokens, tokens.goal, self.max_tokens).astype(np.float32)
         action, _ = self.model.predict(obs[None], deterministic=True)

@@ -17,12 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..adaptation import AdaptationConfig
-from ..episode import STUCK_PATH, default_t_max, is_stuck, summarize
+from ..navigation.adaptation import AdaptationConfig
+from ..navigation.episode import STUCK_PATH, default_t_max, is_stuck, summarize, termination_reason
 from ..errors import GrlsnamInputError
-from ..scene import Scene
-from ..sensing import BeliefMap, SensingNoise
-from ..stages import StageConfig, StageManager
+from ..world.scene import Scene
+from ..navigation.sensing import BeliefMap, SensingNoise
+from ..navigation.stages import StageConfig, StageManager
 from .sensed_world import SensedWorld, true_clearance
 
 
@@ -115,14 +115,10 @@ def run_local(scene: Scene, controller: Controller, cfg: LocalConfig = LocalConf
         c = float(true_clearance(scene, x, hit_radius)[0])
         clear.append(c)
         info_log.append(info)
-        if c < 0:
-            termination, steps = "collision", t + 1
-            break
-        if np.linalg.norm(x - scene.goal) < cfg.goal_tolerance:
-            termination, steps = "success", t + 1
-            break
-        if t + 1 > cfg.stuck_window and is_stuck(traj[-1 - cfg.stuck_window:], cfg.stuck_distance, cfg.stuck_path):
-            termination, steps = "stuck", t + 1
+        stuck = t + 1 > cfg.stuck_window and is_stuck(traj[-1 - cfg.stuck_window:], cfg.stuck_distance, cfg.stuck_path)
+        reason = str(termination_reason(False, c < 0, np.linalg.norm(x - scene.goal) < cfg.goal_tolerance, stuck, False))
+        if reason:   # (a non-finite command ended it above; the loop's end is the timeout)
+            termination, steps = reason, t + 1
             break
     return summarize(scene, controller.name, traj, clear, termination, steps, dt, belief.mapping_ratio(),
                      min_scale=1.0, stages=len(stages.history), replans=stages.replans,

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from ..errors import GrlsnamInputError
-from ..scene import Scene
+from ..world.scene import Scene
 from .astar import run_astar
 from .cbf import CBFController
 from .deep_rl import RL_METHODS, run_rl
@@ -31,7 +31,7 @@ def run_method(name: str, scene: Scene, seed: int = 0, navigator_config=None, lo
     if name not in METHODS:
         raise GrlsnamInputError("--method", name, f"unknown method; choose from {list(METHODS)}")
     if name == "grlsnam":
-        from ..navigator import NavigatorConfig, navigate
+        from ..navigation.navigator import NavigatorConfig, navigate
 
         return navigate([scene], navigator_config or NavigatorConfig(), meta_policy, seeds=[seed])[0]
     if name == "rigid-astar":

@@ -1,4 +1,4 @@
-"""What a local method may read: the robot's :class:`~grlsnam.sensing.BeliefMap` plus the world
+"""What a local method may read: the robot's :class:`~grlsnam.navigation.sensing.BeliefMap` plus the world
 bounds (known to every method), as distances and gradients for a disc of radius r."""
 
 from __future__ import annotations
@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..physics import raster_sdf_at
-from ..scene import Scene
-from ..sensing import BeliefMap
+from ..world.scene import Scene
+from ..navigation.sensing import BeliefMap
 
 
 def wall_distances(bounds, x):

@@ -22,8 +22,8 @@ import numpy as np
 from .. import physics as ph
 from ..baselines.local import saturate
 from ..coefficients import E2_DEFAULTS, from_fraction, port_direction, to_fraction
-from ..navigator import sensed_raster, world_raster
-from ..scene import Scene
+from ..navigation.navigator import sensed_raster, world_raster
+from ..world.scene import Scene
 
 COEFF_NAMES = ("beta", "lam", "alpha", "mu", "port")
 

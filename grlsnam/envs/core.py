@@ -20,13 +20,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..adaptation import AdaptationConfig
+from ..navigation.adaptation import AdaptationConfig
 from ..baselines.local import LocalConfig
-from ..episode import default_t_max, is_stuck, summarize
+from ..navigation.episode import default_t_max, is_stuck, summarize, termination_reason
 from ..errors import GrlsnamInputError, is_int, is_number
-from ..scene import Scene
-from ..sensing import BeliefMap
-from ..stages import StageManager
+from ..world.scene import Scene
+from ..navigation.sensing import BeliefMap
+from ..navigation.stages import StageManager
 from .bodies import BODIES, COEFF_NAMES, CONTROLS, KinematicDisc, PointMass, RingBody
 from .observation import obs_dim, observation
 
@@ -94,7 +94,7 @@ class ScenePool:
         if self.scenes is not None:
             return self.scenes[i]
         if i not in self._cache:
-            from ..families import family_scenes
+            from ..world.families import family_scenes
 
             self._cache[i] = family_scenes(self.family, 1, start=self.start + i)[0]
         return self._cache[i]
@@ -118,7 +118,7 @@ class ScenePool:
 
 class StageNavCore:
     """B episodes stepped together; ``step(actions)`` -> (obs, reward, terminated, truncated, records)
-    where ``records[b]`` is the episode record (:func:`grlsnam.episode.summarize`) of an episode that
+    where ``records[b]`` is the episode record (:func:`grlsnam.navigation.episode.summarize`) of an episode that
     ended in this step, else None. Ended slots stay frozen until :meth:`reset_slot`."""
 
     def __init__(self, pool: ScenePool, config: EnvConfig = EnvConfig(), batch: int = 1, seed: int = 0,
@@ -249,18 +249,9 @@ class StageNavCore:
                 self._clear[b].append(float(clear[b]) if np.isfinite(clear[b]) else -1.0)
                 self._contact[b].append(float(contact[b]))
                 self._min_scale[b] = min(self._min_scale[b], float(scale[b]))
-                reason = None
-                if numerical[b]:
-                    reason = "numerical"
-                elif contact[b]:
-                    reason = "collision"
-                elif d[b] < loc.goal_tolerance:
-                    reason = "success"
-                elif t > loc.stuck_window and is_stuck(np.array(self._traj[b][-1 - loc.stuck_window:]),
-                                                       loc.stuck_distance, loc.stuck_path):
-                    reason = "stuck"
-                elif t >= self.t_max[b]:
-                    reason = "timeout"
+                stuck = t > loc.stuck_window and is_stuck(np.array(self._traj[b][-1 - loc.stuck_window:]),
+                                                          loc.stuck_distance, loc.stuck_path)
+                reason = str(termination_reason(numerical[b], contact[b], d[b] < loc.goal_tolerance, stuck, t >= self.t_max[b])) or None
                 if reason is None:
                     self._prepare(b, x[b])
                     continue

@@ -1,4 +1,4 @@
-"""The deep-RL observation: the meta-policy's E.8 tokens (one builder, ``grlsnam.meta_policy.
+"""The deep-RL observation: the meta-policy's E.8 tokens (one builder, ``grlsnam.navigation.meta_policy.
 build_tokens``), padded to a fixed count with a mask, as one flat vector.
 
 Layout (``obs_dim(max_tokens)`` floats): obstacle tokens (max_tokens x 5: dx, dy, radius, surface
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..meta_policy import GOAL_FEATURES, OBSTACLE_FEATURES, ROBOT_FEATURES, build_tokens
+from ..navigation.meta_policy import GOAL_FEATURES, OBSTACLE_FEATURES, ROBOT_FEATURES, build_tokens
 
 OBS_CLIP = 10.0
 

@@ -33,9 +33,9 @@ from grlsnam.baselines.local import LocalConfig
 from grlsnam.envs import CONTROLS, EnvConfig, ScenePool
 from grlsnam.envs.vec_env import StageNavVecEnv
 from grlsnam.errors import GrlsnamInputError, check_output_folder, is_int, is_number
-from grlsnam.families import family_scenes
-from grlsnam.grid_path import reference_length
-from grlsnam.metrics import normalised_auc, steps_to_threshold, success_summary
+from grlsnam.world.families import family_scenes
+from grlsnam.world.grid_path import reference_length
+from grlsnam.navigation.metrics import normalised_auc, steps_to_threshold, success_summary
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs" / "rl"
 FORMAT = "grlsnam-rl/1"

@@ -12,9 +12,9 @@ import numpy as np
 import torch
 import warp as wp
 
-from . import physics as ph
-from .errors import GrlsnamInputError
-from .robot import STATE_FIELDS
+from .. import physics as ph
+from ..errors import GrlsnamInputError
+from ..robot import STATE_FIELDS
 
 TORCH_DTYPES = {wp.float32: torch.float32, wp.float64: torch.float64}
 STATE_INPUTS = STATE_FIELDS   # the bridge's state inputs are the physics state, in its order

@@ -1,6 +1,6 @@
 """The learned meta-policy g_xi (paper §3.2, E.8): a permutation-invariant set encoder over tokens.
 
-Tokens (``grlsnam.meta_policy.build_tokens``): one per wall or obstacle (dx, dy, radius, surface
+Tokens (``grlsnam.navigation.meta_policy.build_tokens``): one per wall or obstacle (dx, dy, radius, surface
 distance, type), one robot token (vx, vy, scale, shape RMS, sensing noise), one goal token (dx, dy,
 distance), each embedded to width d and typed. A transformer encoder (self-attention, no
 positional encoding, key-padding masks for absent obstacles) mixes them; heads read
@@ -23,10 +23,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from . import __version__
-from .errors import GrlsnamInputError, is_int, is_number
-from .coefficients import E2_DEFAULTS, from_unconstrained, to_unconstrained
-from .meta_policy import GOAL_FEATURES, OBSTACLE_FEATURES, ROBOT_FEATURES, MetaPolicy, Proposal, Tokens
+from .. import __version__
+from ..errors import GrlsnamInputError, is_int, is_number
+from ..coefficients import E2_DEFAULTS, from_unconstrained, to_unconstrained
+from ..navigation.meta_policy import GOAL_FEATURES, OBSTACLE_FEATURES, ROBOT_FEATURES, MetaPolicy, Proposal, Tokens
 
 CHECKPOINT_FORMAT = "grlsnam-meta-policy/2"
 INIT_MARGIN = 0.02      # initial outputs sit at least this fraction of the box inside a bound
@@ -123,7 +123,7 @@ class LearnedMetaPolicy(MetaPolicy):
 
 def default_checkpoint() -> Path:
     """The shipped checkpoint (``grlsnam/checkpoints/meta_policy_default.pt``)."""
-    return Path(__file__).resolve().parent / "checkpoints" / "meta_policy_default.pt"
+    return Path(__file__).resolve().parent.parent / "checkpoints" / "meta_policy_default.pt"
 
 
 def save_checkpoint(path, net: SetEncoderMetaPolicy, extra: dict | None = None) -> Path:

@@ -20,7 +20,7 @@ import warp_kernels  # noqa: F401
 from warp_kernels import sensor_energy as se
 from warp_kernels.types import concrete
 
-from . import physics as ph
+from .. import physics as ph
 
 
 @dataclass

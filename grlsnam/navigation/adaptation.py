@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .coefficients import BOX
+from ..coefficients import BOX
 
 # rows: -clr, dist, -speed ; columns: beta, lambda, alpha (each active), mu
 PRIOR_BASE = np.array([[0.05, -0.005, -0.01],

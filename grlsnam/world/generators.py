@@ -3,9 +3,9 @@ authors' world distribution).
 
 Every generator is deterministic in its seed and returns only scenes that are
 * solvable for the ring at its minimum scale: a grid path with clearance >= r_min exists on
-  the true map (:func:`grlsnam.grid_path.feasible_path`), and
+  the true map (:func:`grlsnam.world.grid_path.feasible_path`), and
 * not trivially solvable: the straight segment start-goal is blocked for a disc of the rest
-  radius (:func:`grlsnam.grid_path.segment_clear`), and
+  radius (:func:`grlsnam.world.grid_path.segment_clear`), and
 * startable: the ring at rest clears every obstacle and bound at the start by START_MARGIN.
 A draw that fails any check is redrawn from the same seeded generator (bounded tries).
 """
@@ -17,9 +17,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.stats import qmc
 
-from .errors import GrlsnamInputError
+from ..errors import GrlsnamInputError
 from .grid_path import feasible_path, segment_clear
-from .robot import RingParams
+from ..robot import RingParams
 from .scene import Scene
 
 MAX_TRIES = 60

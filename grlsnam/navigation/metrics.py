@@ -168,7 +168,10 @@ class Metric:
     ``every``: all of them (errors included); ``all``: those that ran (no error); ``success``: the
     successful ones (the paper's Table 1 reports quality over these); ``paper_all`` / ``paper_success``:
     the records with the authors' definitions, all or successful under their 0.30 m rule.
-    ``default``: the value of a record without the field (None: left out of the mean)."""
+    ``default``: the value of a record without the field (None: left out of the mean).
+    The report's Table 1 (ours) and the authors' Table 1 show the metrics with a ``table1`` /
+    ``paper_table1`` position (spaced by 10, so a new one fits between), headed ``label``, with ``digits`` decimals; ``doc`` is its line in
+    the report's legend."""
 
     column: str
     field: str
@@ -176,38 +179,60 @@ class Metric:
     scale: float = 1.0
     default: float | None = None
     doc: str = ""
+    label: str = ""
+    digits: int = 2
+    table1: int | None = None
+    paper_table1: int | None = None
 
     def __post_init__(self):
         if self.population not in POPULATIONS:
             raise ValueError(f"metric {self.column}: population {self.population!r} not in {POPULATIONS}")
+        if (self.table1 is not None or self.paper_table1 is not None) and not self.label:
+            raise ValueError(f"metric {self.column}: a table column needs a label")
 
 
 POPULATIONS = ("every", "all", "success", "paper_all", "paper_success")
 
 # summary.csv's columns after split, method, perturbation, episodes, successes, errors (docs/metrics.md)
 SUMMARY_METRICS = (
-    Metric("success_rate", "success", "all", doc="reached the goal (ours: centre within 0.05 m)"),
-    Metric("spl_all", "spl", "all", default=0.0, doc="SPL over every episode (0 for a failure)"),
-    Metric("spl", "spl", "success", doc="SPL, l = shortest feasible path"),
-    Metric("detour", "detour", "success", doc="path length / shortest feasible path"),
-    Metric("min_clearance", "min_clearance", "success", doc="ring boundary to the true map, m"),
+    Metric("success_rate", "success", "all", doc="reached the goal (ours: centre within 0.05 m)",
+           label="success", table1=60),
+    Metric("spl_all", "spl", "all", default=0.0, doc="SPL over every episode (0 for a failure)",
+           label="SPL (all episodes) ↑", table1=80),
+    Metric("spl", "spl", "success", doc="SPL, l = shortest feasible path", label="SPL ↑", table1=0),
+    Metric("detour", "detour", "success", doc="path length / shortest feasible path", label="detour ↓", table1=10),
+    Metric("min_clearance", "min_clearance", "success", doc="ring boundary to the true map, m",
+           label="min clearance (m) ↑", digits=3, table1=20),
     Metric("mean_clearance", "mean_clearance", "success"),
-    Metric("mapping_pct", "mapping_ratio", "success", scale=100.0, doc="% of the world's cells sensed"),
-    Metric("smoothness", "smoothness", "success", doc="mean |heading change| per metre"),
+    Metric("mapping_pct", "mapping_ratio", "success", scale=100.0, doc="% of the world's cells sensed",
+           label="mapping ratio (%) ↓", digits=1, table1=30),
+    Metric("smoothness", "smoothness", "success", doc="mean |heading change| per metre",
+           label="smoothness (rad/m) ↓", table1=40),
     Metric("ompl_smoothness", "ompl_smoothness", "success"),
     Metric("collisions", "collisions", "all", doc="steps in contact per episode"),
     Metric("contact_events", "contact_events", "all", doc="contact onsets per episode"),
-    Metric("spl_straight", "spl_straight", "success", doc="SPL against the straight line"),
+    Metric("spl_straight", "spl_straight", "success", doc="SPL against the straight line",
+           label="SPL (straight)", table1=50),
     Metric("steps", "steps", "success"),
     Metric("wall_s", "wall_s", "every"),
     # the authors' definitions beside ours (docs/metrics.md, "Both sets of definitions")
-    Metric("paper_success_rate", "paper_success", "paper_all", doc="centre within 0.30 m"),
-    Metric("paper_spl", "paper_spl", "paper_success", doc="SPL against the straight line up to 0.30 m"),
-    Metric("paper_detour", "paper_detour", "paper_success"),
-    Metric("paper_min_clearance", "paper_min_clearance", "paper_success", doc="centre to obstacle surface, m"),
+    Metric("paper_success_rate", "paper_success", "paper_all", doc="centre within 0.30 m",
+           label="success (0.30 m)", paper_table1=40),
+    Metric("paper_spl", "paper_spl", "paper_success", doc="SPL against the straight line up to 0.30 m",
+           label="SPL ↑", paper_table1=0),
+    Metric("paper_detour", "paper_detour", "paper_success", label="detour ↓", paper_table1=10),
+    Metric("paper_min_clearance", "paper_min_clearance", "paper_success", doc="centre to obstacle surface, m",
+           label="min clearance, centre (m) ↑", digits=3, paper_table1=20),
     Metric("paper_mapping_pct", "paper_mapping_ratio", "paper_success", scale=100.0,
-           doc="% of a 0.1 m lattice over the obstacles' extent + 2 m within 1 m of the centre"),
+           doc="% of a 0.1 m lattice over the obstacles' extent + 2 m within 1 m of the centre",
+           label="mapping ratio (%) ↓", digits=1, paper_table1=30),
 )
+
+
+def table_metrics(table: str) -> list:
+    """The registry's columns of a report table (``"table1"`` or ``"paper_table1"``), in order."""
+    cols = [m for m in SUMMARY_METRICS if getattr(m, table) is not None]
+    return sorted(cols, key=lambda m: getattr(m, table))
 
 
 def mean_finite(vals):

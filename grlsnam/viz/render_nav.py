@@ -13,7 +13,7 @@ from matplotlib.collections import PatchCollection  # noqa: E402
 from matplotlib.patches import Circle, Polygon  # noqa: E402
 
 from .render import draw_scene, save_figure  # noqa: E402
-from .scene import Scene  # noqa: E402
+from ..world.scene import Scene  # noqa: E402
 
 
 def _draw_obstacles_by_sensing(ax, scene: Scene, sensed_mask):

@@ -9,7 +9,7 @@ Scene i of a family uses generator ``generators[i % len(generators)]`` and seed 
 
 from __future__ import annotations
 
-from .errors import GrlsnamInputError
+from ..errors import GrlsnamInputError
 from .generators import ClutterConfig, GatesConfig, PaperConfig, SineCorridorConfig, generate
 from .scene import Scene
 

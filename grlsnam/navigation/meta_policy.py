@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .coefficients import BOX, E2_DEFAULTS
+from ..coefficients import BOX, E2_DEFAULTS
 
 
 OBSTACLE_FEATURES, ROBOT_FEATURES, GOAL_FEATURES = 5, 5, 3

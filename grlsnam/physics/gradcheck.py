@@ -19,7 +19,7 @@ import warp as wp
 from warp_kernels import types as wt
 from warp_kernels.trajectory_loss import state_tracking_loss_kernel
 
-from . import physics as ph
+from .. import physics as ph
 
 ENERGY_TOL = 1e-6
 CHECK_GOALS = np.array([[2.0, 0.4], [0.2, -0.1]])  # robot 0 on the Huber tail, robot 1 in the quadratic core

@@ -8,7 +8,7 @@ the path point at arc length L - overlap/2 (so it lies in the overlap with the n
 and the frame is oriented from the stage start towards it. The stage advances when the robot is within ``advance`` of the
 exit; it re-plans when newly sensed obstacles lie near the planned path (within r_rest + margin
 plus a cell diagonal: only there can they block the path or change its cost; an addition farther
-away leaves the plan optimal), and whenever a circle left the map (under sensing noise only). The last stage's exit is the goal. It reads nothing but the :class:`~grlsnam.sensing.BeliefMap`.
+away leaves the plan optimal), and whenever a circle left the map (under sensing noise only). The last stage's exit is the goal. It reads nothing but the :class:`~grlsnam.navigation.sensing.BeliefMap`.
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .grid_path import clearance_map, shortest_path
-from .scene import Occupancy
+from ..world.grid_path import clearance_map, shortest_path
+from ..world.scene import Occupancy
 from .sensing import BeliefMap
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from .errors import GrlsnamInputError
+from ..errors import GrlsnamInputError
 
 
 def _launch_kwargs(launch) -> dict:

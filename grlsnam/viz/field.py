@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import physics as ph
-from .scene import Scene
+from .. import physics as ph
+from ..world.scene import Scene
 
 
 def force_field(scene: Scene, center=None, half: float = 1.5, n: int = 21, beta: float = 2.0, alpha: float = 1.5,

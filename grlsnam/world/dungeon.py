@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import GrlsnamInputError
-from .robot import RingParams
+from ..errors import GrlsnamInputError
+from ..robot import RingParams
 from .scene import Occupancy, Scene, read_png
 
-SHIPPED_MAPS = Path(__file__).resolve().parent / "data" / "dungeon"  # test/1-3.png, train/1-2.png (MIT)
+SHIPPED_MAPS = Path(__file__).resolve().parent.parent / "data" / "dungeon"  # test/1-3.png, train/1-2.png (MIT)
 
 
 def _marker_centroid(mask: np.ndarray, name: str, path, resolution: float) -> np.ndarray:

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .errors import GrlsnamInputError
-from .scene import Occupancy, Scene, grid_sdf
+from ..errors import GrlsnamInputError
+from ..world.scene import Occupancy, Scene, grid_sdf
 
 COVERAGE_RESOLUTION = 0.05  # m per cell of the mapping-ratio raster, the same for every method
 

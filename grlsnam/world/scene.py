@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from .errors import GrlsnamInputError
-from .robot import RingParams
+from ..errors import GrlsnamInputError
+from ..robot import RingParams
 
 FORMAT = "grlsnam-scene/1"
 MAX_GRID_CELLS = 20_000_000  # rasters (world grids, maps): about 160 MB per float64 map
@@ -139,7 +139,7 @@ class Scene:
             best = d[rows, k]
             grad = diff[rows, k] / np.maximum(dist[rows, k], 1e-12)[:, None]
         if self.occupancy is not None:
-            from .physics import raster_sdf_at
+            from ..physics import raster_sdf_at
 
             occ = self.occupancy
             dr, gr = raster_sdf_at(self.raster_sdf(), occ.origin, occ.resolution, pts)
@@ -371,7 +371,7 @@ def scene_from_dict(data, base_dir: Path | None = None) -> Scene:
 
 
 def load_scene(path) -> Scene:
-    from .jsonio import read
+    from ..jsonio import read
 
     path = Path(path)
     return scene_from_dict(read(path, "scene"), path.parent)

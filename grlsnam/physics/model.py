@@ -26,10 +26,10 @@ from warp_kernels.integrator import symplectic_euler_kernel
 from warp_kernels.ipc_barrier import ipc_barrier_kernel
 from warp_kernels.ring_energy import ring_energy_kernel, ring_sums_kernel
 
-from .coefficients import E2_DEFAULTS
-from .errors import GrlsnamInputError
+from ..coefficients import E2_DEFAULTS
+from ..errors import GrlsnamInputError
 from .recorded_tape import RecordedTape
-from .robot import RING_PARAM_RANGES, STATE_FIELDS, RingParams  # noqa: F401  (re-exported: the public paths)
+from ..robot import RING_PARAM_RANGES, STATE_FIELDS, RingParams  # noqa: F401  (re-exported: the public paths)
 
 DTYPES = {"float32": wp.float32, "float64": wp.float64}
 NP_DTYPES = {wp.float32: np.float32, wp.float64: np.float64}
@@ -414,7 +414,7 @@ class RingRollout:
         return self.states
 
     def recorded(self, zero_first=()) -> RecordedTape:
-        """The taped rollout as prepared launches (:class:`~grlsnam.recorded_tape.RecordedTape`),
+        """The taped rollout as prepared launches (:class:`~grlsnam.physics.recorded_tape.RecordedTape`),
         after one ``run()`` and whatever the caller recorded on ``self.tape`` (a loss, say; pass the
         arrays it accumulates into as ``zero_first``). Its ``forward()`` is ``run()`` again."""
         if self.tape is None:

@@ -21,14 +21,14 @@ import numpy as np
 import warp as wp
 from tqdm import tqdm
 
-from . import physics as ph
+from .. import physics as ph
 from .adaptation import AdaptationConfig, SecantAdapter
-from .coefficients import port_direction
-from .episode import STUCK_PATH, default_t_max, is_stuck, summarize
-from .errors import GrlsnamInputError
+from ..coefficients import port_direction
+from .episode import STUCK_PATH, default_t_max, is_stuck, summarize, termination_reason
+from ..errors import GrlsnamInputError
 from .meta_policy import ConstantMetaPolicy, MetaPolicy, state_tokens
 from .policies import PolicyQuery, SensorConfig, SensorPolicy, frame_policy, shape_policy
-from .scene import Scene, grid_sdf
+from ..world.scene import Scene, grid_sdf
 from .sensing import BeliefMap, MapUncertainty, SensingNoise
 from .stages import ClearanceStack, StageConfig, StageManager
 
@@ -565,11 +565,10 @@ class Navigator:
         loop.history = np.roll(loop.history, 1, axis=0)
         loop.history[0] = new_center
         contact = (clear_true < 0) | center_inside
-        reasons = np.select(
-            [step["numerical"], contact & (not cfg.through_contact), step["dist"] < cfg.goal_tolerance,
-             (t > cfg.stuck_window) & is_stuck(loop.history, cfg.stuck_distance, cfg.stuck_path),
-             np.full(self.B, t >= self.t_max)],
-            ["numerical", "collision", "success", "stuck", "timeout"], default="")
+        reasons = termination_reason(
+            step["numerical"], contact & (not cfg.through_contact), step["dist"] < cfg.goal_tolerance,
+            (t > cfg.stuck_window) & is_stuck(loop.history, cfg.stuck_distance, cfg.stuck_path),
+            np.full(self.B, t >= self.t_max))
         ending = active & (reasons != "")
         for b in np.nonzero(ending)[0]:
             loop.termination[b] = str(reasons[b])

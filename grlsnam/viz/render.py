@@ -13,7 +13,7 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import PatchCollection  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
-from .scene import Scene  # noqa: E402
+from ..world.scene import Scene  # noqa: E402
 
 
 def draw_scene(ax, scene: Scene, obstacle_color="0.35", path=None, ring_start=True):

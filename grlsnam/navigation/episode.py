@@ -16,6 +16,17 @@ TERMINATIONS = ("success", "collision", "timeout", "stuck", "numerical", "no-pat
 
 STUCK_PATH = 0.1  # m: a robot that travelled this far in the stuck window is moving, not stuck
 
+# the E.3 rules in the order they are checked after a step: the first that holds ends the episode
+ENDINGS = ("numerical", "collision", "success", "stuck", "timeout")
+
+
+def termination_reason(numerical, collision, success, stuck, timeout) -> np.ndarray:
+    """The E.3 termination every method shares, per robot (scalars or arrays of one shape): the
+    first of :data:`ENDINGS` whose condition holds, '' while the episode goes on. (A collision is
+    a contact with the *true* map; ``collision=False`` under the paper's through-contact rule.)"""
+    conds = np.broadcast_arrays(*(np.asarray(c, dtype=bool) for c in (numerical, collision, success, stuck, timeout)))
+    return np.select(conds, ENDINGS, default="")
+
 
 def is_stuck(window: np.ndarray, distance: float, path: float | None = STUCK_PATH) -> np.ndarray:
     """The stuck rule (E.3) every method shares, on the positions of the last window (W+1, ..., 2):
