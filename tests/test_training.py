@@ -104,7 +104,7 @@ def test_dataset_and_navigator_build_identical_tokens():
     class Recording(ConstantMetaPolicy):
         def propose(self, tokens):
             st = nav.sim.state.numpy()
-            ids = nav.slot_list(0)
+            ids = nav.slots.slot_list(0)
             window = {"q0": {k: st[k][0].astype(np.float64) for k in st}, "noise": 0.05,
                       "exit": (nav.stage_exit[0] if np.all(np.isfinite(nav.stage_exit[0])) else scene.goal).copy(),
                       "sensed_circles": nav.beliefs[0].known[ids] if ids else np.zeros((0, 3))}

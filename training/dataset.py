@@ -122,7 +122,7 @@ class _WindowRecorder:
             target = sm.stage.exit.copy() if self.stage else sm.waypoint(center, self.lead)
             if not self.stage and np.linalg.norm(target - center) > self.lead + 0.3:
                 continue  # off the planned path (just re-planned): no window
-            ids = nav.slot_list(b)
+            ids = nav.slots.slot_list(b)
             sensed = nav.beliefs[b].known[ids] if ids else np.zeros((0, 3))
             self.windows.append({
                 "scene": self.scene_ids[b], "step": int(t), "noise": self.noise,

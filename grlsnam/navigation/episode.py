@@ -1,4 +1,6 @@
-"""The episode record every method writes (navigator and baselines alike), and its metrics.
+"""What every method shares about an episode: the E.3 rules (``termination_reason``, ``is_stuck``,
+``default_t_max``), the navigator's batched step log (``StepLog``) and the episode record
+(``summarize``) that the navigator, the local baselines and the deep-RL environment all write.
 
 Fields: success, termination (success | collision | timeout | stuck | numerical | no-path),
 steps, time_s, path_length, min_clearance / mean_clearance (ring boundary to the *true* map),
@@ -45,6 +47,54 @@ def default_t_max(straight: float, dt: float, v_min: float) -> int:
     """The episode length limit (E.3) every method shares: max(2000, 3 x the straight start-goal
     distance / (v_min tau)) steps."""
     return int(max(2000, np.ceil(3 * straight / (v_min * dt))))
+
+
+LOG_INT_FIELDS = ("t", "stage", "n_known", "n_active")
+LOG_OPTIONAL_FIELDS = ("alpha_mean", "hamiltonian", "frame_speed", "f_goal", "f_barrier")   # None where there is no value (NaN / not computed)
+
+
+class StepLog:
+    """The per-step log of B episodes, kept as one (B, ...) row per field and step (the Python
+    loop runs over fields, not robots); :meth:`episode` cuts out one robot's log as plain lists."""
+
+    FIELDS = ("t", "center", "theta", "scale", "stage", "window", "beta", "lam", "mu", "port", "alpha_mean", "y",
+              "residual", "clearance_sensed", "clearance_true", "speed", "f_goal", "f_barrier", "hamiltonian",
+              "n_known", "n_active", "frame_speed", "contact")
+
+    def __init__(self, batch: int):
+        self.batch = batch
+        self.masks = []
+        self.rows = {k: [] for k in self.FIELDS}
+        self._stacked = None
+
+    def append(self, mask, **values):
+        """One step's values ((B, ...) arrays, a scalar for all, or None) for the robots in ``mask``."""
+        self.masks.append(np.array(mask, dtype=bool))
+        for k in self.FIELDS:
+            v = values[k]
+            if v is None:
+                v = np.full(self.batch, np.nan)
+            elif np.isscalar(v):
+                v = np.full(self.batch, v)
+            self.rows[k].append(np.array(v, dtype=np.float64))
+
+    def episode(self, b: int) -> dict:
+        if not self.masks:
+            return {k: [] for k in self.FIELDS}
+        if self._stacked is None or len(self._stacked["_mask"]) != len(self.masks):
+            self._stacked = {k: np.stack(v) for k, v in self.rows.items()}
+            self._stacked["_mask"] = np.stack(self.masks)
+        keep = self._stacked["_mask"][:, b]
+        out = {}
+        for k in self.FIELDS:
+            col = self._stacked[k][keep, b]
+            if k in LOG_INT_FIELDS:
+                out[k] = col.astype(np.int64).tolist()
+            elif k in LOG_OPTIONAL_FIELDS:
+                out[k] = [float(x) if np.isfinite(x) else None for x in col]
+            else:
+                out[k] = col.tolist()
+        return out
 
 
 def heading_change_per_metre(traj: np.ndarray) -> float:

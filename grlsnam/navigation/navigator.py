@@ -24,9 +24,10 @@ from tqdm import tqdm
 from .. import physics as ph
 from .adaptation import AdaptationConfig, SecantAdapter
 from ..coefficients import port_direction
-from .episode import STUCK_PATH, default_t_max, is_stuck, summarize, termination_reason
+from .episode import STUCK_PATH, StepLog, default_t_max, is_stuck, summarize, termination_reason
 from ..errors import GrlsnamInputError
 from .meta_policy import ConstantMetaPolicy, MetaPolicy, state_tokens
+from .obstacle_slots import ObstacleSlots
 from .policies import PolicyQuery, SensorConfig, SensorPolicy, frame_policy, shape_policy
 from ..world.scene import Scene, grid_sdf
 from .sensing import BeliefMap, MapUncertainty, SensingNoise
@@ -122,54 +123,6 @@ def world_raster(scene: Scene, true_map: bool):
     return grid_sdf(g, res), o, res
 
 
-LOG_INT_FIELDS = ("t", "stage", "n_known", "n_active")
-LOG_OPTIONAL_FIELDS = ("alpha_mean", "hamiltonian", "frame_speed", "f_goal", "f_barrier")   # None where there is no value (NaN / not computed)
-
-
-class StepLog:
-    """The per-step log of B episodes, kept as one (B, ...) row per field and step (the Python
-    loop runs over fields, not robots); :meth:`episode` cuts out one robot's log as plain lists."""
-
-    FIELDS = ("t", "center", "theta", "scale", "stage", "window", "beta", "lam", "mu", "port", "alpha_mean", "y",
-              "residual", "clearance_sensed", "clearance_true", "speed", "f_goal", "f_barrier", "hamiltonian",
-              "n_known", "n_active", "frame_speed", "contact")
-
-    def __init__(self, batch: int):
-        self.batch = batch
-        self.masks = []
-        self.rows = {k: [] for k in self.FIELDS}
-        self._stacked = None
-
-    def append(self, mask, **values):
-        """One step's values ((B, ...) arrays, a scalar for all, or None) for the robots in ``mask``."""
-        self.masks.append(np.array(mask, dtype=bool))
-        for k in self.FIELDS:
-            v = values[k]
-            if v is None:
-                v = np.full(self.batch, np.nan)
-            elif np.isscalar(v):
-                v = np.full(self.batch, v)
-            self.rows[k].append(np.array(v, dtype=np.float64))
-
-    def episode(self, b: int) -> dict:
-        if not self.masks:
-            return {k: [] for k in self.FIELDS}
-        if self._stacked is None or len(self._stacked["_mask"]) != len(self.masks):
-            self._stacked = {k: np.stack(v) for k, v in self.rows.items()}
-            self._stacked["_mask"] = np.stack(self.masks)
-        keep = self._stacked["_mask"][:, b]
-        out = {}
-        for k in self.FIELDS:
-            col = self._stacked[k][keep, b]
-            if k in LOG_INT_FIELDS:
-                out[k] = col.astype(np.int64).tolist()
-            elif k in LOG_OPTIONAL_FIELDS:
-                out[k] = [float(x) if np.isfinite(x) else None for x in col]
-            else:
-                out[k] = col.tolist()
-        return out
-
-
 @dataclass
 class _Loop:
     """What one run carries from step to step (the rest lives on the navigator)."""
@@ -245,13 +198,9 @@ class Navigator:
         self.stage_exit = np.full((B, 2), np.inf)       # current stage exits (inf: no stage yet)
         self.stage_is_last = np.zeros(B, dtype=bool)
         self.adapter = SecantAdapter(B, cfg.adaptation)
-        # alpha of every known obstacle (NaN until the meta-policy proposes it), by obstacle id
-        self.alpha_val = np.full((B, 64), np.nan)
-        # physics slots: obstacle ids (-1 = empty) and circles; the active set I_t (ids, -1 padded)
-        self.slot_ids = np.full((B, N), -1, dtype=np.int64)
-        self.slot_circles = np.zeros((B, N, 3))
+        # the physics slots and the alpha table (obstacle_slots); the active set I_t (ids, -1 padded)
+        self.slots = ObstacleSlots(B, N)
         self.active_ids = np.full((B, cfg.adaptation.max_active), -1, dtype=np.int64)
-        self._alpha_pending = set()      # robots with physics-set obstacles that have no alpha yet
         self.stage_index = np.zeros(B, dtype=np.int64)
         self.n_known = np.zeros(B, dtype=np.int64)
         # beta, lambda, mu, port: set from the meta-policy at every stage start (the first at t = 0)
@@ -274,30 +223,23 @@ class Navigator:
         bm = self.beliefs[b]
         reach = extent + self.dhat + self.cfg.physics_margin
         ids = np.asarray(bm.near(center, reach, self.cfg.max_obstacles), dtype=np.int64)
-        self.slot_ids[b] = -1
-        self.slot_ids[b, : len(ids)] = ids
-        self.slot_circles[b] = 0.0
         circles = bm.known[ids] if len(ids) else np.zeros((0, 3))
-        self.slot_circles[b, : len(ids)] = circles
-        if len(bm.known) > self.alpha_val.shape[1]:
-            grow = max(self.alpha_val.shape[1], len(bm.known) - self.alpha_val.shape[1])
-            self.alpha_val = np.concatenate([self.alpha_val, np.full((self.B, grow), np.nan)], axis=1)
-        if np.isnan(self.alpha_val[b, ids]).any():
-            self._alpha_pending.add(b)  # proposed after the stage update (:meth:`_propose_alpha`)
+        self.slots.fill(b, ids, circles, len(bm.known))   # alpha: proposed after the stage update
         return circles
 
     def _propose_alpha(self, center: np.ndarray):
         """alpha for the physics-set obstacles that have none yet (Algorithm 3 line 15), asked after
         the stage update so that the goal token is the *current* stage exit, as in training; the
         proposal sees every circle in the physics, as the training dataset does."""
-        for b in sorted(self._alpha_pending):
-            ids = self.slot_ids[b][self.slot_ids[b] >= 0]
-            is_new = np.isnan(self.alpha_val[b, ids])
+        slots = self.slots
+        for b in sorted(slots.pending):
+            ids = slots.filled(b)
+            is_new = np.isnan(slots.alpha[b, ids])
             if is_new.any():
-                tok = self.tokens(b, center[b], self.slot_circles[b, : len(ids)])
+                tok = self.tokens(b, center[b], slots.circles[b, : len(ids)])
                 alpha = tok.circle_alpha(self.meta.propose(tok).clipped().alpha, len(ids))
-                self.alpha_val[b, ids[is_new]] = alpha[is_new]
-        self._alpha_pending.clear()
+                slots.alpha[b, ids[is_new]] = alpha[is_new]
+        slots.pending.clear()
         self._write_alpha()
 
     def tokens(self, b: int, center: np.ndarray, circles: np.ndarray):
@@ -323,15 +265,6 @@ class Navigator:
         free = np.minimum(self.free_clear.lookup(centers), ahead)
         return np.maximum(self.cfg.adaptation.m_floor, free - self.robot.s_min * self.extent0)
 
-    def slot_list(self, b: int) -> list:
-        """Obstacle ids in robot b's physics slots."""
-        ids = self.slot_ids[b]
-        return ids[ids >= 0].tolist()
-
-    def alpha_of(self, b: int, ids) -> np.ndarray:
-        """Current alpha of robot b's obstacles ``ids``."""
-        return self.alpha_val[b, np.asarray(ids, dtype=np.int64)]
-
     def _write_world(self, circles_per_robot, world: ph.RingWorld):
         N = self.cfg.max_obstacles
         c = np.zeros((self.B, N, 2))
@@ -346,12 +279,8 @@ class Navigator:
         padded = np.concatenate([c, np.where(np.arange(N)[None, :] < n[:, None], r, -1.0)[..., None]], axis=2)
         return padded  # (B, N, 3); padding has radius -1 (never "inside")
 
-    def _alpha_at(self, ids: np.ndarray, fill: float) -> np.ndarray:
-        """alpha of each robot's obstacle ids (B, M), ``fill`` where the id is -1."""
-        return np.where(ids >= 0, np.take_along_axis(self.alpha_val, np.maximum(ids, 0), axis=1), fill)
-
     def _write_alpha(self):
-        self.controls.alpha.assign(self._alpha_at(self.slot_ids, 1.5))
+        self.controls.alpha.assign(self.slots.slot_alpha())
 
     def _truth_circles(self, b, center, radius):
         circ = self.scenes[b].obstacles
@@ -471,10 +400,10 @@ class Navigator:
             self.stage_exit[b], self.stage_is_last[b] = stage.exit, stage.is_last
             self.free_clear.refresh(b)
             if stage.index != prev:
-                n_slots = len(self.slot_list(b))
-                prop = self.meta.propose(self.tokens(b, center[b], self.slot_circles[b, :n_slots])).clipped()
+                n_slots = len(self.slots.slot_list(b))
+                prop = self.meta.propose(self.tokens(b, center[b], self.slots.circles[b, :n_slots])).clipped()
                 self.beta[b], self.lam[b], self.mu[b], self.port[b] = prop.beta, prop.lam, prop.mu, prop.port
-        if t % cfg.T_y == 0 or self._alpha_pending:  # sensing rewrote the slots: alpha follows them
+        if t % cfg.T_y == 0 or self.slots.pending:  # sensing rewrote the slots: alpha follows them
             self._propose_alpha(center)
         self.controls.goal.assign(goals)
         self.controls.beta.assign(self.beta)
@@ -531,17 +460,17 @@ class Navigator:
         residual = np.zeros((B, 3))
         if cfg.adapt:
             # active set I_t: slot obstacles within d_hat of the ring, nearest first
-            sc = self.slot_circles
+            sc = self.slots.circles
             gap = (np.linalg.norm(sc[:, :, :2] - new_center[:, None, :], axis=2) - sc[:, :, 2]
                    - self._ring_extent(new_scale)[:, None])
-            gap = np.where((self.slot_ids >= 0) & (gap <= self.dhat), gap, np.inf)
+            gap = np.where((self.slots.ids >= 0) & (gap <= self.dhat), gap, np.inf)
             order = np.argsort(gap, axis=1, kind="stable")[:, : cfg.adaptation.max_active]
             near = np.isfinite(np.take_along_axis(gap, order, axis=1))
-            ids = np.where(near, np.take_along_axis(self.slot_ids, order, axis=1), -1)
+            ids = np.where(near, np.take_along_axis(self.slots.ids, order, axis=1), -1)
             if ids.shape[1] < cfg.adaptation.max_active:
                 ids = np.pad(ids, ((0, 0), (0, cfg.adaptation.max_active - ids.shape[1])), constant_values=-1)
             self.active_ids = ids
-            vals = self._alpha_at(ids, 0.0)
+            vals = self.slots.alpha_at(ids, 0.0)
             m_target = self.clearance_target(new_center)
             beta, lam, mu, alpha_new, u, residual, _ = self.adapter.step(
                 active, clr, dist, speed, self.beta, self.lam, self.mu, ids, vals, m_target,
@@ -551,7 +480,7 @@ class Navigator:
             if cfg.port:
                 self.port = np.where(active, u, self.port)
             bb, ss = np.nonzero((ids >= 0) & active[:, None])
-            self.alpha_val[bb, ids[bb, ss]] = alpha_new[bb, ss]
+            self.slots.alpha[bb, ids[bb, ss]] = alpha_new[bb, ss]
             self._write_alpha()
         return dict(clr=clr, dist=dist, speed=speed, scale=new_scale, residual=residual)
 
@@ -589,7 +518,7 @@ class Navigator:
             f_goal = self.beta[:, None] * e_goal * np.where((hub <= 0) | (r_goal <= hub), 2.0, 2.0 * hub / r_goal)[:, None]
             act = self.active_ids >= 0
             n_act = act.sum(axis=1)
-            alpha_mean = np.where(n_act > 0, np.sum(self._alpha_at(self.active_ids, 0.0), axis=1) / np.maximum(n_act, 1),
+            alpha_mean = np.where(n_act > 0, np.sum(self.slots.alpha_at(self.active_ids, 0.0), axis=1) / np.maximum(n_act, 1),
                                   np.nan)
             loop.log.append(record, t=t, center=new_center, theta=st.theta.numpy(), scale=step["scale"],
                             stage=self.stage_index, window=self.window, beta=self.beta, lam=self.lam, mu=self.mu,
