@@ -10,6 +10,9 @@ from typing import Any
 
 import warp as wp
 
+from . import types as t
+from .types import overload_all
+
 
 @wp.func
 def goal_energy(e: Any, delta: Any):
@@ -26,3 +29,20 @@ def goal_energy_grad(e: Any, delta: Any):
     if delta <= type(delta)(0.0) or r <= delta:
         return e * type(delta)(2.0)
     return e * (type(delta)(2.0) * delta / r)
+
+
+@wp.kernel
+def goal_force_kernel(
+    model: wp.array(dtype=Any),
+    center: wp.array(dtype=Any),
+    goal: wp.array(dtype=Any),
+    beta: wp.array(dtype=Any),
+    f_goal: wp.array(dtype=Any),
+):
+    """The centre form's goal force -beta dE_goal/dc (eq. 45 with the Huber tail), the very term the
+    generalized force adds, for the navigator's step log."""
+    b = wp.tid()
+    f_goal[b] = -goal_energy_grad(center[b] - goal[b], model[t.GOAL_HUBER]) * beta[b]
+
+
+overload_all(goal_force_kernel, t.MODEL, ("center", "aV"), ("goal", "aV"), ("beta", "aT"), ("f_goal", "aV"))

@@ -512,10 +512,7 @@ class Navigator:
                 loop.rings[b].append({"t": t, "points": outline[b].tolist()})
         record = active & (log_now | ending)
         if record.any():
-            e_goal = goals - center
-            r_goal = np.maximum(np.linalg.norm(e_goal, axis=1), 1e-12)
-            hub = self.robot.goal_huber
-            f_goal = self.beta[:, None] * e_goal * np.where((hub <= 0) | (r_goal <= hub), 2.0, 2.0 * hub / r_goal)[:, None]
+            f_goal = ph.goal_force(model, center, goals, self.beta)   # the kernels' Huber rule
             act = self.active_ids >= 0
             n_act = act.sum(axis=1)
             alpha_mean = np.where(n_act > 0, np.sum(self.slots.alpha_at(self.active_ids, 0.0), axis=1) / np.maximum(n_act, 1),

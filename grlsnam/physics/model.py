@@ -22,6 +22,7 @@ from warp_kernels import types as wt
 from warp_kernels.bspline import bspline_basis_kernel, ring_geometry_kernel
 from warp_kernels.distance import min_clearance_kernel, raster_distance_kernel
 from warp_kernels.generalized_force import contact_force_kernel, generalized_force_kernel
+from warp_kernels.goal import goal_force_kernel
 from warp_kernels.integrator import symplectic_euler_kernel
 from warp_kernels.ipc_barrier import ipc_barrier_kernel
 from warp_kernels.ring_energy import ring_energy_kernel, ring_sums_kernel
@@ -86,6 +87,7 @@ class RingModel:
         k.euler = wt.concrete(symplectic_euler_kernel, self.dtype)
         k.geometry = wt.concrete(ring_geometry_kernel, self.dtype)
         k.clearance = wt.concrete(min_clearance_kernel, self.dtype)
+        k.goal_force = wt.concrete(goal_force_kernel, self.dtype)
 
     def dense_basis(self, table) -> np.ndarray:
         """The (K x n_ctrl) matrix of a (K x 4) basis table."""
@@ -520,6 +522,17 @@ def min_clearance(model: RingModel, world: RingWorld, state: RingState, cap: flo
                       world.obs_count, world.sdf, world.raster_id, world.raster_origin, world.raster_res,
                       model.dtype(cap)], outputs=[out])
     return out.numpy()
+
+
+def goal_force(model: RingModel, center, goal, beta) -> np.ndarray:
+    """(B, 2) goal force of the centre form, -beta dE_goal/dc at centres ``center`` (B, 2) for goals
+    (B, 2) and weights (B,): the generalized force kernel's own term (the same Huber rule)."""
+    center = np.asarray(center, dtype=np.float64)
+    out = wp.zeros(len(center), dtype=model.vec)
+    wp.launch(model.kernels.goal_force, dim=len(center),
+              inputs=[model.model, wp.array(center, dtype=model.vec), wp.array(np.asarray(goal), dtype=model.vec),
+                      wp.array(np.asarray(beta), dtype=model.dtype)], outputs=[out])
+    return out.numpy().astype(np.float64)
 
 
 def energies(model: RingModel, world: RingWorld, state: RingState, controls: RingControls) -> dict:
