@@ -67,9 +67,12 @@ def test_the_logged_goal_force_is_the_huber_rule():
     """physics.goal_force (the step log's F_g) against the closed form: quadratic within delta,
     saturating at 2 beta delta beyond; and zero weight, zero force."""
     model = ph.RingModel(ph.RingParams(goal_huber=0.5), wp.float64)
-    center = np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 1.0]])
-    goal = np.array([[0.3, 0.0], [3.0, 4.0], [2.0, 1.0]])
-    f = ph.goal_force(model, center, goal, np.array([2.0, 1.5, 0.0]))
+    state = ph.RingState.zeros(model, 3)
+    state.assign(center=np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 1.0]]))
+    controls = ph.RingControls.constant(model, 3, 1)
+    controls.goal.assign(np.array([[0.3, 0.0], [3.0, 4.0], [2.0, 1.0]]))
+    controls.beta.assign(np.array([2.0, 1.5, 0.0]))
+    f = ph.goal_force(model, state, controls)
     np.testing.assert_allclose(f[0], [2.0 * 2 * 0.3, 0.0], rtol=1e-12)               # 2 beta e
     np.testing.assert_allclose(f[1], 1.5 * 2 * 0.5 * np.array([0.6, 0.8]), rtol=1e-12)  # 2 beta delta e/|e|
     assert np.all(f[2] == 0.0)

@@ -468,3 +468,14 @@ def test_the_termination_rules_are_checked_in_the_e3_order():
                              [True, True, True, True, True, False])
     assert got.tolist() == ["numerical", "collision", "success", "stuck", "timeout", ""]
     assert str(termination_reason(False, True, True, False, np.True_)) == "collision"   # scalars
+
+
+def test_the_logged_goal_force_is_the_one_the_step_applied():
+    """In open space the centre force is the goal force alone: the log's f_barrier (centre force
+    minus logged goal force) is zero at every step, while beta adapts (a log that paired the
+    adapted beta with the step's start state would show the change as a barrier force)."""
+    scene = Scene("open", [0, 0, 8, 4], [1.5, 2.0], [6.5, 2.0], np.zeros((0, 3)))   # walls beyond d_hat
+    ep = navigate([scene], NavigatorConfig(t_max=60))[0]
+    log = ep["log"]
+    assert np.ptp(log["beta"]) > 1e-3, "the adaptation moved beta"
+    assert max(log["f_goal"]) > 0.5 and max(log["f_barrier"]) < 1e-5

@@ -207,6 +207,7 @@ class Navigator:
         self.beta, self.lam, self.mu, self.port = np.zeros(B), np.zeros(B), np.zeros(B), np.zeros(B)
         self.window = np.zeros((B, 3))   # centre x, y and half-size
         self._clear_buf = [wp.zeros(B, dtype=model.dtype), wp.zeros(B, dtype=model.dtype)]
+        self._goal_buf = wp.zeros(B, dtype=model.vec)   # physics.goal_force's output
         self._truth_np = np.zeros((B, 1, 3)) - np.array([0.0, 0.0, 1.0])
         self._truth_version = -1
         straight = np.array([np.linalg.norm(s.goal - s.start) for s in scenes])
@@ -512,7 +513,9 @@ class Navigator:
                 loop.rings[b].append({"t": t, "points": outline[b].tolist()})
         record = active & (log_now | ending)
         if record.any():
-            f_goal = ph.goal_force(model, center, goals, self.beta)   # the kernels' Huber rule
+            # the goal force the step applied (its start state, the controls it ran with), by the
+            # kernels' own Huber rule; the barrier's share is the rest of the centre force
+            f_goal = ph.goal_force(model, self.sim.previous, self.controls, self._goal_buf)
             act = self.active_ids >= 0
             n_act = act.sum(axis=1)
             alpha_mean = np.where(n_act > 0, np.sum(self.slots.alpha_at(self.active_ids, 0.0), axis=1) / np.maximum(n_act, 1),

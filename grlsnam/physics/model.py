@@ -455,6 +455,11 @@ class RingSimulator:
     def state(self) -> RingState:
         return self._states[self._current]
 
+    @property
+    def previous(self) -> RingState:
+        """The state the last step started from (its forces are in ``scratch``)."""
+        return self._states[1 - self._current]
+
     def step(self, n: int = 1) -> RingState:
         for _ in range(n):
             self.scratch.zero()
@@ -524,14 +529,14 @@ def min_clearance(model: RingModel, world: RingWorld, state: RingState, cap: flo
     return out.numpy()
 
 
-def goal_force(model: RingModel, center, goal, beta) -> np.ndarray:
-    """(B, 2) goal force of the centre form, -beta dE_goal/dc at centres ``center`` (B, 2) for goals
-    (B, 2) and weights (B,): the generalized force kernel's own term (the same Huber rule)."""
-    center = np.asarray(center, dtype=np.float64)
-    out = wp.zeros(len(center), dtype=model.vec)
-    wp.launch(model.kernels.goal_force, dim=len(center),
-              inputs=[model.model, wp.array(center, dtype=model.vec), wp.array(np.asarray(goal), dtype=model.vec),
-                      wp.array(np.asarray(beta), dtype=model.dtype)], outputs=[out])
+def goal_force(model: RingModel, state: RingState, controls: RingControls, out: wp.array | None = None) -> np.ndarray:
+    """(B, 2) goal force of the centre form at ``state`` with the controls' goal and beta,
+    -beta dE_goal/dc: the generalized force kernel's own term (the same Huber rule). ``out``: a
+    (B,) vec array to reuse."""
+    n = state.center.shape[0]
+    out = out if out is not None else wp.zeros(n, dtype=model.vec)
+    wp.launch(model.kernels.goal_force, dim=n, inputs=[model.model, state.center, controls.goal, controls.beta],
+              outputs=[out])
     return out.numpy().astype(np.float64)
 
 
