@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from grlsnam.navigation.episode import heading_change_per_metre, summarize
+from grlsnam.navigation.episode import summarize
+from grlsnam.navigation.metrics import heading_change_per_metre
 from grlsnam.navigation.metrics import detour, normalised_auc, ompl_smoothness, paper_mapping_ratio, paper_metrics, spl, steps_to_threshold
 from grlsnam.world.scene import Scene
 

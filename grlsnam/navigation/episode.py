@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .metrics import trajectory_metrics
+
 TERMINATIONS = ("success", "collision", "timeout", "stuck", "numerical", "no-path")
 
 
@@ -97,50 +99,22 @@ class StepLog:
         return out
 
 
-def heading_change_per_metre(traj: np.ndarray) -> float:
-    """Mean absolute heading change per metre of path (segments shorter than 1 mm are skipped)."""
-    traj = np.asarray(traj, dtype=np.float64).reshape(-1, 2)
-    d = np.diff(traj, axis=0)
-    seg = np.linalg.norm(d, axis=1)
-    keep = seg > 1e-3
-    if keep.sum() < 2:
-        return 0.0
-    ang = np.unwrap(np.arctan2(d[keep, 1], d[keep, 0]))
-    return float(np.sum(np.abs(np.diff(ang))) / max(seg.sum(), 1e-9))
-
-
 def summarize(scene, method: str, trajectory, clearance_true, termination: str, steps: int, dt: float,
               mapping_ratio: float, contact=None, **extra) -> dict:
-    """The episode record. ``contact`` (per logged step, optional): steps in contact when the true
-    clearance alone cannot tell (a ring wrapped round an obstacle has every sample outside it);
-    by default a step is in contact when its true clearance is negative."""
+    """The episode record; its metrics are :func:`metrics.trajectory_metrics` (``contact``: per
+    logged step, optional, see there)."""
     if termination not in TERMINATIONS:
         raise ValueError(f"termination: unknown value {termination!r}")
     traj = np.asarray(trajectory, dtype=np.float64).reshape(-1, 2)
-    path = float(np.sum(np.linalg.norm(np.diff(traj, axis=0), axis=1))) if len(traj) > 1 else 0.0
-    ct = np.asarray(clearance_true, dtype=np.float64)
-    if ct.size == 0:
-        ct = np.array([np.inf])
     straight = float(np.linalg.norm(scene.goal - scene.start))
     success = termination == "success"
-    inside = ct < 0
-    if contact is not None and len(contact):
-        inside = np.asarray(contact, dtype=np.float64) > 0.5
-    collisions, min_clear = int(np.sum(inside)), float(ct.min())
-    if collisions:
-        min_clear = min(min_clear, 0.0)
-    events = int(inside[0]) + int(np.sum(inside[1:] & ~inside[:-1])) if len(inside) else 0  # contact onsets
-    if termination == "collision":
-        # a ring that wrapped round an obstacle (its centre inside it) collided with every boundary
-        # sample outside: the fields must say so too (at least one collision, clearance <= 0)
-        collisions, min_clear, events = max(collisions, 1), min(min_clear, 0.0), max(events, 1)
-    rec = {
+    m = trajectory_metrics(traj, clearance_true, contact, termination, straight)
+    rec = {   # the record's field order (episodes.jsonl) as it has always been
         "scene": scene.name, "method": method, "success": bool(success), "termination": termination,
-        "steps": int(steps), "time_s": float(steps * dt), "path_length": path,
-        "min_clearance": min_clear, "mean_clearance": float(ct.mean()),
-        "mapping_ratio": float(mapping_ratio), "collisions": collisions, "contact_events": events,
-        "smoothness": heading_change_per_metre(traj),
-        "spl_straight": float(success * straight / max(straight, path)) if path > 0 else 0.0,
+        "steps": int(steps), "time_s": float(steps * dt), "path_length": m["path_length"],
+        "min_clearance": m["min_clearance"], "mean_clearance": m["mean_clearance"],
+        "mapping_ratio": float(mapping_ratio), "collisions": m["collisions"], "contact_events": m["contact_events"],
+        "smoothness": m["smoothness"], "spl_straight": m["spl_straight"],
         "straight_length": straight, "trajectory": traj.tolist(),
     }
     rec.update(extra)

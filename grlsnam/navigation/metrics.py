@@ -5,7 +5,8 @@
   length for the ring on the true map (deformable A* without penalty), p = executed length.
   ``spl_straight`` uses the straight start-goal line for l instead (as the authors' code does).
 * detour: p / l, successful runs only.
-* min / mean clearance: ring boundary to the true obstacles and walls along the run (episode).
+* min / mean clearance: ring boundary to the true obstacles and walls along the run; collisions and
+  contact events; path length (:func:`trajectory_metrics`, which the episode record takes).
 * smoothness: mean |heading change| per metre, and OMPL's PathGeometric::smoothness.
 * collisions: number of steps in penetration.
 * mapping ratio: union of the sensing windows over the world, on a 0.05 m raster (episode).
@@ -23,6 +24,45 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+
+def heading_change_per_metre(traj: np.ndarray) -> float:
+    """Mean absolute heading change per metre of path (segments shorter than 1 mm are skipped)."""
+    traj = np.asarray(traj, dtype=np.float64).reshape(-1, 2)
+    d = np.diff(traj, axis=0)
+    seg = np.linalg.norm(d, axis=1)
+    keep = seg > 1e-3
+    if keep.sum() < 2:
+        return 0.0
+    ang = np.unwrap(np.arctan2(d[keep, 1], d[keep, 0]))
+    return float(np.sum(np.abs(np.diff(ang))) / max(seg.sum(), 1e-9))
+
+
+def trajectory_metrics(traj: np.ndarray, clearance_true, contact, termination: str, straight: float) -> dict:
+    """An episode's own metrics from its trajectory (M, 2) and per-step true clearances: path
+    length, min / mean clearance, collisions (steps in contact) and contact events (onsets),
+    smoothness and SPL against the straight line. ``contact`` (per step, optional): steps in
+    contact when the true clearance alone cannot tell (a ring wrapped round an obstacle has every
+    sample outside it); by default a step is in contact when its true clearance is negative."""
+    path = float(np.sum(np.linalg.norm(np.diff(traj, axis=0), axis=1))) if len(traj) > 1 else 0.0
+    ct = np.asarray(clearance_true, dtype=np.float64)
+    if ct.size == 0:
+        ct = np.array([np.inf])
+    success = termination == "success"
+    inside = ct < 0
+    if contact is not None and len(contact):
+        inside = np.asarray(contact, dtype=np.float64) > 0.5
+    collisions, min_clear = int(np.sum(inside)), float(ct.min())
+    if collisions:
+        min_clear = min(min_clear, 0.0)
+    events = int(inside[0]) + int(np.sum(inside[1:] & ~inside[:-1])) if len(inside) else 0  # contact onsets
+    if termination == "collision":
+        # a ring that wrapped round an obstacle (its centre inside it) collided with every boundary
+        # sample outside: the fields must say so too (at least one collision, clearance <= 0)
+        collisions, min_clear, events = max(collisions, 1), min(min_clear, 0.0), max(events, 1)
+    return {"path_length": path, "min_clearance": min_clear, "mean_clearance": float(ct.mean()),
+            "collisions": collisions, "contact_events": events, "smoothness": heading_change_per_metre(traj),
+            "spl_straight": float(success * straight / max(straight, path)) if path > 0 else 0.0}
 
 
 def spl(success: bool, shortest: float | None, path_length: float) -> float:

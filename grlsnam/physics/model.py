@@ -253,6 +253,10 @@ class RingWorld:
         return wt.gather(wt.WORLD, self, controls)
 
 
+_SAMPLE_NAMES = wt.names(wt.SAMPLES)
+_FORCE_NAMES = wt.names(wt.FORCES)
+
+
 @dataclass
 class StepScratch:
     """Per-step buffers (one set per step inside a recorded rollout): the energy sums, the
@@ -288,6 +292,17 @@ class StepScratch:
     def f_center(self) -> wp.array:
         return self.forces[0]
 
+    def __getattr__(self, name):
+        """The per-sample buffers and the generalized forces by their kernel argument names
+        (``rel``, ..., ``g_a2``; ``f_theta``, ``f_scale``, ``f_psi``), and ``stored`` = ``contact``."""
+        if name in _SAMPLE_NAMES:
+            return self.samples[_SAMPLE_NAMES.index(name)]
+        if name in _FORCE_NAMES:
+            return self.forces[_FORCE_NAMES.index(name)]
+        if name == "stored":
+            return self.contact
+        raise AttributeError(name)
+
     @property
     def accumulated(self) -> list:
         """The buffers a step adds into: the sums and F_psi (the per-sample forces and F_o,
@@ -300,31 +315,36 @@ class StepScratch:
             a.zero_()
 
 
+def _declared(kernel, dim, n_outputs: int, *sources) -> dict:
+    """The launch of ``kernel``: its arrays gathered by the kernel's declared argument names
+    (``warp_kernels.types.ARGUMENTS``, the groups its overloads were made from), each from the first
+    source that has it; the last ``n_outputs`` are its outputs. No positional list to keep in step."""
+    arrays = wt.gather([(n, None) for n in wt.ARGUMENTS[kernel.key]], *sources)
+    return dict(kernel=kernel, dim=dim, inputs=arrays[:-n_outputs], outputs=arrays[-n_outputs:])
+
+
+def _outputs(out: "RingState", numerical) -> types.SimpleNamespace:
+    """The Euler step's outputs by their declared names (``<field>_out``, ``numerical``)."""
+    return types.SimpleNamespace(numerical=numerical, **{f + "_out": getattr(out, f) for f in STATE_FIELDS})
+
+
 def _sums_args(model, world, state, controls, scratch):
-    return dict(kernel=model.kernels.sums, dim=(world.batch, model.params.n_samples),
-                inputs=[model.model, *model.geometry_args, state.center, state.theta, state.scale, state.psi,
-                        controls.goal, *world.contact_args(controls)],
-                outputs=[*scratch.sums, scratch.contact])
+    return _declared(model.kernels.sums, (world.batch, model.params.n_samples), len(wt.SUMS) + 1,
+                     model, state, world, controls, scratch)
 
 
 def _contact_args(model, world, state, controls, scratch):
-    return dict(kernel=model.kernels.contact, dim=(world.batch, model.params.n_samples),
-                inputs=[model.model, *model.geometry_args, *state.arrays, *world.contact_args(controls), controls.lam],
-                outputs=[scratch.area, scratch.soft_sum, *scratch.samples, scratch.contact])
+    return _declared(model.kernels.contact, (world.batch, model.params.n_samples), 3 + len(wt.SAMPLES),
+                     model, state, world, controls, scratch)
 
 
 def _forces_args(model, world, state, controls, scratch):
-    return dict(kernel=model.kernels.forces, dim=world.batch,
-                inputs=[model.model, model.weights, model.dweights, model.ddweights, model.first,
-                        state.center, state.theta, state.scale, state.psi, controls.goal, controls.beta,
-                        controls.lam, scratch.area, scratch.soft_sum, *scratch.samples],
-                outputs=scratch.forces)
+    return _declared(model.kernels.forces, world.batch, len(wt.FORCES), model, state, controls, scratch)
 
 
 def _euler_args(model, world, state, controls, scratch, out, numerical):
-    return dict(kernel=model.kernels.euler, dim=world.batch,
-                inputs=[model.model, *state.arrays, *scratch.forces, controls.mu, controls.port, controls.active],
-                outputs=[*out.arrays, numerical])
+    return _declared(model.kernels.euler, world.batch, len(STATE_FIELDS) + 1,
+                     model, state, controls, scratch, _outputs(out, numerical))
 
 
 def _step_launches(model, world, state, controls, scratch, out, numerical):
@@ -356,9 +376,8 @@ def launch_energy(model: RingModel, world: RingWorld, state: RingState, controls
                   scratch: StepScratch, energies: wp.array):
     """Energy report (B, N_ENERGY) of a state; ``scratch`` must be zeroed."""
     launch_sums(model, world, state, controls, scratch)
-    wp.launch(model.kernels.energy, dim=world.batch,
-              inputs=[model.model, *state.arrays, controls.goal, controls.beta, controls.lam, *scratch.sums],
-              outputs=[energies])
+    wp.launch(**_declared(model.kernels.energy, world.batch, 1, model, state, controls, scratch,
+                          types.SimpleNamespace(energies=energies)))
 
 
 class RingRollout:
