@@ -193,7 +193,8 @@ def collect_windows(config: DatasetConfig, progress: bool = False, scenes=None, 
         if not idx:
             continue
         # the map at face value (MapUncertainty.off()), as when the shipped checkpoint's windows
-        # were collected: its record stays reproducible (docs/training.md, "Robustness")
+        # were collected: its record stays reproducible. (Windows with the suites' map rules gave a
+        # network that navigated worse on held-out train scenes; docs/training.md, "Robustness".)
         nav = Navigator([scenes[i] for i in idx],
                         NavigatorConfig(noise=SensingNoise.from_level(sigma), velocity_noise=sigma, t_max=t_max,
                                         mapping=MapUncertainty.off()),
