@@ -25,9 +25,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from grlsnam.errors import GrlsnamInputError
-from grlsnam.navigation.episode import TERMINATIONS as EPISODE_TERMINATIONS
 
-TERMINATIONS = tuple(t for t in EPISODE_TERMINATIONS if t != "no-path")   # the table's columns
+TERMINATIONS = ("success", "collision", "stuck", "timeout", "numerical")   # the table's columns, in this order
 
 
 def variants(sigma: float, kick: float, damping: float) -> list[dict]:

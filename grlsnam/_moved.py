@@ -34,11 +34,11 @@ class _AliasFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
 
     def create_module(self, spec):
         module = importlib.import_module("grlsnam." + MOVED[spec.name.partition(".")[2]])
-        self._real_spec = module.__spec__
+        spec.loader_state = module.__spec__   # per import (two threads may import aliases at once)
         return module
 
     def exec_module(self, module):
-        module.__spec__ = self._real_spec   # importlib set the alias's spec on it
+        module.__spec__ = module.__spec__.loader_state   # importlib set the alias's spec on it
 
 
 def install():

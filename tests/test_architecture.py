@@ -121,7 +121,14 @@ def test_the_project_imports_moved_modules_by_their_new_paths():
                     bad += [f"{rel}:{node.lineno} import {a.name}" for a in node.names
                             if a.name.split(".")[0] == "grlsnam" and len(a.name.split(".")) > 1
                             and a.name.split(".")[1] in MOVED]
-                elif isinstance(node, ast.ImportFrom) and node.level and path.parent == ROOT / "grlsnam":
-                    if node.module and node.module.split(".")[0] in MOVED and node.level == 1:
-                        bad.append(f"{rel}:{node.lineno} from .{node.module}")
+                elif isinstance(node, ast.ImportFrom) and node.level and package == "grlsnam":
+                    # the package the relative import starts from, as a dotted path under ROOT
+                    here = list(path.relative_to(ROOT).parent.parts)
+                    base = here[: len(here) - (node.level - 1)]
+                    target = base + (node.module.split(".") if node.module else [])
+                    if target[:1] == ["grlsnam"] and len(target) > 1 and target[1] in MOVED:
+                        bad.append(f"{rel}:{node.lineno} from {'.' * node.level}{node.module}")
+                    if target == ["grlsnam"]:
+                        bad += [f"{rel}:{node.lineno} from {'.' * node.level} import {a.name}"
+                                for a in node.names if a.name in MOVED]
     assert bad == []

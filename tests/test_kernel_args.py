@@ -76,3 +76,20 @@ def test_the_logged_goal_force_is_the_huber_rule():
     np.testing.assert_allclose(f[0], [2.0 * 2 * 0.3, 0.0], rtol=1e-12)               # 2 beta e
     np.testing.assert_allclose(f[1], 1.5 * 2 * 0.5 * np.array([0.6, 0.8]), rtol=1e-12)  # 2 beta delta e/|e|
     assert np.all(f[2] == 0.0)
+
+
+def test_a_gathered_launch_equals_the_positional_list_it_replaced():
+    """An independent reference for one launch: the generalized-force kernel's arrays, written out
+    by hand in the kernel's parameter order (a wrong StepScratch name map would change them)."""
+    model = ph.RingModel(ph.RingParams(), wp.float64)
+    world = ph.RingWorld.build(model, [np.array([[1.0, 0.0, 0.3]])], None)
+    state, controls = ph.RingState.zeros(model, 1), ph.RingControls.constant(model, 1, world.n_max)
+    scratch = ph.StepScratch.zeros(model, 1)
+    args = physics_model._forces_args(model, world, state, controls, scratch)
+    expected_in = [model.model, model.weights, model.dweights, model.ddweights, model.first,
+                   state.center, state.theta, state.scale, state.psi, controls.goal, controls.beta,
+                   controls.lam, scratch.area, scratch.soft_sum, *scratch.samples]
+    assert len(args["inputs"]) == len(expected_in) and all(a is b for a, b in zip(args["inputs"], expected_in))
+    assert all(a is b for a, b in zip(args["outputs"], scratch.forces)) and len(args["outputs"]) == 4
+    with pytest.raises(TypeError, match="held by 2"):
+        physics_model._declared(model.kernels.forces, 1, 4, model, state, controls, scratch, state)

@@ -24,7 +24,8 @@ from tqdm import tqdm
 from .. import physics as ph
 from .adaptation import AdaptationConfig, SecantAdapter
 from ..coefficients import port_direction
-from .episode import STUCK_PATH, StepLog, default_t_max, is_stuck, summarize, termination_reason
+from .episode import (LOG_INT_FIELDS, LOG_OPTIONAL_FIELDS, STUCK_PATH, StepLog,  # noqa: F401 (LOG_*: the old path)
+                      default_t_max, is_stuck, summarize, termination_reason)
 from ..errors import GrlsnamInputError
 from .meta_policy import ConstantMetaPolicy, MetaPolicy, state_tokens
 from .obstacle_slots import ObstacleSlots
