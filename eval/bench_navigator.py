@@ -9,7 +9,8 @@ runs ``repeats`` times, the batch sizes taking turns (1, 16, 128, 1, 16, 128, ..
 run of each counts: this machine's speed drifts by up to 2x within minutes, and taking turns
 lets every batch size see the same conditions (as ``bench kernels`` does). A short warm-up run
 comes first so that loading modules is nobody's cost. The split is the navigator's own timing
-of sensing, stages, policies (frame + shape rollouts), physics and adaptation.
+of sensing, stages, policies (frame + shape rollouts), physics and adaptation; ``plans_per_step``
+counts the stage managers' shortest-path plans (stage starts and re-plans) per env-step.
 """
 
 from __future__ import annotations
@@ -32,8 +33,9 @@ def bench(batch: int, steps: int, scenes=None, frame_rollout: bool = False) -> d
     nav.run()
     wall = time.perf_counter() - t0
     split = {k: v / wall for k, v in nav.timing.items()}
+    plans = sum(len(sm.history) + sm.replans for sm in nav.stages)
     return {"batch": batch, "steps": steps, "wall_s": wall, "env_steps_per_s": batch * steps / wall,
-            "time_fraction": split}
+            "time_fraction": split, "plans_per_step": plans / (batch * steps)}
 
 
 def step_cost(small: dict, large: dict) -> dict | None:
@@ -62,7 +64,8 @@ def run(batches=(1, 16, 128), steps: int = 300, out: str | None = "results/bench
     rows = [dict(best[b], runs=runs[b]) for b in batches]
     for row in rows:
         frac = " ".join(f"{k} {v * 100:4.1f}%" for k, v in row["time_fraction"].items())
-        print(f"B={row['batch']:4d}  {row['env_steps_per_s']:9.1f} env-steps/s best of {repeats}   ({frac})", flush=True)
+        print(f"B={row['batch']:4d}  {row['env_steps_per_s']:9.1f} env-steps/s best of {repeats}   ({frac})"
+              f"   plans/step {row['plans_per_step']:.4f}", flush=True)
     cost = None
     if len(rows) > 1:
         print(f"B={rows[-1]['batch']} / B={rows[0]['batch']}: "

@@ -30,6 +30,9 @@ def test_navigator_bench_reports_split(tmp_path):
         cost["fixed_s"] + 2 * cost["per_robot_s"] == pytest.approx(t[1])
     assert set(rows[0]["time_fraction"]) == {"sensing", "stages", "policies", "physics", "adaptation", "bookkeeping"}
     assert 0.5 < sum(rows[0]["time_fraction"].values()) <= 1.01
+    # a first plan per robot, then re-plans only at the every-T_f checks (and stage starts)
+    T_f = bench_navigator.NavigatorConfig().T_f
+    assert all(1 / 20 <= r["plans_per_step"] <= 1 / 20 + 1 / T_f + 1e-9 for r in rows)
 
 
 def test_env_bench_compares_batched_with_sb3_vec_envs(tmp_path, capsys):
