@@ -12,6 +12,7 @@ def test_alpha_is_kept_per_obstacle_across_slot_changes_and_table_growth():
     s.fill(0, np.array([1, 0]), circles[[1, 0]], n_known=2)
     assert s.ids[0].tolist() == [1, 0, -1, -1] and np.array_equal(s.circles[0, :2], circles[[1, 0]])
     assert s.pending == {0} and s.slot_list(0) == [1, 0] and s.slot_list(1) == []
+    assert np.array_equal(s.filled_circles(0), circles[[1, 0]]) and s.filled_circles(1).shape == (0, 3)
     s.alpha[0, [1, 0]] = [3.0, 4.0]
     s.pending.clear()
     # the map grew to 5 rows: the table grows, old weights stay, the new obstacle is pending

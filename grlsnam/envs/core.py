@@ -251,7 +251,8 @@ class StageNavCore:
                 self._min_scale[b] = min(self._min_scale[b], float(scale[b]))
                 stuck = t > loc.stuck_window and is_stuck(np.array(self._traj[b][-1 - loc.stuck_window:]),
                                                           loc.stuck_distance, loc.stuck_path)
-                reason = str(termination_reason(numerical[b], contact[b], d[b] < loc.goal_tolerance, stuck, t >= self.t_max[b])) or None
+                reason = str(termination_reason(numerical[b], contact[b], d[b] < loc.goal_tolerance, stuck,
+                                                t >= self.t_max[b])) or None
                 if reason is None:
                     self._prepare(b, x[b])
                     continue

@@ -210,8 +210,9 @@ class Metric:
     the records with the authors' definitions, all or successful under their 0.30 m rule.
     ``default``: the value of a record without the field (None: left out of the mean).
     The report's Table 1 (ours) and the authors' Table 1 show the metrics with a ``table1`` /
-    ``paper_table1`` position (spaced by 10, so a new one fits between), headed ``label``, with ``digits`` decimals; ``doc`` is its line in
-    the report's legend."""
+    ``paper_table1`` position (spaced by 10, so a new one fits between), headed ``label``, with
+    ``digits`` decimals. ``doc``: a one-line description, for readers of this registry (the report
+    does not print it; docs/metrics.md has the definitions)."""
 
     column: str
     field: str

@@ -238,7 +238,7 @@ class Navigator:
             ids = slots.filled(b)
             is_new = np.isnan(slots.alpha[b, ids])
             if is_new.any():
-                tok = self.tokens(b, center[b], slots.circles[b, : len(ids)])
+                tok = self.tokens(b, center[b], slots.filled_circles(b))
                 alpha = tok.circle_alpha(self.meta.propose(tok).clipped().alpha, len(ids))
                 slots.alpha[b, ids[is_new]] = alpha[is_new]
         slots.pending.clear()
@@ -402,8 +402,7 @@ class Navigator:
             self.stage_exit[b], self.stage_is_last[b] = stage.exit, stage.is_last
             self.free_clear.refresh(b)
             if stage.index != prev:
-                n_slots = len(self.slots.slot_list(b))
-                prop = self.meta.propose(self.tokens(b, center[b], self.slots.circles[b, :n_slots])).clipped()
+                prop = self.meta.propose(self.tokens(b, center[b], self.slots.filled_circles(b))).clipped()
                 self.beta[b], self.lam[b], self.mu[b], self.port[b] = prop.beta, prop.lam, prop.mu, prop.port
         if t % cfg.T_y == 0 or self.slots.pending:  # sensing rewrote the slots: alpha follows them
             self._propose_alpha(center)

@@ -35,14 +35,17 @@ class ObstacleSlots:
         if np.isnan(self.alpha[b, ids]).any():
             self.pending.add(b)
 
+    def filled(self, b: int) -> np.ndarray:
+        """Robot b's slot ids (the filled slots, in slot order: ``fill`` writes a prefix)."""
+        return self.ids[b][self.ids[b] >= 0]
+
     def slot_list(self, b: int) -> list:
         """Obstacle ids in robot b's physics slots."""
-        ids = self.ids[b]
-        return ids[ids >= 0].tolist()
+        return self.filled(b).tolist()
 
-    def filled(self, b: int) -> np.ndarray:
-        """Robot b's slot ids (the filled slots, in slot order)."""
-        return self.ids[b][self.ids[b] >= 0]
+    def filled_circles(self, b: int) -> np.ndarray:
+        """The circles of robot b's filled slots (what the meta-policy's tokens are built from)."""
+        return self.circles[b, : len(self.filled(b))]
 
     def alpha_of(self, b: int, ids) -> np.ndarray:
         """Current alpha of robot b's obstacles ``ids``."""

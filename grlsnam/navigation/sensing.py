@@ -173,10 +173,11 @@ class BeliefMap:
         self._cover(center, half)
         self._body = None
         if robot is not None and self.noise.active:
-            rc, rr = robot[0], robot[1]
-            self._body = (np.asarray(robot[2], dtype=np.float64) if len(robot) > 2 else
-                          np.asarray(rc) + rr * np.stack([np.cos(np.linspace(0, 2 * np.pi, 64, endpoint=False)),
-                                                          np.sin(np.linspace(0, 2 * np.pi, 64, endpoint=False))], 1))
+            if len(robot) > 2:
+                self._body = np.asarray(robot[2], dtype=np.float64)
+            else:   # the robot's disc as a 64-gon
+                a = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+                self._body = np.asarray(robot[0]) + robot[1] * np.stack([np.cos(a), np.sin(a)], 1)
         new = np.zeros((0, 3))
         seen_rows = np.zeros(0, dtype=np.int64)
         changed = False

@@ -319,12 +319,12 @@ def _declared(kernel, dim, n_outputs: int, *sources) -> dict:
     """The launch of ``kernel``: its arrays gathered by the kernel's declared argument names
     (``warp_kernels.types.ARGUMENTS``, the groups its overloads were made from), each from the first
     source that has it; the last ``n_outputs`` are its outputs. No positional list to keep in step."""
-    names = wt.ARGUMENTS[kernel.key]
-    for n in names:   # one holder per name: a new same-named attribute must not shadow the right array
-        holders = sum(hasattr(src, n) for src in sources)
-        if holders != 1:
-            raise TypeError(f"kernel argument {n!r} is held by {holders} of the launch's sources")
-    arrays = wt.gather([(n, None) for n in names], *sources)
+    arrays = []
+    for n in wt.ARGUMENTS[kernel.key]:   # one holder per name: a same-named attribute must not shadow it
+        holders = [src for src in sources if hasattr(src, n)]
+        if len(holders) != 1:
+            raise TypeError(f"kernel argument {n!r} is held by {len(holders)} of the launch's sources")
+        arrays.append(getattr(holders[0], n))
     return dict(kernel=kernel, dim=dim, inputs=arrays[:-n_outputs], outputs=arrays[-n_outputs:])
 
 
