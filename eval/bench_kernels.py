@@ -29,7 +29,6 @@ import warp as wp
 
 from grlsnam import jsonio
 from grlsnam import physics as ph
-from warp_kernels.trajectory_loss import state_tracking_loss_kernel
 
 from .torch_ring import TorchRing, torch_obstacles
 
@@ -98,13 +97,7 @@ def bench_batch(batch: int, n_obs: int = 16, repeats: int = 5, capture: bool = T
     loss = wp.zeros(1, dtype=model.dtype, requires_grad=True)
 
     def warp_forward():
-        loss.zero_()
-        roll.run()
-        with roll.tape:
-            for st in roll.states[1:]:
-                wp.launch(state_tracking_loss_kernel, dim=batch,
-                          inputs=[st.center, st.theta, st.scale, st.psi, st.p_center, ref, model.dtype(1.0)],
-                          outputs=[loss])
+        roll.run_with_tracking_loss(ref, loss)
 
     def warp_backward():
         roll.tape.zero()

@@ -20,10 +20,11 @@ def is_int(v) -> bool:
 
 
 def is_number(v) -> bool:
-    """A finite JSON/CLI number (``True`` and NaN/inf are not)."""
+    """A finite JSON/CLI number, numpy's included (``True`` and NaN/inf are not)."""
     import math
+    import numbers
 
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def check_output_folder(field: str, path):
@@ -36,3 +37,20 @@ def check_output_folder(field: str, path):
         if q.exists() and not q.is_dir():
             raise GrlsnamInputError(field, str(path), f"{q} is a file, not a folder")
     return p
+
+
+def require_ints(obj, prefix: str, names, minimum: int = 1):
+    """Each ``obj.<name>`` an integer >= ``minimum``; else the error names ``prefix.name``."""
+    for name in names:
+        v = getattr(obj, name)
+        if not is_int(v) or v < minimum:
+            raise GrlsnamInputError(f"{prefix}.{name}", v, f"must be an integer >= {minimum}")
+
+
+def require_numbers(obj, prefix: str, names, positive: bool = False):
+    """Each ``obj.<name>`` a finite number >= 0 (> 0 with ``positive``); else the error names
+    ``prefix.name``."""
+    for name in names:
+        v = getattr(obj, name)
+        if not is_number(v) or v < 0 or (positive and v == 0):
+            raise GrlsnamInputError(f"{prefix}.{name}", v, f"must be a finite number {'>' if positive else '>='} 0")

@@ -33,21 +33,18 @@ class LoopSecantAdapter:
         self.m = m
 
     def targets(self, clr, dist, speed, m_target=None):
-        """dy_des = y* - y with the one-sided clearance and progress-shortfall targets.
-
-        ``m_target`` (per robot, <= m_safe) caps the clearance target at what the sensed passage
-        allows: inside a gap narrower than the ring plus 2 m_safe the full margin is unattainable.
-        """
+        """dy_des = y* - y robot by robot: the clearance target (capped by m_target), the progress
+        shortfall and the wanted speed."""
         c = self.cfg
         dy = np.zeros((len(clr), 3))
-        m = np.full(len(clr), c.m_safe) if m_target is None else np.minimum(m_target, c.m_safe)
-        dy[:, 0] = np.minimum(clr - m, 0.0)
         for b in range(len(clr)):
+            m = c.m_safe if m_target is None else min(m_target[b], c.m_safe)
+            dy[b, 0] = min(clr[b] - m, 0.0)
             taper = min(1.0, dist[b] / c.arrive_distance)   # wanted speed and progress taper to the goal
             eps_prog = c.eps_prog * taper
             progress = self.prev_dist[b] - dist[b] if np.isfinite(self.prev_dist[b]) else eps_prog
             dy[b, 1] = -max(eps_prog - progress, 0.0)
-            want = max(speed[b], c.v_min * taper) if clr[b] >= m[b] else speed[b]
+            want = max(speed[b], c.v_min * taper) if clr[b] >= m else speed[b]
             dy[b, 2] = -min(want, c.v_max) + speed[b]
         return dy
 

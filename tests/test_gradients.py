@@ -82,8 +82,6 @@ def test_float32_build_matches_float64():
 def test_float32_rollout_gradient_matches_float64():
     """The hand-written contact adjoint exists once per scalar type: the float32 build's tape
     gradients (state and alpha) agree with the float64 ones to float32 precision."""
-    from warp_kernels.trajectory_loss import state_tracking_loss_kernel
-
     grads = {}
     for dtype in (wp.float32, wp.float64):
         model = ph.RingModel(ph.RingParams(), dtype)
@@ -94,11 +92,7 @@ def test_float32_rollout_gradient_matches_float64():
         roll.initial.copy_from(st)
         ref = wp.zeros(world.batch, dtype=model.vec)
         loss = wp.zeros(1, dtype=model.dtype, requires_grad=True)
-        roll.run()
-        with roll.tape:
-            for s in roll.states[1:]:
-                wp.launch(state_tracking_loss_kernel, dim=world.batch,
-                          inputs=[s.center, s.theta, s.scale, s.psi, s.p_center, ref, model.dtype(1.0)], outputs=[loss])
+        roll.run_with_tracking_loss(ref, loss)
         roll.tape.backward(loss=loss)
         grads[dtype] = [roll.initial.center.grad.numpy().astype(float), roll.initial.p_center.grad.numpy().astype(float),
                         ctrl.alpha.grad.numpy().astype(float)]
@@ -178,8 +172,6 @@ def test_bridge_training_step_reduces_loss():
 def test_recorded_tape_replays_the_tape_exactly():
     """RecordedTape: the same forward values and gradients as running and back-propagating the
     tape, bit for bit, also after the inputs change in place."""
-    from warp_kernels.trajectory_loss import state_tracking_loss_kernel
-
     model = ph.RingModel(ph.RingParams(n_samples=32), wp.float64)
     rng = np.random.default_rng(2)
     circles = [np.column_stack([rng.uniform(-1, 1, (5, 2)) * 1.2, rng.uniform(0.1, 0.2, 5)]) for _ in range(3)]
@@ -190,12 +182,7 @@ def test_recorded_tape_replays_the_tape_exactly():
     loss = wp.zeros(1, dtype=model.dtype, requires_grad=True)
 
     def taped():
-        loss.zero_()
-        roll.run()
-        with roll.tape:
-            for st in roll.states[1:]:
-                wp.launch(state_tracking_loss_kernel, dim=3, inputs=[st.center, st.theta, st.scale, st.psi, st.p_center,
-                                                                      ref, model.dtype(1.0)], outputs=[loss])
+        roll.run_with_tracking_loss(ref, loss)
         roll.tape.zero()
         roll.tape.backward(loss=loss)
         return loss.numpy().copy(), roll.initial.center.grad.numpy().copy(), ctrl.alpha.grad.numpy().copy()

@@ -1,6 +1,9 @@
-"""Each kernel's arguments are declared once (warp_kernels.types groups); the declarations match
-the kernels' parameters, and the launch lists of grlsnam.physics pass each named array where the
-kernel expects it (two same-typed arrays swapped in either place fail here)."""
+"""Each kernel's arguments are declared once (warp_kernels.types: (name, type code) pairs and the
+structs that group arrays); the declarations match the kernels' parameters, every struct holds its
+owner's very arrays under their own names, and the launch lists of grlsnam.physics pass each named
+argument where the kernel expects it (two same-typed arguments swapped in either place fail here)."""
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -20,7 +23,8 @@ def test_every_kernel_declares_its_parameters():
                                   ph.generalized_force_kernel, ph.symplectic_euler_kernel, ph.min_clearance_kernel)}
     for key, kernel in kernels.items():
         assert wt.ARGUMENTS[key] == wt.kernel_parameters(kernel)
-    assert wt.names(wt.STATE) == list(STATE_FIELDS)
+    coords = wt.FIELDS[wt.COORDS]
+    assert [*coords, *("p_" + n for n in coords)] == list(STATE_FIELDS)
 
 
 @wp.kernel
@@ -34,33 +38,72 @@ def test_a_swapped_declaration_is_refused():
         wt.overload_all(_probe_kernel, ("second", "aT"), ("first", "aT"))
 
 
+def _small(dtype=wp.float64, batch=1):
+    model = ph.RingModel(ph.RingParams(), dtype)
+    world = ph.RingWorld.build(model, [np.array([[1.0, 0.0, 0.3]])] * batch, None)
+    return model, world, ph.RingState.zeros(model, batch), ph.RingControls.constant(model, batch, world.n_max), \
+        ph.StepScratch.zeros(model, batch)
+
+
+def test_every_struct_holds_its_owners_very_arrays():
+    """A struct field is the owner's array of that name (prefixed for momenta and forces), not a
+    copy and not a neighbour of the same type; in float32 and float64."""
+    kinds = set()
+    for dtype in (wp.float32, wp.float64):
+        model, world, state, controls, scratch = _small(dtype)
+        kinds.add(type(state.q))
+        owners = [(model.geom, model, ""), (state.q, state, ""), (state.p, state, "p_"),
+                  (controls.ctl, controls, ""), (world.struct, world, ""), (scratch.sums, scratch, ""),
+                  (scratch.samples, scratch, ""), (scratch.f, scratch, "f_")]
+        for struct, owner, prefix in owners:
+            fields = list(struct._cls.vars)
+            assert len(fields) >= 4
+            for name in fields:
+                assert getattr(struct, name) is getattr(owner, prefix + name), (type(owner).__name__, name)
+        assert state.q is state.q  # built once: a recorded launch keeps pointing at the same arrays
+        with pytest.raises(dataclasses.FrozenInstanceError):   # so an array cannot be rebound under it
+            state.center = wp.zeros(1, dtype=model.vec)
+    assert len(kinds) == 2     # one struct type per scalar type
+
+
+def test_the_scratch_structs_have_the_shapes_their_kernels_index():
+    """Warp checks a field's dtype and ndim; the shapes are the scratch's own: per robot (B,),
+    per sample (B, K), F_psi (B, n_ctrl)."""
+    model, world, state, controls, scratch = _small(batch=3)
+    n, k = model.params.n_ctrl, model.params.n_samples
+    assert all(a.shape == (3,) for a in wt.struct_arrays(scratch.sums))
+    assert all(a.shape == (3, k) for a in wt.struct_arrays(scratch.samples))
+    assert [a.shape for a in scratch.forces] == [(3,), (3,), (3,), (3, n)]
+    assert [a.shape for a in wt.struct_arrays(state.p)] == [(3,), (3,), (3,), (3, n)]
+
+
 def _check_launch(args, sources):
-    """Each argument of the launch whose name some source has is that source's very array."""
+    """Each argument of the launch that some source holds is that source's very object."""
     names = wt.ARGUMENTS[args["kernel"].key]
     passed = list(args["inputs"]) + list(args["outputs"])
     assert len(passed) == len(names)
     checked = 0
-    for name, arr in zip(names, passed):
+    for name, value in zip(names, passed):
         for src in sources:
-            if hasattr(src, name) and isinstance(getattr(src, name), wp.array):
-                assert arr is getattr(src, name), name
+            held = src if isinstance(src, dict) else src.kernel_args
+            if name in held:
+                assert value is held[name], name
                 checked += 1
                 break
     return checked
 
 
 def test_physics_launch_lists_follow_the_declarations():
-    model = ph.RingModel(ph.RingParams(), wp.float64)
-    world = ph.RingWorld.build(model, [np.array([[1.0, 0.0, 0.3]])], None)
-    state = ph.RingState.zeros(model, 1)
-    controls = ph.RingControls.constant(model, 1, world.n_max)
-    scratch = ph.StepScratch.zeros(model, 1)
+    model, world, state, controls, scratch = _small()
     out = ph.RingState.zeros(model, 1)
     numerical = wp.zeros(1, dtype=wp.int32)
     srcs = (model, state, controls, world, scratch)
-    assert _check_launch(physics_model._sums_args(model, world, state, controls, scratch), srcs) >= 25
-    launches = physics_model._step_launches(model, world, state, controls, scratch, out, numerical)
-    assert [_check_launch(a, srcs) for a in launches[:2]] and min(_check_launch(a, srcs) for a in launches[:2]) >= 15
+    assert _check_launch(physics_model._sums_args(model, world, state, controls, scratch), srcs) == 8
+    contact, forces, euler = physics_model._step_launches(model, world, state, controls, scratch, out, numerical)
+    assert _check_launch(contact, srcs) == 10 and _check_launch(forces, srcs) == 7
+    assert _check_launch(euler, srcs + ({"q_out": out.q, "p_out": out.p, "numerical": numerical},)) == 8
+    assert euler["outputs"] == [out.q, out.p, numerical]
+    assert euler["inputs"] == [model.model, state.q, state.p, scratch.f, controls.ctl]
 
 
 def test_the_logged_goal_force_is_the_huber_rule():
@@ -79,17 +122,13 @@ def test_the_logged_goal_force_is_the_huber_rule():
 
 
 def test_a_gathered_launch_equals_the_positional_list_it_replaced():
-    """An independent reference for one launch: the generalized-force kernel's arrays, written out
-    by hand in the kernel's parameter order (a wrong StepScratch name map would change them)."""
-    model = ph.RingModel(ph.RingParams(), wp.float64)
-    world = ph.RingWorld.build(model, [np.array([[1.0, 0.0, 0.3]])], None)
-    state, controls = ph.RingState.zeros(model, 1), ph.RingControls.constant(model, 1, world.n_max)
-    scratch = ph.StepScratch.zeros(model, 1)
+    """An independent reference for one launch: the generalized-force kernel's arguments, written
+    out by hand in the kernel's parameter order (a wrong kernel_args map would change them)."""
+    model, world, state, controls, scratch = _small()
     args = physics_model._forces_args(model, world, state, controls, scratch)
-    expected_in = [model.model, model.weights, model.dweights, model.ddweights, model.first,
-                   state.center, state.theta, state.scale, state.psi, controls.goal, controls.beta,
-                   controls.lam, scratch.area, scratch.soft_sum, *scratch.samples]
+    expected_in = [model.model, model.geom, state.q, controls.ctl, scratch.sums, scratch.samples]
     assert len(args["inputs"]) == len(expected_in) and all(a is b for a, b in zip(args["inputs"], expected_in))
-    assert all(a is b for a, b in zip(args["outputs"], scratch.forces)) and len(args["outputs"]) == 4
+    assert args["outputs"] == [scratch.f]
+    assert scratch.forces == [scratch.f.center, scratch.f.theta, scratch.f.scale, scratch.f.psi]
     with pytest.raises(TypeError, match="held by 2"):
-        physics_model._declared(model.kernels.forces, 1, 4, model, state, controls, scratch, state)
+        physics_model._declared(model.kernels.forces, 1, 1, model, state, controls, scratch, state)

@@ -266,7 +266,8 @@ def test_noisy_estimates_refine_and_false_positives_avoid_the_robot():
 def test_vectorised_secant_adapter_matches_the_per_robot_loop():
     """The batched adapter reproduces the per-robot loop reference step by step: active sets that
     change (ids enter and leave), robots that finish, new obstacle ids beyond the initial table,
-    weights at their bounds, ports applied from outside, robots arriving (the targets' taper)."""
+    weights at their bounds, ports applied from outside, robots arriving (the targets' taper),
+    clearance targets capped by the passage (m_target)."""
     from tests.secant_reference import LoopSecantAdapter
 
     rng = np.random.default_rng(5)
@@ -285,8 +286,10 @@ def test_vectorised_secant_adapter_matches_the_per_robot_loop():
                  for i in ids[b]] for b in range(B)]
         clr, dist, speed = rng.uniform(0.0, 0.4, B), rng.uniform(0.05, 3.0, B), rng.uniform(0.0, 0.6, B)
         port = rng.uniform(-1, 1, B) if t % 2 else None   # the applied port, or the adapter's last
-        out_f = fast.step(active, clr, dist, speed, beta, lam, mu, ids, vals, port=port)
-        out_r = ref.step(active, clr, dist, speed, beta, lam, mu, ids, vals, port=port)
+        # what the sensed passage allows (<= m_safe, the navigator's cap), or no cap
+        m_target = rng.uniform(0.0, cfg.m_safe, B) if t % 4 == 1 else None
+        out_f = fast.step(active, clr, dist, speed, beta, lam, mu, ids, vals, m_target=m_target, port=port)
+        out_r = ref.step(active, clr, dist, speed, beta, lam, mu, ids, vals, m_target=m_target, port=port)
         for k in (0, 1, 2, 4, 5, 6):
             np.testing.assert_allclose(out_f[k], out_r[k], rtol=1e-7, atol=1e-9)
         for b in range(B):
@@ -348,9 +351,11 @@ def test_clearance_stack_matches_each_stage_manager():
 
 def test_dhat_has_one_source_the_robot():
     """A scene's robot.dhat sets the barrier's d_hat, the active set's reach and the sensor's first
-    margin alike (NavigatorConfig.dhat and SensorConfig.h0 used to keep their own 0.5)."""
+    margin alike (NavigatorConfig.dhat and SensorConfig.h0 used to keep their own 0.5), and the
+    local baselines' (and RL environments') window margin with them (LocalConfig kept a 0.5)."""
     from dataclasses import replace
 
+    from grlsnam.baselines.local import LocalConfig
     from grlsnam.navigation.navigator import Navigator
     from grlsnam.world.scene import Scene
     from warp_kernels.types import DHAT
@@ -361,6 +366,29 @@ def test_dhat_has_one_source_the_robot():
         nav = Navigator([scene])
         assert nav.dhat == dhat and float(nav.model.model.numpy()[DHAT]) == pytest.approx(dhat)
         assert nav.sensor.y.numpy()[0, 0] == dhat
+        assert LocalConfig().margin(scene.robot) == dhat and LocalConfig(window_margin=0.2).margin(scene.robot) == 0.2
+
+
+def test_config_checks_name_the_field_and_take_numpy_numbers():
+    """The shared field checks (grlsnam.errors.require_ints / require_numbers): a bool is not an
+    integer, a string or None is not a number, numpy scalars are numbers, and the error names the
+    field; optional fields may be None."""
+    from grlsnam.baselines.local import LocalConfig
+    from grlsnam.errors import GrlsnamInputError
+    from grlsnam.navigation.sensing import MapUncertainty, SensingNoise
+
+    bad = [(NavigatorConfig, dict(T_y=True), "navigator.T_y"), (NavigatorConfig, dict(t_max=0), "navigator.t_max"),
+           (NavigatorConfig, dict(velocity_noise="0.1"), "navigator.velocity_noise"),
+           (NavigatorConfig, dict(stuck_distance=None), "navigator.stuck_distance"),
+           (NavigatorConfig, dict(goal_tolerance=0.0), "navigator.goal_tolerance"),
+           (MapUncertainty, dict(retract_after=True), "mapping.retract_after"),
+           (SensingNoise, dict(position_sigma=float("nan")), "noise.position_sigma"),
+           (LocalConfig, dict(window_margin=-0.1), "local.window_margin")]
+    for cls, kw, field in bad:
+        with pytest.raises(GrlsnamInputError, match=field.replace(".", r"\.")):
+            cls(**kw)
+    assert NavigatorConfig(dhat=None, stuck_path=None, t_max=5).dhat is None
+    assert SensingNoise(position_sigma=np.float32(0.1)).position_sigma == np.float32(0.1)
 
 
 def test_through_contact_counts_contacts_and_goes_on():

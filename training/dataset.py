@@ -34,7 +34,7 @@ import warp as wp
 from grlsnam import __version__
 from grlsnam import physics as ph
 from grlsnam.physics.bridge import STATE_INPUTS
-from grlsnam.errors import GrlsnamInputError, is_int
+from grlsnam.errors import GrlsnamInputError, require_ints
 from grlsnam.world.families import GENERATOR_ORDER, family_scenes
 from grlsnam.navigation.meta_policy import CIRCLE, Tokens, state_tokens
 from grlsnam.navigation.navigator import Navigator, NavigatorConfig, world_raster
@@ -61,14 +61,8 @@ class DatasetConfig:
     def __post_init__(self):
         object.__setattr__(self, "generators", tuple(self.generators))
         object.__setattr__(self, "noise_levels", tuple(float(v) for v in self.noise_levels))
-        for name in ("n_scenes", "stride", "max_obstacles"):
-            v = getattr(self, name)
-            if not is_int(v) or v < 1:
-                raise GrlsnamInputError(f"dataset.{name}", v, "must be an integer >= 1")
-        for name in ("first_scene", "seed"):
-            v = getattr(self, name)
-            if not is_int(v) or v < 0:
-                raise GrlsnamInputError(f"dataset.{name}", v, "must be an integer >= 0")
+        require_ints(self, "dataset", ("n_scenes", "stride", "max_obstacles"))
+        require_ints(self, "dataset", ("first_scene", "seed"), minimum=0)
         if self.family.startswith("test"):
             raise GrlsnamInputError("dataset.family", self.family, "training never uses test-* scenes")
         if not self.noise_levels or any(not np.isfinite(v) or not 0 <= v <= 1 for v in self.noise_levels):

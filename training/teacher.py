@@ -35,7 +35,7 @@ from tqdm import tqdm
 from grlsnam import physics as ph
 from grlsnam.physics.bridge import STATE_INPUTS, RolloutEngine, warp_rollout
 from grlsnam.coefficients import E2_DEFAULTS, box_width, from_unconstrained, port_direction, to_unconstrained
-from grlsnam.errors import GrlsnamInputError, is_int
+from grlsnam.errors import GrlsnamInputError, require_ints
 
 DTYPE = torch.float64
 SCALAR_COEFFS = ("beta", "lam", "mu", "port")
@@ -60,10 +60,7 @@ class TeacherConfig:
     reach_tolerance: float = 0.15  # m: a window is solved when c_t comes this close to x* with no penetration
 
     def __post_init__(self):
-        for name in ("horizon", "iterations", "batch", "max_true_obstacles"):
-            v = getattr(self, name)
-            if not is_int(v) or v < 1:
-                raise GrlsnamInputError(f"teacher.{name}", v, "must be an integer >= 1")
+        require_ints(self, "teacher", ("horizon", "iterations", "batch", "max_true_obstacles"))
         for name, v in asdict(self).items():
             if isinstance(v, float) and (not np.isfinite(v) or v < 0):
                 raise GrlsnamInputError(f"teacher.{name}", v, "must be finite and >= 0")

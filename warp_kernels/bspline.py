@@ -82,7 +82,8 @@ def bspline_basis_kernel(
     first[j] = (i0 - 1 + n_ctrl) % n_ctrl
 
 
-overload_all(bspline_basis_kernel, ("n_ctrl", "i"), ("n_samples", "i"), ("unit", "T"), t.BASIS)
+overload_all(bspline_basis_kernel, ("n_ctrl", "i"), ("n_samples", "i"), ("unit", "T"), ("weights", "a2T"),
+             ("dweights", "a2T"), ("ddweights", "a2T"), ("first", "ai"))
 
 
 @wp.func
@@ -125,67 +126,39 @@ def cross2(a: Any, b: Any):
 
 
 @wp.func
-def body_curve(
-    rest: wp.array(dtype=Any),
-    psi: wp.array2d(dtype=Any),
-    b: int,
-    j: int,
-    weights: wp.array2d(dtype=Any),
-    dweights: wp.array2d(dtype=Any),
-    ddweights: wp.array2d(dtype=Any),
-    first: wp.array(dtype=wp.int32),
-):
+def body_curve(geom: Any, psi: wp.array2d(dtype=Any), b: int, j: int):
     """Body-frame curve A_j = sum_i B_ji (P0_i + psi_i) and its first two u-derivatives."""
-    n = rest.shape[0]
-    a = rest[0] - rest[0]  # zero vector of the right type
+    n = geom.rest.shape[0]
+    a = geom.rest[0] - geom.rest[0]  # zero vector of the right type
     a1 = a
     a2 = a
     for m in range(4):
-        i = wrap_index(first[j] + m, n)
-        p = rest[i] + psi[b, i]
-        a += p * weights[j, m]
-        a1 += p * dweights[j, m]
-        a2 += p * ddweights[j, m]
+        i = wrap_index(geom.first[j] + m, n)
+        p = geom.rest[i] + psi[b, i]
+        a += p * geom.weights[j, m]
+        a1 += p * geom.dweights[j, m]
+        a2 += p * geom.ddweights[j, m]
     return a, a1, a2
 
 
 @wp.func
-def body_point(
-    rest: wp.array(dtype=Any),
-    psi: wp.array2d(dtype=Any),
-    b: int,
-    j: int,
-    weights: wp.array2d(dtype=Any),
-    first: wp.array(dtype=wp.int32),
-):
+def body_point(geom: Any, psi: wp.array2d(dtype=Any), b: int, j: int):
     """Body-frame curve point A_j alone (what the shoelace neighbours need)."""
-    n = rest.shape[0]
-    a = rest[0] - rest[0]
+    n = geom.rest.shape[0]
+    a = geom.rest[0] - geom.rest[0]
     for m in range(4):
-        i = wrap_index(first[j] + m, n)
-        a += (rest[i] + psi[b, i]) * weights[j, m]
+        i = wrap_index(geom.first[j] + m, n)
+        a += (geom.rest[i] + psi[b, i]) * geom.weights[j, m]
     return a
 
 
 @wp.kernel
-def ring_geometry_kernel(
-    rest: wp.array(dtype=Any),
-    weights: wp.array2d(dtype=Any),
-    dweights: wp.array2d(dtype=Any),
-    ddweights: wp.array2d(dtype=Any),
-    first: wp.array(dtype=wp.int32),
-    center: wp.array(dtype=Any),
-    theta: wp.array(dtype=Any),
-    scale: wp.array(dtype=Any),
-    psi: wp.array2d(dtype=Any),
-    points: wp.array2d(dtype=Any),
-    tangents: wp.array2d(dtype=Any),
-):
+def ring_geometry_kernel(geom: Any, q: Any, points: wp.array2d(dtype=Any), tangents: wp.array2d(dtype=Any)):
     """World samples X_j = o + s R A_j and tangents X'_j = s R A'_j (eq. 36), shape (B, K)."""
     b, j = wp.tid()
-    a, a1, a2 = body_curve(rest, psi, b, j, weights, dweights, ddweights, first)
-    points[b, j] = center[b] + rotate(theta[b], a) * scale[b]
-    tangents[b, j] = rotate(theta[b], a1) * scale[b]
+    a, a1, a2 = body_curve(geom, q.psi, b, j)
+    points[b, j] = q.center[b] + rotate(q.theta[b], a) * q.scale[b]
+    tangents[b, j] = rotate(q.theta[b], a1) * q.scale[b]
 
 
-overload_all(ring_geometry_kernel, ("rest", "aV"), t.BASIS, t.CONFIG, ("points", "a2V"), ("tangents", "a2V"))
+overload_all(ring_geometry_kernel, ("geom", t.GEOMETRY), ("q", t.COORDS), ("points", "a2V"), ("tangents", "a2V"))

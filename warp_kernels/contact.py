@@ -10,8 +10,10 @@ with finite differences) and a replay that reads the sums the forward pass store
 replay, then every pair replayed again before its adjoint); this one runs it once. Both need
 concrete types and a single return value, so the function is built once per scalar type
 (overloads merged) and returns the five sums packed in one 8-vector (:func:`unpack_contact_sums`).
-Gradients flow to the sample position and velocity and to alpha; the obstacles' geometry is
-data (no gradient). The raster term has no loop and keeps Warp's automatic adjoint.
+Gradients flow to the sample position and velocity and to alpha; the obstacles' geometry (the
+``World`` struct) is data (no gradient). alpha comes as its own array, not as a struct field:
+inside a ``wp.func_grad`` the adjoint of a struct's array field is empty. The raster term has no
+loop and keeps Warp's automatic adjoint.
 """
 
 from typing import Any
@@ -21,7 +23,7 @@ import warp as wp
 from .bulk import soft_clearance_term_and_grad, soft_clearance_term_grad_hess
 from .distance import circle_distance, raster_distance
 from .ipc_barrier import ipc_barrier_and_grad, ipc_barrier_grad_hess
-from .types import BARRIER_DC, CONTACT_VEC, DHAT, SCALAR_TYPES, SOFT_DCAP, SOFT_DCLIP, SOFT_KAPPA, VEC2
+from .types import BARRIER_DC, CONTACT_VEC, DHAT, SCALAR_TYPES, SOFT_DCAP, SOFT_DCLIP, SOFT_KAPPA, STRUCTS, VEC2, WORLD
 
 
 @wp.func
@@ -33,20 +35,10 @@ def contact_constants(model: wp.array(dtype=Any)):
     return dhat, model[BARRIER_DC] * dhat, model[SOFT_KAPPA], model[SOFT_DCLIP], dcap, wp.max(dhat, dcap)
 
 
-def _contact_sums_for(T, V, S):
+def _contact_sums_for(T, V, S, W):
     @wp.func
-    def contact_sums(
-        x: V,
-        v: V,
-        b: int,
-        j: int,
-        model: wp.array(dtype=T),
-        obs_center: wp.array2d(dtype=V),
-        obs_radius: wp.array2d(dtype=T),
-        obs_count: wp.array(dtype=wp.int32),
-        alpha: wp.array2d(dtype=T),
-        stored: wp.array2d(dtype=S),
-    ):
+    def contact_sums(x: V, v: V, b: int, j: int, model: wp.array(dtype=T), world: W, alpha: wp.array2d(dtype=T),
+                     stored: wp.array2d(dtype=S)):
         """(sum_k alpha_k b, sum_k alpha_k b' grad d, S_j, dS_j/dx, sum_k |alpha_k b'| v_t) over the
         circles, packed in one vector; the caller stores it into ``stored[b, j]``."""
         dhat, dc, kappa, dclip, dcap, reach = contact_constants(model)
@@ -55,11 +47,11 @@ def _contact_sums_for(T, V, S):
         grad = x - x
         soft_grad = x - x
         friction = x - x
-        for k in range(obs_count[b]):
-            diff = x - obs_center[b, k]
-            lim = obs_radius[b, k] + reach
+        for k in range(world.obs_count[b]):
+            diff = x - world.obs_center[b, k]
+            lim = world.obs_radius[b, k] + reach
             if wp.dot(diff, diff) < lim * lim:  # skip far pairs before the square root
-                d, nrm = circle_distance(x, obs_center[b, k], obs_radius[b, k])
+                d, nrm = circle_distance(x, world.obs_center[b, k], world.obs_radius[b, k])
                 if d < dhat:
                     bv, bg = ipc_barrier_and_grad(d, dhat, dc)
                     db = alpha[b, k] * bg
@@ -73,34 +65,13 @@ def _contact_sums_for(T, V, S):
         return S(energy, grad[0], grad[1], soft, soft_grad[0], soft_grad[1], friction[0], friction[1])
 
     @wp.func_replay(contact_sums)
-    def replay_contact_sums(
-        x: V,
-        v: V,
-        b: int,
-        j: int,
-        model: wp.array(dtype=T),
-        obs_center: wp.array2d(dtype=V),
-        obs_radius: wp.array2d(dtype=T),
-        obs_count: wp.array(dtype=wp.int32),
-        alpha: wp.array2d(dtype=T),
-        stored: wp.array2d(dtype=S),
-    ):
+    def replay_contact_sums(x: V, v: V, b: int, j: int, model: wp.array(dtype=T), world: W, alpha: wp.array2d(dtype=T),
+                            stored: wp.array2d(dtype=S)):
         return stored[b, j]
 
     @wp.func_grad(contact_sums)
-    def adj_contact_sums(
-        x: V,
-        v: V,
-        b: int,
-        j: int,
-        model: wp.array(dtype=T),
-        obs_center: wp.array2d(dtype=V),
-        obs_radius: wp.array2d(dtype=T),
-        obs_count: wp.array(dtype=wp.int32),
-        alpha: wp.array2d(dtype=T),
-        stored: wp.array2d(dtype=S),
-        adj_ret: S,
-    ):
+    def adj_contact_sums(x: V, v: V, b: int, j: int, model: wp.array(dtype=T), world: W, alpha: wp.array2d(dtype=T),
+                         stored: wp.array2d(dtype=S), adj_ret: S):
         """Per pair, with n = (x - c)/rho, d = rho - r, db = alpha b'(d) and P = I - n n^T:
         d/dd collects alpha b' aE + alpha b'' (aG.n) + sgn(db) alpha b'' (aF.v_t) + S' aS + S'' (aSG.n),
         d/dn collects db aG - |db| ((v.n) aF + (aF.n) v) + S' aSG, and x gets n d/dd + P d/dn / rho;
@@ -116,15 +87,15 @@ def _contact_sums_for(T, V, S):
         gv = x - x
         alpha_grad = wp.adjoint[alpha]
         has_alpha_grad = alpha_grad.shape[0] > 0
-        for k in range(obs_count[b]):
-            diff = x - obs_center[b, k]
-            lim = obs_radius[b, k] + reach
+        for k in range(world.obs_count[b]):
+            diff = x - world.obs_center[b, k]
+            lim = world.obs_radius[b, k] + reach
             if wp.dot(diff, diff) < lim * lim:
                 rho = wp.length(diff)
-                d = -obs_radius[b, k]
+                d = -world.obs_radius[b, k]
                 nrm = diff
                 if rho > zero:
-                    d = rho - obs_radius[b, k]
+                    d = rho - world.obs_radius[b, k]
                     nrm = diff / rho
                 a_d = zero
                 a_n = x - x
@@ -160,9 +131,13 @@ def _contact_sums_for(T, V, S):
     return contact_sums
 
 
-contact_sums = _contact_sums_for(SCALAR_TYPES[0], VEC2[SCALAR_TYPES[0]], CONTACT_VEC[SCALAR_TYPES[0]])
+def _typed(scalar):
+    return _contact_sums_for(scalar, VEC2[scalar], CONTACT_VEC[scalar], STRUCTS[WORLD][scalar])
+
+
+contact_sums = _typed(SCALAR_TYPES[0])
 for _scalar in SCALAR_TYPES[1:]:
-    contact_sums.add_overload(_contact_sums_for(_scalar, VEC2[_scalar], CONTACT_VEC[_scalar]))
+    contact_sums.add_overload(_typed(_scalar))
 
 
 @wp.func
@@ -172,17 +147,7 @@ def unpack_contact_sums(s: Any):
 
 
 @wp.func
-def raster_contact(
-    x: Any,
-    v: Any,
-    b: int,
-    model: wp.array(dtype=Any),
-    alpha_raster: wp.array(dtype=Any),
-    sdf: wp.array3d(dtype=Any),
-    raster_id: wp.array(dtype=wp.int32),
-    raster_origin: wp.array(dtype=Any),
-    raster_res: wp.array(dtype=Any),
-):
+def raster_contact(x: Any, v: Any, b: int, model: wp.array(dtype=Any), ctl: Any, world: Any):
     """The raster SDF's share of the same five sums (zero for a robot without a raster)."""
     zero = model[DHAT] - model[DHAT]
     energy = zero
@@ -190,14 +155,14 @@ def raster_contact(
     grad = x - x
     soft_grad = x - x
     friction = x - x
-    rid = raster_id[b]
+    rid = world.raster_id[b]
     if rid >= 0:
         dhat, dc, kappa, dclip, dcap, reach = contact_constants(model)
-        dr, gr = raster_distance(sdf, rid, raster_origin[rid], raster_res[rid], x)
+        dr, gr = raster_distance(world.sdf, rid, world.raster_origin[rid], world.raster_res[rid], x)
         bv, bg = ipc_barrier_and_grad(dr, dhat, dc)
         sv, sg = soft_clearance_term_and_grad(dr, kappa, dclip, dcap)
-        dbr = alpha_raster[b] * bg
-        energy = alpha_raster[b] * bv
+        dbr = ctl.alpha_raster[b] * bg
+        energy = ctl.alpha_raster[b] * bv
         grad = gr * dbr
         soft = sv
         soft_grad = gr * sg

@@ -85,26 +85,7 @@ overload_all(raster_distance_kernel, ("sdf", "a3T"), ("rid", "i"), ("origin", "V
 
 
 @wp.kernel
-def min_clearance_kernel(
-    rest: wp.array(dtype=Any),
-    weights: wp.array2d(dtype=Any),
-    dweights: wp.array2d(dtype=Any),
-    ddweights: wp.array2d(dtype=Any),
-    first: wp.array(dtype=wp.int32),
-    center: wp.array(dtype=Any),
-    theta: wp.array(dtype=Any),
-    scale: wp.array(dtype=Any),
-    psi: wp.array2d(dtype=Any),
-    obs_center: wp.array2d(dtype=Any),
-    obs_radius: wp.array2d(dtype=Any),
-    obs_count: wp.array(dtype=wp.int32),
-    sdf: wp.array3d(dtype=Any),
-    raster_id: wp.array(dtype=wp.int32),
-    raster_origin: wp.array(dtype=Any),
-    raster_res: wp.array(dtype=Any),
-    cap: Any,
-    clearance: wp.array(dtype=Any),
-):
+def min_clearance_kernel(geom: Any, q: Any, world: Any, cap: Any, clearance: wp.array(dtype=Any)):
     """min_{j,k} d_jk per robot (Algorithm 1 line 4), capped at ``cap``. Not differentiated.
 
     A circle whose squared centre distance is at least (best + r)^2 cannot lower the running
@@ -112,24 +93,25 @@ def min_clearance_kernel(
     rounding, the minimum is that of every pair, to within an ulp)."""
     b = wp.tid()
     best = cap
-    c = wp.cos(theta[b])
-    sn = wp.sin(theta[b])
-    rid = raster_id[b]
+    c = wp.cos(q.theta[b])
+    sn = wp.sin(q.theta[b])
+    rid = world.raster_id[b]
     margin = type(cap)(1.0001)
-    for j in range(weights.shape[0]):
-        a = body_point(rest, psi, b, j, weights, first)
-        x = center[b] + rotate_cs(c, sn, a) * scale[b]
+    for j in range(geom.weights.shape[0]):
+        a = body_point(geom, q.psi, b, j)
+        x = q.center[b] + rotate_cs(c, sn, a) * q.scale[b]
         if rid >= 0:
-            dr, gr = raster_distance(sdf, rid, raster_origin[rid], raster_res[rid], x)
+            dr, gr = raster_distance(world.sdf, rid, world.raster_origin[rid], world.raster_res[rid], x)
             best = wp.min(best, dr)
-        for k in range(obs_count[b]):
-            lim = best + obs_radius[b, k]
+        for k in range(world.obs_count[b]):
+            lim = best + world.obs_radius[b, k]
             if lim > type(cap)(0.0):
-                diff = x - obs_center[b, k]
+                diff = x - world.obs_center[b, k]
                 if wp.dot(diff, diff) < lim * lim * margin:
-                    d, nrm = circle_distance(x, obs_center[b, k], obs_radius[b, k])
+                    d, nrm = circle_distance(x, world.obs_center[b, k], world.obs_radius[b, k])
                     best = wp.min(best, d)
     clearance[b] = best
 
 
-overload_all(min_clearance_kernel, ("rest", "aV"), t.BASIS, t.CONFIG, t.CIRCLES, t.RASTER, ("cap", "T"), ("clearance", "aT"))
+overload_all(min_clearance_kernel, ("geom", t.GEOMETRY), ("q", t.COORDS), ("world", t.WORLD), ("cap", "T"),
+             ("clearance", "aT"))

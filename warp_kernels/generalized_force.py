@@ -30,79 +30,41 @@ from .types import overload_all
 
 
 @wp.kernel
-def contact_force_kernel(
-    model: wp.array(dtype=Any),
-    rest: wp.array(dtype=Any),
-    weights: wp.array2d(dtype=Any),
-    dweights: wp.array2d(dtype=Any),
-    ddweights: wp.array2d(dtype=Any),
-    first: wp.array(dtype=wp.int32),
-    l_ref: wp.array(dtype=Any),
-    kappa_ref: wp.array(dtype=Any),
-    center: wp.array(dtype=Any),
-    theta: wp.array(dtype=Any),
-    scale: wp.array(dtype=Any),
-    psi: wp.array2d(dtype=Any),
-    p_center: wp.array(dtype=Any),
-    p_theta: wp.array(dtype=Any),
-    p_scale: wp.array(dtype=Any),
-    p_psi: wp.array2d(dtype=Any),
-    obs_center: wp.array2d(dtype=Any),
-    obs_radius: wp.array2d(dtype=Any),
-    obs_count: wp.array(dtype=wp.int32),
-    alpha: wp.array2d(dtype=Any),
-    alpha_raster: wp.array(dtype=Any),
-    sdf: wp.array3d(dtype=Any),
-    raster_id: wp.array(dtype=wp.int32),
-    raster_origin: wp.array(dtype=Any),
-    raster_res: wp.array(dtype=Any),
-    lam: wp.array(dtype=Any),
-    area: wp.array(dtype=Any),
-    soft_sum: wp.array(dtype=Any),
-    rel: wp.array2d(dtype=Any),
-    tangent: wp.array2d(dtype=Any),
-    f_direct: wp.array2d(dtype=Any),
-    f_tangent: wp.array2d(dtype=Any),
-    g_area: wp.array2d(dtype=Any),
-    g_soft: wp.array2d(dtype=Any),
-    g_a1: wp.array2d(dtype=Any),
-    g_a2: wp.array2d(dtype=Any),
-    stored: wp.array2d(dtype=Any),
-):
+def contact_force_kernel(model: wp.array(dtype=Any), geom: Any, q: Any, p: Any, ctl: Any, world: Any,
+                         alpha: wp.array2d(dtype=Any), sums: Any, samples: Any, stored: wp.array2d(dtype=Any)):
     """Sample j: X_j - o, X'_j, the barrier + friction force on X_j and on X'_j (Algorithm 1
     lines 4-10), dA/dX_j, dS_j/dX_j and the shape-energy gradients w.r.t. A'_j, A''_j; adds its
     share of the area A and of S (accumulated; zero them first)."""
     b, j = wp.tid()
-    n_samples = weights.shape[0]
-    n = rest.shape[0]
-    s = scale[b]
-    c = wp.cos(theta[b])
-    sn = wp.sin(theta[b])
+    n_samples = geom.weights.shape[0]
+    n = geom.rest.shape[0]
+    s = q.scale[b]
+    c = wp.cos(q.theta[b])
+    sn = wp.sin(q.theta[b])
     w = type(s)(1.0) / type(s)(n_samples)
-    a, a1, a2 = body_curve(rest, psi, b, j, weights, dweights, ddweights, first)
-    ap = body_point(rest, psi, b, wrap_index(j + n_samples - 1, n_samples), weights, first)
-    an = body_point(rest, psi, b, wrap_index(j + 1, n_samples), weights, first)
+    a, a1, a2 = body_curve(geom, q.psi, b, j)
+    ap = body_point(geom, q.psi, b, wrap_index(j + n_samples - 1, n_samples))
+    an = body_point(geom, q.psi, b, wrap_index(j + 1, n_samples))
     rj = rotate_cs(c, sn, a) * s
-    x = center[b] + rj
+    x = q.center[b] + rj
     xt = rotate_cs(c, sn, a1) * s
     length = wp.length(xt)
 
     # velocity of the sample (for friction)
     psidot = a - a
     for m in range(4):
-        psidot += p_psi[b, wrap_index(first[j] + m, n)] * weights[j, m]
+        psidot += p.psi[b, wrap_index(geom.first[j] + m, n)] * geom.weights[j, m]
     v = (
-        p_center[b] / model[t.M_O]
-        + perp(rj) * (p_theta[b] / model[t.INERTIA])
-        + rj * (p_scale[b] / (model[t.M_S] * s))
+        p.center[b] / model[t.M_O]
+        + perp(rj) * (p.theta[b] / model[t.INERTIA])
+        + rj * (p.scale[b] / (model[t.M_S] * s))
         + rotate_cs(c, sn, psidot) * (s / model[t.M_PSI])
     )
 
-    sums = contact_sums(x, v, b, j, model, obs_center, obs_radius, obs_count, alpha, stored)
-    stored[b, j] = sums
-    energy, grad, soft, soft_grad, friction = unpack_contact_sums(sums)
-    r_energy, r_grad, r_soft, r_soft_grad, r_friction = raster_contact(
-        x, v, b, model, alpha_raster, sdf, raster_id, raster_origin, raster_res)
+    packed = contact_sums(x, v, b, j, model, world, alpha, stored)
+    stored[b, j] = packed
+    energy, grad, soft, soft_grad, friction = unpack_contact_sums(packed)
+    r_energy, r_grad, r_soft, r_soft_grad, r_friction = raster_contact(x, v, b, model, ctl, world)
     energy += r_energy
     grad += r_grad
     soft += r_soft
@@ -110,105 +72,81 @@ def contact_force_kernel(
     friction += r_friction
 
     # totals for the bulk energy: shoelace area and soft-clearance sum (with its floor term)
-    wp.atomic_add(area, b, type(s)(0.5) * s * s * cross2(a, an))
-    wp.atomic_add(soft_sum, b, soft)
+    wp.atomic_add(sums.area, b, type(s)(0.5) * s * s * cross2(a, an))
+    wp.atomic_add(sums.soft_sum, b, soft)
     if j == 0:
-        wp.atomic_add(soft_sum, b, wp.exp(-model[t.SOFT_KAPPA] * model[t.SOFT_DCAP]))
+        wp.atomic_add(sums.soft_sum, b, wp.exp(-model[t.SOFT_KAPPA] * model[t.SOFT_DCAP]))
 
     # body-frame shape energies lambda (k_smooth E_smooth + k_stretch E_stretch)
-    g1, g2 = smoothness_density_grad(a1, a2, kappa_ref[j])
-    gs = stretch_density_grad(a1, l_ref[j])
+    g1, g2 = smoothness_density_grad(a1, a2, geom.kappa_ref[j])
+    gs = stretch_density_grad(a1, geom.l_ref[j])
 
-    rel[b, j] = rj
-    tangent[b, j] = xt
+    samples.rel[b, j] = rj
+    samples.tangent[b, j] = xt
     # barrier (through X_j and its length weight l_j = |X'_j|) and contact friction
-    f_direct[b, j] = -grad * (w * length) - friction * (model[t.CONTACT_MU] * w * length)
-    f_tangent[b, j] = -wp.normalize(xt) * (w * energy)
-    g_area[b, j] = shoelace_area_grad(rotate_cs(c, sn, ap) * s, rotate_cs(c, sn, an) * s)
-    g_soft[b, j] = soft_grad
-    g_a1[b, j] = (g1 * model[t.K_SMOOTH] + gs * model[t.K_STRETCH]) * (w * lam[b])
-    g_a2[b, j] = g2 * (model[t.K_SMOOTH] * w * lam[b])
+    samples.f_direct[b, j] = -grad * (w * length) - friction * (model[t.CONTACT_MU] * w * length)
+    samples.f_tangent[b, j] = -wp.normalize(xt) * (w * energy)
+    samples.g_area[b, j] = shoelace_area_grad(rotate_cs(c, sn, ap) * s, rotate_cs(c, sn, an) * s)
+    samples.g_soft[b, j] = soft_grad
+    samples.g_a1[b, j] = (g1 * model[t.K_SMOOTH] + gs * model[t.K_STRETCH]) * (w * ctl.lam[b])
+    samples.g_a2[b, j] = g2 * (model[t.K_SMOOTH] * w * ctl.lam[b])
 
 
-overload_all(contact_force_kernel, t.MODEL, t.GEOMETRY, t.STATE, t.WORLD, ("lam", "aT"), ("area", "aT"),
-             ("soft_sum", "aT"), t.SAMPLES, ("stored", "a2S"))
+overload_all(contact_force_kernel, ("model", "aT"), ("geom", t.GEOMETRY), ("q", t.COORDS), ("p", t.COORDS),
+             ("ctl", t.CONTROLS), ("world", t.WORLD), ("alpha", "a2T"), ("sums", t.SUMS), ("samples", t.SAMPLES),
+             ("stored", "a2S"))
 
 
 @wp.kernel
-def generalized_force_kernel(
-    model: wp.array(dtype=Any),
-    weights: wp.array2d(dtype=Any),
-    dweights: wp.array2d(dtype=Any),
-    ddweights: wp.array2d(dtype=Any),
-    first: wp.array(dtype=wp.int32),
-    center: wp.array(dtype=Any),
-    theta: wp.array(dtype=Any),
-    scale: wp.array(dtype=Any),
-    psi: wp.array2d(dtype=Any),
-    goal: wp.array(dtype=Any),
-    beta: wp.array(dtype=Any),
-    lam: wp.array(dtype=Any),
-    area: wp.array(dtype=Any),
-    soft_sum: wp.array(dtype=Any),
-    rel: wp.array2d(dtype=Any),
-    tangent: wp.array2d(dtype=Any),
-    f_direct: wp.array2d(dtype=Any),
-    f_tangent: wp.array2d(dtype=Any),
-    g_area: wp.array2d(dtype=Any),
-    g_soft: wp.array2d(dtype=Any),
-    g_a1: wp.array2d(dtype=Any),
-    g_a2: wp.array2d(dtype=Any),
-    f_center: wp.array(dtype=Any),
-    f_theta: wp.array(dtype=Any),
-    f_scale: wp.array(dtype=Any),
-    f_psi: wp.array2d(dtype=Any),
-):
+def generalized_force_kernel(model: wp.array(dtype=Any), geom: Any, q: Any, ctl: Any, sums: Any, samples: Any, f: Any):
     """Generalized forces (F_o, tau, F_s, F_psi) of one robot by virtual work (eqs. 42-44): per
     sample f_j = f_direct_j - lambda k (A - A_target) [dA/dX_j + A_target' dS_j/dX_j / (kappa S)],
     plus the goal force -beta dE_goal/do (or, with GOAL_PER_SAMPLE, -beta w_j dE_goal/dX_j on
-    every sample) and the target-shape force. ``f_psi`` must be zeroed."""
+    every sample) and the target-shape force, into ``f``. ``f.psi`` must be zeroed."""
     b = wp.tid()
-    n_samples = weights.shape[0]
-    n = psi.shape[1]
-    s = scale[b]
-    c = wp.cos(theta[b])
-    sn = wp.sin(theta[b])
+    n_samples = geom.weights.shape[0]
+    n = q.psi.shape[1]
+    s = q.scale[b]
+    c = wp.cos(q.theta[b])
+    sn = wp.sin(q.theta[b])
     kappa = model[t.SOFT_KAPPA]
-    total = soft_sum[b]
+    total = sums.soft_sum[b]
     dsoft = soft_clearance(total, kappa)
     target = area_target(dsoft, model[t.AREA_ALPHA], model[t.AREA_BETA], model[t.A_REF])
     dtarget = area_target_grad(dsoft, model[t.AREA_ALPHA], model[t.AREA_BETA], model[t.A_REF])
-    coeff = lam[b] * model[t.K_BULK] * (area[b] - target)
+    coeff = ctl.lam[b] * model[t.K_BULK] * (sums.area[b] - target)
     ca = -coeff
     cs = -coeff * dtarget / (kappa * total)
     per_sample = model[t.GOAL_PER_SAMPLE] > type(s)(0.5)
     w = type(s)(1.0) / type(s)(n_samples)
-    fo = -goal_energy_grad(center[b] - goal[b], model[t.GOAL_HUBER]) * beta[b]
+    fo = -goal_energy_grad(q.center[b] - ctl.goal[b], model[t.GOAL_HUBER]) * ctl.beta[b]
     if per_sample:
         fo = fo - fo
     fth = s - s
     fs = s - s
     for j in range(n_samples):
-        f = f_direct[b, j] + g_area[b, j] * ca + g_soft[b, j] * cs
+        fj = samples.f_direct[b, j] + samples.g_area[b, j] * ca + samples.g_soft[b, j] * cs
         if per_sample:  # the goal force on sample j (Algorithm 1 line 9): -beta w_j dE_goal/dX_j
-            f = f - goal_energy_grad(center[b] + rel[b, j] - goal[b], model[t.GOAL_HUBER]) * (beta[b] * w)
-        ft = f_tangent[b, j]
-        r = rel[b, j]
-        xt = tangent[b, j]
-        fo += f
-        fth += wp.dot(f, perp(r)) + wp.dot(ft, perp(xt))
-        fs += (wp.dot(f, r) + wp.dot(ft, xt)) / s
-        fb = rotate_cs_transpose(c, sn, f) * s
+            fj = fj - goal_energy_grad(q.center[b] + samples.rel[b, j] - ctl.goal[b], model[t.GOAL_HUBER]) * (
+                ctl.beta[b] * w)
+        ft = samples.f_tangent[b, j]
+        r = samples.rel[b, j]
+        xt = samples.tangent[b, j]
+        fo += fj
+        fth += wp.dot(fj, perp(r)) + wp.dot(ft, perp(xt))
+        fs += (wp.dot(fj, r) + wp.dot(ft, xt)) / s
+        fb = rotate_cs_transpose(c, sn, fj) * s
         fbt = rotate_cs_transpose(c, sn, ft) * s
         for m in range(4):
-            contribution = fb * weights[j, m] + (fbt - g_a1[b, j]) * dweights[j, m] - g_a2[b, j] * ddweights[j, m]
-            wp.atomic_add(f_psi, b, wrap_index(first[j] + m, n), contribution)
+            contribution = (fb * geom.weights[j, m] + (fbt - samples.g_a1[b, j]) * geom.dweights[j, m]
+                            - samples.g_a2[b, j] * geom.ddweights[j, m])
+            wp.atomic_add(f.psi, b, wrap_index(geom.first[j] + m, n), contribution)
     for i in range(n):
-        wp.atomic_add(f_psi, b, i, psi[b, i] * (-type(s)(2.0) * lam[b] * model[t.K_TARGET] / type(s)(n)))
-    f_center[b] = fo
-    f_theta[b] = fth
-    f_scale[b] = fs
+        wp.atomic_add(f.psi, b, i, q.psi[b, i] * (-type(s)(2.0) * ctl.lam[b] * model[t.K_TARGET] / type(s)(n)))
+    f.center[b] = fo
+    f.theta[b] = fth
+    f.scale[b] = fs
 
 
-overload_all(generalized_force_kernel, t.MODEL, t.BASIS, t.CONFIG, ("goal", "aV"), ("beta", "aT"), ("lam", "aT"),
-             ("area", "aT"), ("soft_sum", "aT"), t.SAMPLES, t.FORCES)
+overload_all(generalized_force_kernel, ("model", "aT"), ("geom", t.GEOMETRY), ("q", t.COORDS), ("ctl", t.CONTROLS),
+             ("sums", t.SUMS), ("samples", t.SAMPLES), ("f", t.COORDS))

@@ -32,17 +32,11 @@ def goal_energy_grad(e: Any, delta: Any):
 
 
 @wp.kernel
-def goal_force_kernel(
-    model: wp.array(dtype=Any),
-    center: wp.array(dtype=Any),
-    goal: wp.array(dtype=Any),
-    beta: wp.array(dtype=Any),
-    f_goal: wp.array(dtype=Any),
-):
+def goal_force_kernel(model: wp.array(dtype=Any), q: Any, ctl: Any, f_goal: wp.array(dtype=Any)):
     """The centre form's goal force -beta dE_goal/dc (eq. 45 with the Huber tail), the very term the
     generalized force adds, for the navigator's step log."""
     b = wp.tid()
-    f_goal[b] = -goal_energy_grad(center[b] - goal[b], model[t.GOAL_HUBER]) * beta[b]
+    f_goal[b] = -goal_energy_grad(q.center[b] - ctl.goal[b], model[t.GOAL_HUBER]) * ctl.beta[b]
 
 
-overload_all(goal_force_kernel, t.MODEL, ("center", "aV"), ("goal", "aV"), ("beta", "aT"), ("f_goal", "aV"))
+overload_all(goal_force_kernel, ("model", "aT"), ("q", t.COORDS), ("ctl", t.CONTROLS), ("f_goal", "aV"))

@@ -18,51 +18,26 @@ from .types import overload_all
 
 
 @wp.kernel
-def symplectic_euler_kernel(
-    model: wp.array(dtype=Any),
-    center: wp.array(dtype=Any),
-    theta: wp.array(dtype=Any),
-    scale: wp.array(dtype=Any),
-    psi: wp.array2d(dtype=Any),
-    p_center: wp.array(dtype=Any),
-    p_theta: wp.array(dtype=Any),
-    p_scale: wp.array(dtype=Any),
-    p_psi: wp.array2d(dtype=Any),
-    f_center: wp.array(dtype=Any),
-    f_theta: wp.array(dtype=Any),
-    f_scale: wp.array(dtype=Any),
-    f_psi: wp.array2d(dtype=Any),
-    mu: wp.array(dtype=Any),
-    port: wp.array(dtype=Any),
-    active: wp.array(dtype=wp.int32),
-    center_out: wp.array(dtype=Any),
-    theta_out: wp.array(dtype=Any),
-    scale_out: wp.array(dtype=Any),
-    psi_out: wp.array2d(dtype=Any),
-    p_center_out: wp.array(dtype=Any),
-    p_theta_out: wp.array(dtype=Any),
-    p_scale_out: wp.array(dtype=Any),
-    p_psi_out: wp.array2d(dtype=Any),
-    numerical: wp.array(dtype=wp.int32),
-):
+def symplectic_euler_kernel(model: wp.array(dtype=Any), q: Any, p: Any, f: Any, ctl: Any, q_out: Any, p_out: Any,
+                            numerical: wp.array(dtype=wp.int32)):
     b = wp.tid()
     dt = model[t.DT]
-    n = psi.shape[1]
+    n = q.psi.shape[1]
     zero = dt - dt
     m_o = model[t.M_O]
     m_th = model[t.INERTIA]
     m_s = model[t.M_S]
     m_psi = model[t.M_PSI]
 
-    fo = f_center[b] - p_center[b] * ((model[t.GAMMA_O] + mu[b]) / m_o) + port[b]
-    fth = f_theta[b] - model[t.GAMMA_TH] * p_theta[b] / m_th
-    fs = f_scale[b] - model[t.GAMMA_S] * p_scale[b] / m_s
-    po = p_center[b] + fo * dt
-    pth = p_theta[b] + fth * dt
-    ps = p_scale[b] + fs * dt
-    o_new = center[b] + po * (dt / m_o)
-    th_new = theta[b] + pth * dt / m_th
-    s_raw = scale[b] + ps * dt / m_s
+    fo = f.center[b] - p.center[b] * ((model[t.GAMMA_O] + ctl.mu[b]) / m_o) + ctl.port[b]
+    fth = f.theta[b] - model[t.GAMMA_TH] * p.theta[b] / m_th
+    fs = f.scale[b] - model[t.GAMMA_S] * p.scale[b] / m_s
+    po = p.center[b] + fo * dt
+    pth = p.theta[b] + fth * dt
+    ps = p.scale[b] + fs * dt
+    o_new = q.center[b] + po * (dt / m_o)
+    th_new = q.theta[b] + pth * dt / m_th
+    s_raw = q.scale[b] + ps * dt / m_s
     s_new = wp.clamp(s_raw, model[t.S_MIN], model[t.S_MAX])
     if s_raw < model[t.S_MIN] and ps < zero:
         ps = zero
@@ -75,44 +50,44 @@ def symplectic_euler_kernel(
     if not (wp.isfinite(s_new) and wp.isfinite(ps)):
         bad += 1
     for i in range(n):
-        pp = p_psi[b, i] + (f_psi[b, i] - p_psi[b, i] * (model[t.GAMMA_PSI] / m_psi)) * dt
-        qq = psi[b, i] + pp * (dt / m_psi)
+        pp = p.psi[b, i] + (f.psi[b, i] - p.psi[b, i] * (model[t.GAMMA_PSI] / m_psi)) * dt
+        qq = q.psi[b, i] + pp * (dt / m_psi)
         if not (wp.isfinite(pp) and wp.isfinite(qq)):
             bad += 1
 
-    if active[b] == 0 or bad > 0:
-        center_out[b] = center[b]
-        theta_out[b] = theta[b]
-        scale_out[b] = scale[b]
-        if active[b] == 0:
-            p_center_out[b] = p_center[b]
-            p_theta_out[b] = p_theta[b]
-            p_scale_out[b] = p_scale[b]
+    if ctl.active[b] == 0 or bad > 0:
+        q_out.center[b] = q.center[b]
+        q_out.theta[b] = q.theta[b]
+        q_out.scale[b] = q.scale[b]
+        if ctl.active[b] == 0:
+            p_out.center[b] = p.center[b]
+            p_out.theta[b] = p.theta[b]
+            p_out.scale[b] = p.scale[b]
         else:
-            p_center_out[b] = p_center[b] - p_center[b]
-            p_theta_out[b] = zero
-            p_scale_out[b] = zero
+            p_out.center[b] = p.center[b] - p.center[b]
+            p_out.theta[b] = zero
+            p_out.scale[b] = zero
         for i in range(n):
-            psi_out[b, i] = psi[b, i]
-            if active[b] == 0:
-                p_psi_out[b, i] = p_psi[b, i]
+            q_out.psi[b, i] = q.psi[b, i]
+            if ctl.active[b] == 0:
+                p_out.psi[b, i] = p.psi[b, i]
             else:
-                p_psi_out[b, i] = p_psi[b, i] - p_psi[b, i]
+                p_out.psi[b, i] = p.psi[b, i] - p.psi[b, i]
         if bad > 0:
             numerical[b] = 1
         return
 
-    center_out[b] = o_new
-    theta_out[b] = th_new
-    scale_out[b] = s_new
-    p_center_out[b] = po
-    p_theta_out[b] = pth
-    p_scale_out[b] = ps
+    q_out.center[b] = o_new
+    q_out.theta[b] = th_new
+    q_out.scale[b] = s_new
+    p_out.center[b] = po
+    p_out.theta[b] = pth
+    p_out.scale[b] = ps
     for i in range(n):
-        pp = p_psi[b, i] + (f_psi[b, i] - p_psi[b, i] * (model[t.GAMMA_PSI] / m_psi)) * dt
-        psi_out[b, i] = psi[b, i] + pp * (dt / m_psi)
-        p_psi_out[b, i] = pp
+        pp = p.psi[b, i] + (f.psi[b, i] - p.psi[b, i] * (model[t.GAMMA_PSI] / m_psi)) * dt
+        q_out.psi[b, i] = q.psi[b, i] + pp * (dt / m_psi)
+        p_out.psi[b, i] = pp
 
 
-overload_all(symplectic_euler_kernel, t.MODEL, t.STATE, t.FORCES, ("mu", "aT"), ("port", "aV"), ("active", "ai"),
-             t.suffixed(t.STATE, "_out"), ("numerical", "ai"))
+overload_all(symplectic_euler_kernel, ("model", "aT"), ("q", t.COORDS), ("p", t.COORDS), ("f", t.COORDS),
+             ("ctl", t.CONTROLS), ("q_out", t.COORDS), ("p_out", t.COORDS), ("numerical", "ai"))

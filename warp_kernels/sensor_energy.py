@@ -18,29 +18,17 @@ from typing import Any
 
 import warp as wp
 
-from .types import overload_all
+from .types import declare_struct, overload_all
 
-# indices into the sensor parameter array
-S_H = wp.constant(0)
-S_A = wp.constant(1)
-ALPHA_B = wp.constant(2)
-SIGMA_B = wp.constant(3)
-ALPHA_F = wp.constant(4)
-SIGMA_F = wp.constant(5)
-ALPHA_D = wp.constant(6)
-STEP = wp.constant(7)
-H_MIN = wp.constant(8)
-H_MAX = wp.constant(9)
-A_MIN = wp.constant(10)
-A_MAX = wp.constant(11)
-N_SENSOR = 12
 SENSOR_FIELDS = ("s_h", "s_a", "alpha_b", "sigma_b", "alpha_f", "sigma_f", "alpha_d", "step",
                  "h_min", "h_max", "a_min", "a_max")
+SENSOR_PARAMS = declare_struct("SensorParams", tuple((n, "T") for n in SENSOR_FIELDS),
+                               "The weights of E_y, the flow's step and the box of y = (h, a).")
 
 
 @wp.func
 def sensor_energy_grad(
-    prm: wp.array(dtype=Any),
+    prm: Any,
     c: Any,
     u: Any,
     extent: Any,
@@ -56,10 +44,10 @@ def sensor_energy_grad(
     one = type(h)(1.0)
     two = type(h)(2.0)
     cy = c + u * a
-    e = prm[S_H] * h * h + prm[S_A] * a * a
-    gh = two * prm[S_H] * h
-    ga = two * prm[S_A] * a
-    hb = two * prm[SIGMA_B] * prm[SIGMA_B]
+    e = prm.s_h * h * h + prm.s_a * a * a
+    gh = two * prm.s_h * h
+    ga = two * prm.s_a * a
+    hb = two * prm.sigma_b * prm.sigma_b
     he = extent + h
     count = h - h
     dcount_h = h - h
@@ -67,22 +55,22 @@ def sensor_energy_grad(
     for i in range(n_obs):
         r = obs[b, i] - cy
         r2 = wp.dot(r, r)
-        eb = prm[ALPHA_B] * wp.exp(-r2 / hb)
+        eb = prm.alpha_b * wp.exp(-r2 / hb)
         e += eb
         ga += eb * two * wp.dot(r, u) / hb
         en = wp.exp(-r2 / (two * he * he))
         count += en
         dcount_h += en * r2 / (he * he * he)
         dcount_a += en * wp.dot(r, u) / (he * he)
-    hf = two * prm[SIGMA_F] * prm[SIGMA_F]
+    hf = two * prm.sigma_f * prm.sigma_f
     for j in range(n_free):
         r = free[b, j] - cy
-        ef = prm[ALPHA_F] * wp.exp(-wp.dot(r, r) / hf)
+        ef = prm.alpha_f * wp.exp(-wp.dot(r, r) / hf)
         e -= ef
         ga -= ef * two * wp.dot(r, u) / hf
     total = type(h)(wp.max(n_obs, 1))
-    e -= prm[ALPHA_D] * wp.log(one + count / total)
-    scale = prm[ALPHA_D] / ((one + count / total) * total)
+    e -= prm.alpha_d * wp.log(one + count / total)
+    scale = prm.alpha_d / ((one + count / total) * total)
     gh -= scale * dcount_h
     ga -= scale * dcount_a
     return e, gh, ga
@@ -90,7 +78,7 @@ def sensor_energy_grad(
 
 @wp.kernel
 def sensor_flow_kernel(
-    prm: wp.array(dtype=Any),
+    prm: Any,
     center: wp.array(dtype=Any),
     heading: wp.array(dtype=Any),
     extent: wp.array(dtype=Any),
@@ -116,12 +104,12 @@ def sensor_flow_kernel(
         scores[b, k, 0] = gh
         scores[b, k, 1] = ga
         energy[b, k] = e
-        h = wp.clamp(h - prm[STEP] * gh, prm[H_MIN], prm[H_MAX])
-        a = wp.clamp(a - prm[STEP] * ga, prm[A_MIN], prm[A_MAX])
+        h = wp.clamp(h - prm.step * gh, prm.h_min, prm.h_max)
+        a = wp.clamp(a - prm.step * ga, prm.a_min, prm.a_max)
     y[b, 0] = y_traj[b, n_iter, 0]
     y[b, 1] = y_traj[b, n_iter, 1]
 
 
-overload_all(sensor_flow_kernel, ("prm", "aT"), ("center", "aV"), ("heading", "aV"), ("extent", "aT"), ("obs", "a2V"),
-             ("obs_count", "ai"), ("free", "a2V"), ("free_count", "ai"), ("n_iter", "i"), ("y", "a2T"), ("y_traj", "a3T"),
-             ("scores", "a3T"), ("energy", "a2T"))
+overload_all(sensor_flow_kernel, ("prm", SENSOR_PARAMS), ("center", "aV"), ("heading", "aV"), ("extent", "aT"),
+             ("obs", "a2V"), ("obs_count", "ai"), ("free", "a2V"), ("free_count", "ai"), ("n_iter", "i"), ("y", "a2T"),
+             ("y_traj", "a3T"), ("scores", "a3T"), ("energy", "a2T"))

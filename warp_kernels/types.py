@@ -1,7 +1,9 @@
 """Scalar/vector type registry and the layout of the model-constant array.
 
-All ring constants that a kernel needs travel in one 1-D ``model`` array (indices below),
-so a kernel has few arguments and the same kernels serve float32 and float64.
+All ring constants that a kernel needs travel in one 1-D ``model`` array (indices below), and the
+arrays that travel together in one ``wp.struct`` each (geometry, a configuration, controls, world,
+sums, per-sample buffers; declared once below), so a kernel has few arguments and the same kernels
+serve float32 and float64.
 """
 
 import warp as wp
@@ -49,73 +51,98 @@ MODEL_FIELDS = (
 assert len(MODEL_FIELDS) == N_MODEL
 
 
+def _array_type(code, scalar):
+    """The Warp type of one short code (see :func:`signature`)."""
+    base = {"T": scalar, "V": VEC2[scalar], "S": CONTACT_VEC[scalar], "i": wp.int32}
+    if code in base:
+        return base[code]
+    ndim = int(code[1]) if code[1].isdigit() else 1
+    return wp.array(dtype=base[code[-1]], ndim=ndim)
+
+
 def signature(codes, scalar):
     """Concrete argument types for ``wp.overload`` from short codes.
 
     Codes: ``T`` scalar, ``V`` vec2, ``S`` packed contact sums, ``i`` int32, ``aT``/``aV``/``ai``
-    1-D arrays, ``a2T``/``a2V``/``a2S``/``a2i`` 2-D arrays, ``a3T`` 3-D array.
+    1-D arrays, ``a2T``/``a2V``/``a2S``/``a2i`` 2-D arrays, ``a3T`` 3-D array; the name of a
+    struct declared with :func:`declare_struct` is that struct in ``scalar``.
     """
-    vec = VEC2[scalar]
-    base = {"T": scalar, "V": vec, "S": CONTACT_VEC[scalar], "i": wp.int32}
-    out = []
-    for c in codes:
-        if c in base:
-            out.append(base[c])
-            continue
-        ndim = int(c[1]) if c[1].isdigit() else 1
-        out.append(wp.array(dtype=base[c[-1]], ndim=ndim))
+    return [STRUCTS[c][scalar] if c in STRUCTS else _array_type(c, scalar) for c in codes]
+
+
+# ----------------------------------------------------------------------- kernel argument structs
+# Arrays that travel together are one ``wp.struct`` argument (a kernel reads ``q.theta[b]``), declared
+# once here as (field, type code) pairs and built for each scalar type. Warp's Tape differentiates
+# through their array fields (``Tape.get_adjoint`` mirrors a struct with its fields' gradients), with
+# one exception that decides what stays a plain argument: inside a function with a hand-written
+# adjoint (``wp.func_grad``), ``wp.adjoint`` of a struct's array field is empty, so ``alpha``, whose
+# gradient the contact loop's adjoint writes, is passed on its own.
+STRUCTS = {}   # struct name -> {scalar type: Warp struct}
+FIELDS = {}    # struct name -> its field names, in order
+
+
+def declare_struct(name: str, fields, doc: str = ""):
+    """A Warp struct of ``fields`` ((name, type code) pairs) for every scalar type in
+    :data:`SCALAR_TYPES`; its name is the type code that kernel declarations use."""
+    STRUCTS[name] = {}
+    FIELDS[name] = tuple(n for n, _ in fields)
+    for scalar in SCALAR_TYPES:
+        annotations = {n: _array_type(c, scalar) for n, c in fields}
+        cls = type(f"{name}_{scalar.__name__}", (), {"__annotations__": annotations, "__module__": __name__,
+                                                   "__doc__": doc})
+        STRUCTS[name][scalar] = wp.struct(cls)
+    return name
+
+
+def scalar_of(dtype):
+    """The scalar type of a Warp scalar or vector dtype."""
+    return dtype if dtype in SCALAR_TYPES else dtype._wp_scalar_type_
+
+
+def make_struct(name: str, source, prefix: str = "", scalar=None):
+    """An instance of struct ``name`` whose fields are ``source``'s attributes ``prefix + field``.
+    Array fields hold the arrays themselves, not copies (write new values into them, never rebind
+    them); scalar fields are copied by value and need ``scalar`` (else it is the arrays' type)."""
+    values = {n: getattr(source, prefix + n) for n in FIELDS[name]}
+    if scalar is None:
+        arrays = [v for v in values.values() if isinstance(v, wp.array) and v.dtype is not wp.int32]
+        if not arrays:
+            raise TypeError(f"struct {name}: no array field to take the scalar type from; pass scalar=")
+        scalar = scalar_of(arrays[0].dtype)
+    out = STRUCTS[name][scalar]()
+    for n, v in values.items():
+        setattr(out, n, v)
     return out
 
 
-# ----------------------------------------------------------------------- kernel argument groups
-# Every kernel's arguments are declared once as (name, type code) pairs, mostly in these shared
-# groups; overload_all checks the names against the kernel's own parameters (two same-typed arrays
-# swapped fail at import), its type codes come from the same pairs, and grlsnam.physics builds
-# its launch lists from the names (``gather``).
-MODEL = (("model", "aT"),)
-BASIS = (("weights", "a2T"), ("dweights", "a2T"), ("ddweights", "a2T"), ("first", "ai"))
-GEOMETRY = (("rest", "aV"),) + BASIS + (("l_ref", "aT"), ("kappa_ref", "aT"))
-CONFIG = (("center", "aV"), ("theta", "aT"), ("scale", "aT"), ("psi", "a2V"))          # q = (o, theta, s, psi)
-MOMENTA = (("p_center", "aV"), ("p_theta", "aT"), ("p_scale", "aT"), ("p_psi", "a2V"))
-STATE = CONFIG + MOMENTA
-CIRCLES = (("obs_center", "a2V"), ("obs_radius", "a2T"), ("obs_count", "ai"))
-RASTER = (("sdf", "a3T"), ("raster_id", "ai"), ("raster_origin", "aV"), ("raster_res", "aT"))
-WORLD = CIRCLES + (("alpha", "a2T"), ("alpha_raster", "aT")) + RASTER                  # obstacles and their alpha
-SUMS = (("area", "aT"), ("soft_sum", "aT"), ("u_barrier", "aT"), ("e_smooth", "aT"), ("e_stretch", "aT"),
-        ("e_goal_samples", "aT"))
-SAMPLES = tuple((n, "a2V") for n in ("rel", "tangent", "f_direct", "f_tangent", "g_area", "g_soft", "g_a1", "g_a2"))
-FORCES = (("f_center", "aV"), ("f_theta", "aT"), ("f_scale", "aT"), ("f_psi", "a2V"))
+def struct_arrays(value) -> list:
+    """The arrays of a launch argument: itself for an array, a struct instance's array fields."""
+    if isinstance(value, wp.array):
+        return [value]
+    if hasattr(value, "_cls") and hasattr(value._cls, "vars"):
+        return [a for n in value._cls.vars for a in struct_arrays(getattr(value, n))]
+    return []
 
 
-def suffixed(group, suffix: str):
-    """The same group with ``suffix`` on every name (an output copy of a state)."""
-    return tuple((n + suffix, c) for n, c in group)
-
-
-def names(*parts) -> list:
-    """The argument names of groups and single (name, code) pairs, flattened in order."""
-    return [n for n, _ in _flatten(parts)]
-
-
-def _flatten(parts):
-    out = []
-    for p in parts:
-        out.extend([p] if isinstance(p[0], str) else p)
-    return out
-
-
-def gather(group, *sources) -> list:
-    """The arrays named by ``group``, each from the first source that has an attribute of its name."""
-    out = []
-    for n in names(group):
-        for src in sources:
-            if hasattr(src, n):
-                out.append(getattr(src, n))
-                break
-        else:
-            raise AttributeError(f"no source has the kernel argument {n!r}")
-    return out
-
+GEOMETRY = declare_struct("Geometry", (("rest", "aV"), ("weights", "a2T"), ("dweights", "a2T"), ("ddweights", "a2T"),
+                                       ("first", "ai"), ("l_ref", "aT"), ("kappa_ref", "aT")),
+                          "Rest control points P0, the (K x 4) basis tables and first indices, rest lengths and "
+                          "curvatures.")
+COORDS = declare_struct("Coords", (("center", "aV"), ("theta", "aT"), ("scale", "aT"), ("psi", "a2V")),
+                        "B robots' (o, theta, s, psi): a configuration q, its momenta p or its generalized forces.")
+CONTROLS = declare_struct("Controls", (("goal", "aV"), ("beta", "aT"), ("lam", "aT"), ("alpha_raster", "aT"),
+                                       ("mu", "aT"), ("port", "aV"), ("active", "ai")),
+                          "Per-robot x_g, beta, lambda, alpha of the raster, mu, u_f and the active flag (eq. 45/46).")
+WORLD = declare_struct("World", (("obs_center", "a2V"), ("obs_radius", "a2T"), ("obs_count", "ai"), ("sdf", "a3T"),
+                                 ("raster_id", "ai"), ("raster_origin", "aV"), ("raster_res", "aT")),
+                       "Each robot's padded circles with their count, and the raster SDF stack with each "
+                       "robot's raster.")
+SUMS = declare_struct("Sums", tuple((n, "aT") for n in ("area", "soft_sum", "u_barrier", "e_smooth", "e_stretch",
+                                                        "e_goal_samples")),
+                      "Per-robot accumulated totals: area A, soft-clearance sum S and the energy report's sums.")
+SAMPLES = declare_struct("Samples", tuple((n, "a2V") for n in ("rel", "tangent", "f_direct", "f_tangent", "g_area",
+                                                               "g_soft", "g_a1", "g_a2")),
+                         "Per-sample X_j - o, X'_j, forces on X_j and X'_j, dA/dX_j, dS_j/dX_j and shape gradients.")
 
 _CODES = {}
 ARGUMENTS = {}   # kernel key -> its declared argument names (the test compares them with the kernels)
@@ -127,11 +154,10 @@ def kernel_parameters(kernel) -> list:
     return list(inspect.signature(kernel.func).parameters)
 
 
-def overload_all(kernel, *parts):
+def overload_all(kernel, *pairs):
     """Instantiate ``kernel`` for every scalar type in :data:`SCALAR_TYPES` from its declared
-    arguments (groups and (name, code) pairs); refuses a declaration whose names differ from the
-    kernel's parameters."""
-    pairs = _flatten(parts)
+    arguments ((name, type code) pairs, a struct's name as its code); refuses a declaration whose
+    names differ from the kernel's parameters."""
     declared, codes = [n for n, _ in pairs], [c for _, c in pairs]
     actual = kernel_parameters(kernel)
     if declared != actual:

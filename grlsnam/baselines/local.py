@@ -1,6 +1,7 @@
-"""The shared loop of the local reactive baselines: the same sensing window (ring extent + 0.5 m
-margin, every T_y steps), the same stage manager and waypoints as GRL-SNAM (planned for the
-method's rigid disc of radius r_rest), the same termination rules (E.3) and episode record.
+"""The shared loop of the local reactive baselines: the same sensing window (ring extent + the
+robot's d_hat, GRL-SNAM's starting margin, every T_y steps), the same stage manager and waypoints
+as GRL-SNAM (planned for the method's rigid disc of radius r_rest), the same termination rules
+(E.3) and episode record.
 
 A controller maps (position, velocity, waypoint, sensed world) to a velocity command; the loop
 saturates it (|v| <= v_max, |dv| <= a_max dt) and integrates the disc.
@@ -18,8 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..navigation.adaptation import AdaptationConfig
-from ..navigation.episode import STUCK_PATH, default_t_max, is_stuck, summarize, termination_reason
-from ..errors import GrlsnamInputError
+from ..navigation.episode import (GOAL_TOLERANCE, STUCK_DISTANCE, STUCK_PATH, STUCK_WINDOW, T_F, T_Y, default_t_max,
+                                  is_stuck, summarize, termination_reason)
+from ..errors import GrlsnamInputError, require_numbers
 from ..world.scene import Scene
 from ..navigation.sensing import BeliefMap, SensingNoise
 from ..navigation.stages import StageConfig, StageManager
@@ -28,14 +30,14 @@ from .sensed_world import SensedWorld, true_clearance
 
 @dataclass(frozen=True)
 class LocalConfig:
-    T_y: int = 10
-    T_f: int = 5
-    window_margin: float = 0.5
-    v_max: float = 0.8
+    T_y: int = T_Y
+    T_f: int = T_F
+    window_margin: float | None = None   # m beyond the body; None: the robot's d_hat, GRL-SNAM's starting h_0
+    v_max: float = AdaptationConfig.v_max  # the navigator's speed cap (never outrun the sensor)
     a_max: float = 2.0
-    goal_tolerance: float = 0.05
-    stuck_window: int = 50
-    stuck_distance: float = 0.01
+    goal_tolerance: float = GOAL_TOLERANCE
+    stuck_window: int = STUCK_WINDOW
+    stuck_distance: float = STUCK_DISTANCE
     stuck_path: float | None = STUCK_PATH
     t_max: int | None = None
     stage: StageConfig = StageConfig()
@@ -46,6 +48,12 @@ class LocalConfig:
     def __post_init__(self):
         if self.robot not in ("disc", "point"):
             raise GrlsnamInputError("local.robot", self.robot, "must be 'disc' or 'point'")
+        if self.window_margin is not None:
+            require_numbers(self, "local", ("window_margin",))
+
+    def margin(self, robot) -> float:
+        """The sensing window's margin beyond the body for ``robot`` (its RingParams)."""
+        return robot.dhat if self.window_margin is None else self.window_margin
 
 
 def _norm(a):
@@ -99,7 +107,7 @@ def run_local(scene: Scene, controller: Controller, cfg: LocalConfig = LocalConf
     termination, steps = "timeout", t_max
     for t in range(t_max):
         if t % cfg.T_y == 0:
-            belief.sense(x, r.rest_radius + cfg.window_margin, robot=(x, max(body, hit_radius)))
+            belief.sense(x, r.rest_radius + cfg.margin(r), robot=(x, max(body, hit_radius)))
         st, changed = stages.update(x, allow_replan=(t % cfg.T_f == 0))
         if changed or t % cfg.T_f == 0:
             wp = stages.waypoint(x, cfg.stage.lookahead)

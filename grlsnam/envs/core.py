@@ -23,7 +23,7 @@ import numpy as np
 from ..navigation.adaptation import AdaptationConfig
 from ..baselines.local import LocalConfig
 from ..navigation.episode import default_t_max, is_stuck, summarize, termination_reason
-from ..errors import GrlsnamInputError, is_int, is_number
+from ..errors import GrlsnamInputError, is_int, require_ints, require_numbers
 from ..world.scene import Scene
 from ..navigation.sensing import BeliefMap
 from ..navigation.stages import StageManager
@@ -40,10 +40,7 @@ class RewardWeights:
     success: float = 10.0
 
     def __post_init__(self):
-        for name in ("progress", "waypoint", "smooth", "collision", "success"):
-            v = getattr(self, name)
-            if not is_number(v) or v < 0:
-                raise GrlsnamInputError(f"reward.{name}", v, "must be a finite number >= 0")
+        require_numbers(self, "reward", ("progress", "waypoint", "smooth", "collision", "success"))
 
 
 @dataclass(frozen=True)
@@ -60,14 +57,8 @@ class EnvConfig:
     def __post_init__(self):
         if self.control not in CONTROLS:
             raise GrlsnamInputError("control", self.control, f"unknown control; choose from {list(CONTROLS)}")
-        for name in ("action_repeat", "max_tokens", "max_obstacles"):
-            v = getattr(self, name)
-            if not is_int(v) or v < 1:
-                raise GrlsnamInputError(f"env.{name}", v, "must be an integer >= 1")
-        for name in ("token_radius", "physics_margin"):
-            v = getattr(self, name)
-            if not is_number(v) or v <= 0:
-                raise GrlsnamInputError(f"env.{name}", v, "must be a finite number > 0")
+        require_ints(self, "env", ("action_repeat", "max_tokens", "max_obstacles"))
+        require_numbers(self, "env", ("token_radius", "physics_margin"), positive=True)
 
 
 class ScenePool:
@@ -189,7 +180,7 @@ class StageNavCore:
         belief = self.beliefs[b]
         if t % loc.T_y == 0:
             ext = float(self.body.extent()[b])
-            belief.sense(x, ext + loc.window_margin, robot=(x, ext))
+            belief.sense(x, ext + loc.margin(self.robot), robot=(x, ext))
             self.body.set_obstacles(b, belief)
         _, changed = self.stages[b].update(x, allow_replan=(t % loc.T_f == 0))
         if changed or t % loc.T_f == 0:

@@ -18,7 +18,14 @@ from .metrics import heading_change_per_metre, trajectory_metrics  # noqa: F401 
 TERMINATIONS = ("success", "collision", "timeout", "stuck", "numerical", "no-path")
 
 
-STUCK_PATH = 0.1  # m: a robot that travelled this far in the stuck window is moving, not stuck
+# defaults every method shares (NavigatorConfig, the local baselines' LocalConfig and through it the
+# deep-RL environments read them here): Algorithm 3's cadence and the E.3 termination rules
+T_Y = 10               # steps between sensing queries (T_y)
+T_F = 5                # steps between re-plan checks and frame-policy updates (T_f)
+GOAL_TOLERANCE = 0.05  # m: success when the centre is this close to the goal
+STUCK_WINDOW = 50      # steps: the stuck rule looks at this many past positions
+STUCK_DISTANCE = 0.01  # m: net displacement over the window below which a robot may be stuck
+STUCK_PATH = 0.1       # m: a robot that travelled this far in the stuck window is moving, not stuck
 
 # the E.3 rules in the order they are checked after a step: the first that holds ends the episode
 ENDINGS = ("numerical", "collision", "success", "stuck", "timeout")

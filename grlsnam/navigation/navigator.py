@@ -25,8 +25,9 @@ from .. import physics as ph
 from .adaptation import AdaptationConfig, SecantAdapter
 from ..coefficients import port_direction
 from .episode import (LOG_INT_FIELDS, LOG_OPTIONAL_FIELDS, STUCK_PATH, StepLog,  # noqa: F401 (LOG_*: the old path)
-                      default_t_max, is_stuck, summarize, termination_reason)
-from ..errors import GrlsnamInputError
+                      GOAL_TOLERANCE, STUCK_DISTANCE, STUCK_WINDOW, T_F, T_Y, default_t_max, is_stuck, summarize,
+                      termination_reason)
+from ..errors import GrlsnamInputError, require_ints, require_numbers
 from .meta_policy import ConstantMetaPolicy, MetaPolicy, state_tokens
 from .obstacle_slots import ObstacleSlots
 from .policies import PolicyQuery, SensorConfig, SensorPolicy, frame_policy, shape_policy
@@ -39,13 +40,13 @@ WALL_RESOLUTION = 0.05
 
 @dataclass(frozen=True)
 class NavigatorConfig:
-    T_y: int = 10
-    T_f: int = 5
+    T_y: int = T_Y
+    T_f: int = T_F
     T_o: int = 1
     t_max: int | None = None            # None: max(2000, 3 * straight distance / (v_min * tau))
-    goal_tolerance: float = 0.05
-    stuck_window: int = 50
-    stuck_distance: float = 0.01
+    goal_tolerance: float = GOAL_TOLERANCE
+    stuck_window: int = STUCK_WINDOW
+    stuck_distance: float = STUCK_DISTANCE
     stuck_path: float | None = STUCK_PATH  # and a path shorter than this in the window (None: net displacement only)
     dhat: float | None = None           # activation distance of C_t; None: the robot's d_hat (one source)
     physics_margin: float = 0.4         # obstacles within dhat + margin of the ring enter the physics
@@ -71,21 +72,13 @@ class NavigatorConfig:
     velocity_noise: float = 0.0         # robustness: Gaussian velocity perturbation (m/s) after every step
 
     def __post_init__(self):
-        for name in ("T_y", "T_f", "T_o", "stuck_window", "max_obstacles", "log_every", "ring_log_every",
-                     "energy_log_every"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or v < 1:
-                raise GrlsnamInputError(f"navigator.{name}", v, "must be an integer >= 1")
-        if not np.isfinite(self.velocity_noise) or self.velocity_noise < 0:
-            raise GrlsnamInputError("navigator.velocity_noise", self.velocity_noise, "must be finite and >= 0")
-        for name in ("goal_tolerance", "dhat", "stuck_distance", "stuck_path"):
-            v = getattr(self, name)
-            if name in ("dhat", "stuck_path") and v is None:
-                continue
-            if not np.isfinite(v) or v <= 0:
-                raise GrlsnamInputError(f"navigator.{name}", v, "must be > 0")
-        if self.t_max is not None and (not isinstance(self.t_max, int) or self.t_max < 1):
-            raise GrlsnamInputError("navigator.t_max", self.t_max, "must be an integer >= 1")
+        require_ints(self, "navigator", ("T_y", "T_f", "T_o", "stuck_window", "max_obstacles", "log_every",
+                                         "ring_log_every", "energy_log_every"))
+        require_numbers(self, "navigator", ("velocity_noise",))
+        optional = [n for n in ("dhat", "stuck_path") if getattr(self, n) is not None]   # None: the default rule
+        require_numbers(self, "navigator", ("goal_tolerance", "stuck_distance", *optional), positive=True)
+        if self.t_max is not None:
+            require_ints(self, "navigator", ("t_max",))
 
 
 def walls_grid(bounds, resolution: float, pad: int = 2):

@@ -18,7 +18,7 @@ import warp as wp
 
 import warp_kernels  # noqa: F401
 from warp_kernels import sensor_energy as se
-from warp_kernels.types import concrete
+from warp_kernels.types import concrete, make_struct
 
 from .. import physics as ph
 
@@ -64,7 +64,7 @@ class SensorPolicy:
         h0 = dhat if config.h0 is None else config.h0
         T = wp.float64
         self.kernel = concrete(se.sensor_flow_kernel, T)
-        self.prm = wp.array([getattr(config, f) for f in se.SENSOR_FIELDS], dtype=T)
+        self.prm = make_struct(se.SENSOR_PARAMS, config, scalar=T)
         self.y = wp.array(np.tile([h0, 0.0], (batch, 1)), dtype=T)
         self.obs = wp.zeros((batch, config.max_obstacles), dtype=wp.vec2d)
         self.obs_count = wp.zeros(batch, dtype=wp.int32)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..errors import GrlsnamInputError
+from ..errors import GrlsnamInputError, require_ints, require_numbers
 from ..world.scene import Occupancy, Scene, grid_sdf
 
 COVERAGE_RESOLUTION = 0.05  # m per cell of the mapping-ratio raster, the same for every method
@@ -35,10 +35,7 @@ class SensingNoise:
     false_positive_rate: float = 0.0  # expected spurious circles per query
 
     def __post_init__(self):
-        for name in ("position_sigma", "radius_error", "miss_probability", "false_positive_rate"):
-            v = getattr(self, name)
-            if not np.isfinite(v) or v < 0:
-                raise GrlsnamInputError(f"noise.{name}", v, "must be finite and >= 0")
+        require_numbers(self, "noise", ("position_sigma", "radius_error", "miss_probability", "false_positive_rate"))
         if self.miss_probability > 1:
             raise GrlsnamInputError("noise.miss_probability", self.miss_probability, "must be <= 1")
 
@@ -79,12 +76,8 @@ class MapUncertainty:
     retract_after: int = 3
 
     def __post_init__(self):
-        for name in ("inflation", "free_margin"):
-            v = getattr(self, name)
-            if not np.isfinite(v) or v < 0:
-                raise GrlsnamInputError(f"mapping.{name}", v, "must be finite and >= 0")
-        if not isinstance(self.retract_after, int) or self.retract_after < 1:
-            raise GrlsnamInputError("mapping.retract_after", self.retract_after, "must be an integer >= 1")
+        require_numbers(self, "mapping", ("inflation", "free_margin"))
+        require_ints(self, "mapping", ("retract_after",))
 
     @classmethod
     def off(cls) -> "MapUncertainty":

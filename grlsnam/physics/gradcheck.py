@@ -17,7 +17,6 @@ import numpy as np
 import warp as wp
 
 from warp_kernels import types as wt
-from warp_kernels.trajectory_loss import state_tracking_loss_kernel
 
 from .. import physics as ph
 
@@ -207,24 +206,13 @@ def check_rollout(horizon: int = 6) -> CheckResult:
     loss = wp.zeros(1, dtype=model.dtype, requires_grad=True)
     inputs = roll.initial.arrays + [ctrl.beta, ctrl.lam, ctrl.alpha, ctrl.mu, ctrl.port]
 
-    def accumulate_loss():
-        for st in roll.states[1:]:
-            wp.launch(state_tracking_loss_kernel, dim=batch,
-                      inputs=[st.center, st.theta, st.scale, st.psi, st.p_center, ref, model.dtype(1.0)],
-                      outputs=[loss])
-
     def evaluate() -> float:
-        loss.zero_()
         roll.tape = None
-        roll.run()
-        accumulate_loss()
+        roll.run_with_tracking_loss(ref, loss)
         return float(loss.numpy()[0])
 
     roll.tape = wp.Tape()
-    loss.zero_()
-    roll.run()
-    with roll.tape:
-        accumulate_loss()
+    roll.run_with_tracking_loss(ref, loss)
     roll.tape.backward(loss=loss)
     ad = [a.grad.numpy().copy() for a in inputs]
     return compare(f"rollout loss, T={horizon}", inputs, ad, evaluate, ROLLOUT_TOL)

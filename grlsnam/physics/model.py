@@ -26,6 +26,7 @@ from warp_kernels.goal import goal_force_kernel
 from warp_kernels.integrator import symplectic_euler_kernel
 from warp_kernels.ipc_barrier import ipc_barrier_kernel
 from warp_kernels.ring_energy import ring_energy_kernel, ring_sums_kernel
+from warp_kernels.trajectory_loss import state_tracking_loss_kernel
 
 from ..coefficients import E2_DEFAULTS
 from ..errors import GrlsnamInputError
@@ -79,6 +80,7 @@ class RingModel:
             goal_huber=params.goal_huber, goal_per_sample=1.0 if goal_per_sample else 0.0,
         )
         self.model = wp.array([values[f] for f in wt.MODEL_FIELDS], dtype=self.dtype)
+        self.geom = wt.make_struct(wt.GEOMETRY, self, scalar=self.dtype)
         k = self.kernels = types.SimpleNamespace()
         k.sums = wt.concrete(ring_sums_kernel, self.dtype)
         k.energy = wt.concrete(ring_energy_kernel, self.dtype)
@@ -88,6 +90,7 @@ class RingModel:
         k.geometry = wt.concrete(ring_geometry_kernel, self.dtype)
         k.clearance = wt.concrete(min_clearance_kernel, self.dtype)
         k.goal_force = wt.concrete(goal_force_kernel, self.dtype)
+        k.tracking = wt.concrete(state_tracking_loss_kernel, self.dtype)
 
     def dense_basis(self, table) -> np.ndarray:
         """The (K x n_ctrl) matrix of a (K x 4) basis table."""
@@ -100,9 +103,9 @@ class RingModel:
         return out
 
     @property
-    def geometry_args(self):
-        """The kernels' GEOMETRY argument group (warp_kernels.types), from this model."""
-        return wt.gather(wt.GEOMETRY, self)
+    def kernel_args(self) -> dict:
+        """The kernels' arguments this model holds: the constants and the geometry struct."""
+        return {"model": self.model, "geom": self.geom}
 
 
 @functools.lru_cache(maxsize=16)
@@ -113,7 +116,7 @@ def cached_model(params: RingParams = RingParams(), dtype: str = "float32") -> R
 # ----------------------------------------------------------------------------- state
 
 
-@dataclass
+@dataclass(frozen=True)   # the kernels' structs hold these very arrays: write into them, never rebind
 class RingState:
     """One time step of B rings: q = (o, theta, s, psi) and p (Warp arrays)."""
 
@@ -142,6 +145,20 @@ class RingState:
     def arrays(self):
         return [getattr(self, f) for f in STATE_FIELDS]
 
+    @functools.cached_property
+    def q(self):
+        """The configuration (o, theta, s, psi) as the kernels' ``Coords`` struct (the same arrays)."""
+        return wt.make_struct(wt.COORDS, self)
+
+    @functools.cached_property
+    def p(self):
+        """The momenta as a ``Coords`` struct."""
+        return wt.make_struct(wt.COORDS, self, prefix="p_")
+
+    @property
+    def kernel_args(self) -> dict:
+        return {"q": self.q, "p": self.p}
+
     def assign(self, **values):
         """Copy numpy values into the named fields (shapes must match)."""
         for name, value in values.items():
@@ -157,7 +174,7 @@ class RingState:
         return {f: getattr(self, f).numpy().copy() for f in STATE_FIELDS}
 
 
-@dataclass
+@dataclass(frozen=True)   # the kernels' structs hold these very arrays: write into them, never rebind
 class RingControls:
     """Per-robot energy weights and inputs of eq. 45/46: x_g, beta, lambda, alpha_k, mu, u_f."""
 
@@ -194,8 +211,19 @@ class RingControls:
     def arrays(self):
         return [self.goal, self.beta, self.lam, self.alpha, self.alpha_raster, self.mu, self.port]
 
+    @functools.cached_property
+    def ctl(self):
+        """All but alpha as the kernels' ``Controls`` struct (the same arrays)."""
+        return wt.make_struct(wt.CONTROLS, self)
 
-@dataclass
+    @property
+    def kernel_args(self) -> dict:
+        """``alpha`` travels alone: the contact loop's hand-written adjoint writes its gradient
+        (warp_kernels.types explains why that cannot be a struct field)."""
+        return {"ctl": self.ctl, "alpha": self.alpha}
+
+
+@dataclass(frozen=True)   # the kernels' structs hold these very arrays: write into them, never rebind
 class RingWorld:
     """Each robot's obstacles: up to N circles (padded, with a count) and an optional raster SDF."""
 
@@ -248,66 +276,64 @@ class RingWorld:
     def n_max(self) -> int:
         return self.obs_center.shape[1]
 
-    def contact_args(self, controls: RingControls):
-        """The kernels' WORLD argument group: this world's obstacles with the controls' alpha."""
-        return wt.gather(wt.WORLD, self, controls)
+    @functools.cached_property
+    def struct(self):
+        """This world as the kernels' ``World`` struct (the same arrays)."""
+        return wt.make_struct(wt.WORLD, self)
+
+    @property
+    def kernel_args(self) -> dict:
+        return {"world": self.struct}
 
 
-_SAMPLE_NAMES = wt.names(wt.SAMPLES)
-_FORCE_NAMES = wt.names(wt.FORCES)
-
-
-@dataclass
 class StepScratch:
     """Per-step buffers (one set per step inside a recorded rollout): the energy sums, the
-    per-sample forces of the contact pass and the generalized forces."""
+    per-sample forces of the contact pass and the generalized forces, as the kernels' structs."""
 
-    area: wp.array
-    soft_sum: wp.array
-    u_barrier: wp.array
-    e_smooth: wp.array
-    e_stretch: wp.array
-    e_goal_samples: wp.array   # sum_j w_j E_goal(X_j - x_g) (the energy report's per-sample goal form)
-    samples: list       # (B, K) vec2: rel, tangent, f_direct, f_tangent, g_area, g_soft, g_a1, g_a2
-    forces: list        # generalized forces (F_o, tau, F_s, F_psi)
-    contact: wp.array   # (B, K) packed contact sums of each sample, kept for the backward replay
+    def __init__(self, sums, samples, f, contact):
+        self.sums = sums          # Sums: area, soft_sum, u_barrier, e_smooth, e_stretch, e_goal_samples (B,)
+        self.samples = samples    # Samples: (B, K) vec2 rel, tangent, f_direct, f_tangent, g_area, g_soft, g_a1, g_a2
+        self.f = f                # Coords: generalized forces (F_o, tau, F_s, F_psi)
+        self.contact = contact    # (B, K) packed contact sums of each sample, kept for the backward replay
 
     @classmethod
     def zeros(cls, model: RingModel, batch: int, requires_grad: bool = False) -> "StepScratch":
         T, V, n, k = model.dtype, model.vec, model.params.n_ctrl, model.params.n_samples
         kw = dict(requires_grad=requires_grad)
-        return cls(*(wp.zeros(batch, dtype=T, **kw) for _ in range(6)),
-                   [wp.zeros((batch, k), dtype=V, **kw) for _ in range(8)],
-                   [wp.zeros(batch, dtype=V, **kw), wp.zeros(batch, dtype=T, **kw),
-                    wp.zeros(batch, dtype=T, **kw), wp.zeros((batch, n), dtype=V, **kw)],
+        sums = types.SimpleNamespace(**{name: wp.zeros(batch, dtype=T, **kw) for name in wt.FIELDS[wt.SUMS]})
+        samples = types.SimpleNamespace(**{name: wp.zeros((batch, k), dtype=V, **kw) for name in wt.FIELDS[wt.SAMPLES]})
+        forces = types.SimpleNamespace(center=wp.zeros(batch, dtype=V, **kw), theta=wp.zeros(batch, dtype=T, **kw),
+                                       scale=wp.zeros(batch, dtype=T, **kw), psi=wp.zeros((batch, n), dtype=V, **kw))
+        return cls(wt.make_struct(wt.SUMS, sums, scalar=T), wt.make_struct(wt.SAMPLES, samples, scalar=T),
+                   wt.make_struct(wt.COORDS, forces, scalar=T),
                    # values, not differentiated: the replay reads them, the adjoint flows past them
                    wp.zeros((batch, k), dtype=wt.CONTACT_VEC[T]))
 
     @property
-    def sums(self):
-        """The kernels' SUMS argument group."""
-        return wt.gather(wt.SUMS, self)
+    def kernel_args(self) -> dict:
+        return {"sums": self.sums, "samples": self.samples, "f": self.f, "stored": self.contact}
 
     @property
-    def f_center(self) -> wp.array:
-        return self.forces[0]
+    def forces(self) -> list:
+        """The generalized forces (F_o, tau, F_s, F_psi) as a list of arrays."""
+        return wt.struct_arrays(self.f)
 
     def __getattr__(self, name):
-        """The per-sample buffers and the generalized forces by their kernel argument names
-        (``rel``, ..., ``g_a2``; ``f_theta``, ``f_scale``, ``f_psi``), and ``stored`` = ``contact``."""
-        if name in _SAMPLE_NAMES:
-            return self.samples[_SAMPLE_NAMES.index(name)]
-        if name in _FORCE_NAMES:
-            return self.forces[_FORCE_NAMES.index(name)]
-        if name == "stored":
-            return self.contact
+        """A sum or per-sample buffer by its field name (``area``, ..., ``g_a2``), a generalized
+        force as ``f_center``, ``f_theta``, ``f_scale``, ``f_psi``."""
+        if name in wt.FIELDS[wt.SUMS]:
+            return getattr(self.sums, name)
+        if name in wt.FIELDS[wt.SAMPLES]:
+            return getattr(self.samples, name)
+        if name.startswith("f_") and name[2:] in wt.FIELDS[wt.COORDS]:
+            return getattr(self.f, name[2:])
         raise AttributeError(f"'StepScratch' object has no attribute {name!r}")
 
     @property
     def accumulated(self) -> list:
         """The buffers a step adds into: the sums and F_psi (the per-sample forces and F_o,
         tau, F_s are overwritten)."""
-        return [*self.sums, self.forces[3]]
+        return [*wt.struct_arrays(self.sums), self.f.psi]
 
     def zero(self):
         """Zero the accumulated buffers."""
@@ -316,40 +342,36 @@ class StepScratch:
 
 
 def _declared(kernel, dim, n_outputs: int, *sources) -> dict:
-    """The launch of ``kernel``: its arrays gathered by the kernel's declared argument names
-    (``warp_kernels.types.ARGUMENTS``, the groups its overloads were made from), each from the first
-    source that has it; the last ``n_outputs`` are its outputs. No positional list to keep in step."""
-    arrays = []
-    for n in wt.ARGUMENTS[kernel.key]:   # one holder per name: a same-named attribute must not shadow it
-        holders = [src for src in sources if hasattr(src, n)]
+    """The launch of ``kernel``: each declared argument (``warp_kernels.types.ARGUMENTS``, the
+    names its overloads were made from) from the one source whose ``kernel_args`` (or which, as a
+    dict) holds it; the last ``n_outputs`` are its outputs. No positional list to keep in step."""
+    held = [src if isinstance(src, dict) else src.kernel_args for src in sources]
+    values = []
+    for n in wt.ARGUMENTS[kernel.key]:   # one holder per name: a same-named argument must not shadow it
+        holders = [h for h in held if n in h]
         if len(holders) != 1:
             raise TypeError(f"kernel argument {n!r} is held by {len(holders)} of the launch's sources")
-        arrays.append(getattr(holders[0], n))
-    return dict(kernel=kernel, dim=dim, inputs=arrays[:-n_outputs], outputs=arrays[-n_outputs:])
-
-
-def _outputs(out: "RingState", numerical) -> types.SimpleNamespace:
-    """The Euler step's outputs by their declared names (``<field>_out``, ``numerical``)."""
-    return types.SimpleNamespace(numerical=numerical, **{f + "_out": getattr(out, f) for f in STATE_FIELDS})
+        values.append(holders[0][n])
+    return dict(kernel=kernel, dim=dim, inputs=values[:-n_outputs], outputs=values[-n_outputs:])
 
 
 def _sums_args(model, world, state, controls, scratch):
-    return _declared(model.kernels.sums, (world.batch, model.params.n_samples), len(wt.SUMS) + 1,
+    return _declared(model.kernels.sums, (world.batch, model.params.n_samples), 2,
                      model, state, world, controls, scratch)
 
 
 def _contact_args(model, world, state, controls, scratch):
-    return _declared(model.kernels.contact, (world.batch, model.params.n_samples), 3 + len(wt.SAMPLES),
+    return _declared(model.kernels.contact, (world.batch, model.params.n_samples), 3,
                      model, state, world, controls, scratch)
 
 
 def _forces_args(model, world, state, controls, scratch):
-    return _declared(model.kernels.forces, world.batch, len(wt.FORCES), model, state, controls, scratch)
+    return _declared(model.kernels.forces, world.batch, 1, model, state, controls, scratch)
 
 
 def _euler_args(model, world, state, controls, scratch, out, numerical):
-    return _declared(model.kernels.euler, world.batch, len(STATE_FIELDS) + 1,
-                     model, state, controls, scratch, _outputs(out, numerical))
+    return _declared(model.kernels.euler, world.batch, 3, model, state, controls, scratch,
+                     {"q_out": out.q, "p_out": out.p, "numerical": numerical})
 
 
 def _step_launches(model, world, state, controls, scratch, out, numerical):
@@ -382,7 +404,15 @@ def launch_energy(model: RingModel, world: RingWorld, state: RingState, controls
     """Energy report (B, N_ENERGY) of a state; ``scratch`` must be zeroed."""
     launch_sums(model, world, state, controls, scratch)
     wp.launch(**_declared(model.kernels.energy, world.batch, 1, model, state, controls, scratch,
-                          types.SimpleNamespace(energies=energies)))
+                          {"energies": energies}))
+
+
+def launch_tracking_loss(model: RingModel, states, ref: wp.array, loss: wp.array, weight: float = 1.0):
+    """loss += w (||o - o_ref||^2 + theta^2 + (s - 1)^2 + ||p_o||^2 + sum_i ||psi_i||^2) summed over
+    ``states`` and robots (``warp_kernels.trajectory_loss``: gradient checks, benchmarks, tests)."""
+    for st in states:
+        wp.launch(model.kernels.tracking, dim=st.center.shape[0], inputs=[st.q, st.p, ref, model.dtype(weight)],
+                  outputs=[loss])
 
 
 class RingRollout:
@@ -420,7 +450,7 @@ class RingRollout:
                     adj = wp.launch(**args, adj_inputs=[helper.get_adjoint(a) for a in args["inputs"]],
                                     adj_outputs=[helper.get_adjoint(a) for a in args["outputs"]],
                                     adjoint=True, record_cmd=True)
-                    grads = [a for a in args["inputs"] + args["outputs"] if isinstance(a, wp.array) and a.grad]
+                    grads = [a for v in args["inputs"] + args["outputs"] for a in wt.struct_arrays(v) if a.grad]
                 self._launches.append((wp.launch(**args, record_cmd=True), adj, grads))
 
     @property
@@ -447,6 +477,17 @@ class RingRollout:
             raise GrlsnamInputError("requires_grad", False, "only a taped rollout can be recorded")
         acc = [a for s in self.scratch for a in s.accumulated] + [self.numerical]
         return RecordedTape(self.tape, zero_first=acc + list(zero_first), forward_first=[f for f, _, _ in self._launches])
+
+    def run_with_tracking_loss(self, ref: wp.array, loss: wp.array, weight: float = 1.0):
+        """``run()``, then the state-tracking loss of every step's state (``launch_tracking_loss``)
+        into ``loss`` (zeroed first), on the tape when the rollout has one."""
+        loss.zero_()
+        self.run()
+        if self.tape is None:
+            launch_tracking_loss(self.model, self.states[1:], ref, loss, weight)
+            return
+        with self.tape:
+            launch_tracking_loss(self.model, self.states[1:], ref, loss, weight)
 
     def _steps(self):
         for fwd, adj, grads in self._launches:
@@ -523,9 +564,7 @@ def ring_samples(center, theta: float, scale: float, shape_offsets=None, n_ctrl:
     st = _single_state(model, center, theta, scale, shape_offsets)
     pts = wp.zeros((1, K), dtype=model.vec)
     tan = wp.zeros((1, K), dtype=model.vec)
-    wp.launch(model.kernels.geometry, dim=(1, K),
-              inputs=[model.rest, model.weights, model.dweights, model.ddweights, model.first,
-                      st.center, st.theta, st.scale, st.psi], outputs=[pts, tan])
+    wp.launch(model.kernels.geometry, dim=(1, K), inputs=[model.geom, st.q], outputs=[pts, tan])
     return pts.numpy()[0]
 
 
@@ -534,9 +573,7 @@ def batch_ring_samples(model: RingModel, state: RingState) -> np.ndarray:
     b, k = state.center.shape[0], model.params.n_samples
     pts = wp.zeros((b, k), dtype=model.vec)
     tan = wp.zeros((b, k), dtype=model.vec)
-    wp.launch(model.kernels.geometry, dim=(b, k),
-              inputs=[model.rest, model.weights, model.dweights, model.ddweights, model.first,
-                      state.center, state.theta, state.scale, state.psi], outputs=[pts, tan])
+    wp.launch(model.kernels.geometry, dim=(b, k), inputs=[model.geom, state.q], outputs=[pts, tan])
     return pts.numpy()
 
 
@@ -545,11 +582,8 @@ def min_clearance(model: RingModel, world: RingWorld, state: RingState, cap: flo
     """Hard minimum clearance min_jk d_jk (B,) of the ring samples (Algorithm 1 line 4);
     ``out`` may be a preallocated (B,) array to write into."""
     out = wp.zeros(world.batch, dtype=model.dtype) if out is None else out
-    wp.launch(model.kernels.clearance, dim=world.batch,
-              inputs=[model.rest, model.weights, model.dweights, model.ddweights, model.first,
-                      state.center, state.theta, state.scale, state.psi, world.obs_center, world.obs_radius,
-                      world.obs_count, world.sdf, world.raster_id, world.raster_origin, world.raster_res,
-                      model.dtype(cap)], outputs=[out])
+    wp.launch(model.kernels.clearance, dim=world.batch, inputs=[model.geom, state.q, world.struct, model.dtype(cap)],
+              outputs=[out])
     return out.numpy()
 
 
@@ -559,8 +593,7 @@ def goal_force(model: RingModel, state: RingState, controls: RingControls, out: 
     (B,) vec array to reuse."""
     n = state.center.shape[0]
     out = out if out is not None else wp.zeros(n, dtype=model.vec)
-    wp.launch(model.kernels.goal_force, dim=n, inputs=[model.model, state.center, controls.goal, controls.beta],
-              outputs=[out])
+    wp.launch(model.kernels.goal_force, dim=n, inputs=[model.model, state.q, controls.ctl], outputs=[out])
     return out.numpy().astype(np.float64)
 
 

@@ -50,7 +50,8 @@ class RecordedTape:
             cmd = wp.launch(**kw, adj_inputs=[tape.get_adjoint(a) for a in kw["inputs"]],
                             adj_outputs=[tape.get_adjoint(a) for a in kw["outputs"]], adjoint=True, record_cmd=True)
             self._adjoint.append(cmd.launch)
-        self._grads = list(tape.gradients.values())  # as Tape.zero() uses it
+        # as Tape.zero() uses it; a struct argument's entry mirrors arrays that are entries of their own
+        self._grads = [g for g in tape.gradients.values() if isinstance(g, wp.array)]
 
     def forward(self):
         for a in self.zero_first:
