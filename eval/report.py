@@ -212,9 +212,10 @@ def write_tables(records: list[dict], out_dir, suite_name: str, command: str) ->
           "Quality columns average only the successful runs, so a method that succeeds rarely is judged on its "
           "easiest scenes; read them with the success column.", ""]
     aggs = {m: aggregate(records, None, m, nominal) for m in methods}
-    for col, better, label in (("success_rate", max, "success rate"), ("spl", max, "SPL (successful runs)"),
-                               ("min_clearance", max, "minimum clearance"), ("mapping_pct", min, "mapping ratio"),
-                               ("smoothness", min, "smoothness")):
+    for metric in registry.SUMMARY_METRICS:
+        if not metric.better:
+            continue
+        col, better, label = metric.column, max if metric.better == "max" else min, metric.wins
         vals = {m: a[col] for m, a in aggs.items() if a[col] is not None}
         if not vals:
             continue

@@ -104,14 +104,15 @@ def test_registry_populations_known_answer():
 
 
 def test_a_metric_added_to_the_registry_reaches_summary_csv_and_table1(tmp_path, monkeypatch):
-    """Adding a metric is one registry entry: summary.csv gets its column and the report's Table 1
-    its column at the entry's position, with nothing else edited."""
+    """Adding a metric is one registry entry: summary.csv gets its column, the report's Table 1
+    its column at the entry's position and "who wins where" its line, with nothing else edited."""
     import csv
 
     from eval.report import write_tables
     from grlsnam.navigation import metrics
 
-    extra = metrics.Metric("path_m", "path_length", "success", label="path (m) ↓", digits=1, table1=5)
+    extra = metrics.Metric("path_m", "path_length", "success", label="path (m) ↓", digits=1, table1=5,
+                           better="min", wins="path length")
     monkeypatch.setattr(metrics, "SUMMARY_METRICS", metrics.SUMMARY_METRICS + (extra,))
     base = dict(method="m", split="s", perturbation="nominal", error=None)
     recs = [dict(base, success=True, spl=0.8, path_length=4.0, min_clearance=0.1),
@@ -125,3 +126,4 @@ def test_a_metric_added_to_the_registry_reaches_summary_csv_and_table1(tmp_path,
     head = next(line for line in table if line.startswith("| method"))
     assert head.split(" | ")[1:3] == ["SPL ↑", "path (m) ↓"]
     assert "| m | 0.70 | 5.0 |" in report
+    assert "- best path length: **m** (5.000)" in report.split("## Who wins where")[1]

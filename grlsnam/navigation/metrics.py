@@ -211,8 +211,9 @@ class Metric:
     ``default``: the value of a record without the field (None: left out of the mean).
     The report's Table 1 (ours) and the authors' Table 1 show the metrics with a ``table1`` /
     ``paper_table1`` position (spaced by 10, so a new one fits between), headed ``label``, with
-    ``digits`` decimals. ``doc``: a one-line description, for readers of this registry (the report
-    does not print it; docs/metrics.md has the definitions)."""
+    ``digits`` decimals. ``better`` ("max" or "min") puts the metric in the report's "who wins
+    where" list under ``wins``. ``doc``: a one-line description, for readers of this registry (the
+    report does not print it; docs/metrics.md has the definitions)."""
 
     column: str
     field: str
@@ -224,12 +225,16 @@ class Metric:
     digits: int = 2
     table1: int | None = None
     paper_table1: int | None = None
+    better: str = ""
+    wins: str = ""
 
     def __post_init__(self):
         if self.population not in POPULATIONS:
             raise ValueError(f"metric {self.column}: population {self.population!r} not in {POPULATIONS}")
         if (self.table1 is not None or self.paper_table1 is not None) and not self.label:
             raise ValueError(f"metric {self.column}: a table column needs a label")
+        if self.better not in ("", "max", "min") or bool(self.better) != bool(self.wins):
+            raise ValueError(f"metric {self.column}: 'better' is 'max' or 'min' and goes with a 'wins' label")
 
 
 POPULATIONS = ("every", "all", "success", "paper_all", "paper_success")
@@ -237,18 +242,19 @@ POPULATIONS = ("every", "all", "success", "paper_all", "paper_success")
 # summary.csv's columns after split, method, perturbation, episodes, successes, errors (docs/metrics.md)
 SUMMARY_METRICS = (
     Metric("success_rate", "success", "all", doc="reached the goal (ours: centre within 0.05 m)",
-           label="success", table1=60),
+           label="success", table1=60, better="max", wins="success rate"),
     Metric("spl_all", "spl", "all", default=0.0, doc="SPL over every episode (0 for a failure)",
            label="SPL (all episodes) ↑", table1=80),
-    Metric("spl", "spl", "success", doc="SPL, l = shortest feasible path", label="SPL ↑", table1=0),
+    Metric("spl", "spl", "success", doc="SPL, l = shortest feasible path", label="SPL ↑", table1=0,
+           better="max", wins="SPL (successful runs)"),
     Metric("detour", "detour", "success", doc="path length / shortest feasible path", label="detour ↓", table1=10),
     Metric("min_clearance", "min_clearance", "success", doc="ring boundary to the true map, m",
-           label="min clearance (m) ↑", digits=3, table1=20),
+           label="min clearance (m) ↑", digits=3, table1=20, better="max", wins="minimum clearance"),
     Metric("mean_clearance", "mean_clearance", "success"),
     Metric("mapping_pct", "mapping_ratio", "success", scale=100.0, doc="% of the world's cells sensed",
-           label="mapping ratio (%) ↓", digits=1, table1=30),
+           label="mapping ratio (%) ↓", digits=1, table1=30, better="min", wins="mapping ratio"),
     Metric("smoothness", "smoothness", "success", doc="mean |heading change| per metre",
-           label="smoothness (rad/m) ↓", table1=40),
+           label="smoothness (rad/m) ↓", table1=40, better="min", wins="smoothness"),
     Metric("ompl_smoothness", "ompl_smoothness", "success"),
     Metric("collisions", "collisions", "all", doc="steps in contact per episode"),
     Metric("contact_events", "contact_events", "all", doc="contact onsets per episode"),
