@@ -106,3 +106,24 @@ def test_ring_squeezes_through_gap_narrower_than_rest_diameter():
     assert in_gap.any() and scale[in_gap].min() < 0.8
     assert min(rec["clearance"]) > 0, "no penetration"
     assert rec["numerical"] == 0
+
+
+def test_write_and_set_from_equal_assign_and_copy():
+    """physics.write (the step loop's in-place writes) stores what assign stores, cast alike
+    (float64 -> float32, bool -> int32, (B, 2) rows -> vec2); RingState.set_from what copy_from copies."""
+    rng = np.random.default_rng(0)
+    model = ph.RingModel(ph.RingParams(), wp.float32)
+    for dtype, shape, values in ((wp.float32, 3, rng.normal(size=3)), (wp.vec2, 3, rng.normal(size=(3, 2))),
+                                 (wp.int32, 3, np.array([True, False, True]))):
+        a, b = wp.zeros(shape, dtype=dtype), wp.zeros(shape, dtype=dtype)
+        ph.write(a, values)
+        b.assign(values.astype(np.int32) if dtype is wp.int32 else values)
+        assert np.array_equal(a.numpy(), b.numpy()) and np.any(a.numpy() != 0)
+    src = ph.RingState.zeros(model, 2).assign(center=rng.normal(size=(2, 2)), psi=rng.normal(size=(2, 20, 2)),
+                                              p_theta=rng.normal(size=2))
+    fast, plain = ph.RingState.zeros(model, 2), ph.RingState.zeros(model, 2)
+    fast.set_from(src)
+    plain.copy_from(src)
+    for f in ph.STATE_FIELDS:
+        assert np.array_equal(getattr(fast, f).numpy(), getattr(plain, f).numpy())
+    assert np.any(fast.psi.numpy() != 0)

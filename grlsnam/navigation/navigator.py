@@ -202,6 +202,7 @@ class Navigator:
         self.window = np.zeros((B, 3))   # centre x, y and half-size
         self._clear_buf = [wp.zeros(B, dtype=model.dtype), wp.zeros(B, dtype=model.dtype)]
         self._goal_buf = wp.zeros(B, dtype=model.vec)   # physics.goal_force's output
+        self._energy_scratch = ph.StepScratch.zeros(model, B)   # physics.energies' buffers (the log's H)
         self._truth_np = np.zeros((B, 1, 3)) - np.array([0.0, 0.0, 1.0])
         self._truth_version = -1
         straight = np.array([np.linalg.norm(s.goal - s.start) for s in scenes])
@@ -275,7 +276,7 @@ class Navigator:
         return padded  # (B, N, 3); padding has radius -1 (never "inside")
 
     def _write_alpha(self):
-        self.controls.alpha.assign(self.slots.slot_alpha())
+        ph.write(self.controls.alpha, self.slots.slot_alpha())
 
     def _truth_circles(self, b, center, radius):
         circ = self.scenes[b].obstacles
@@ -399,13 +400,13 @@ class Navigator:
                 self.beta[b], self.lam[b], self.mu[b], self.port[b] = prop.beta, prop.lam, prop.mu, prop.port
         if t % cfg.T_y == 0 or self.slots.pending:  # sensing rewrote the slots: alpha follows them
             self._propose_alpha(center)
-        self.controls.goal.assign(goals)
-        self.controls.beta.assign(self.beta)
-        self.controls.lam.assign(self.lam)
-        self.controls.mu.assign(self.mu)
+        ph.write(self.controls.goal, goals)
+        ph.write(self.controls.beta, self.beta)
+        ph.write(self.controls.lam, self.lam)
+        ph.write(self.controls.mu, self.mu)
         port_vec = (self.port[:, None] * port_direction(goals, center)) if cfg.port else np.zeros((B, 2))
-        self.controls.port.assign(port_vec)
-        self.controls.active.assign(active.astype(np.int32))
+        ph.write(self.controls.port, port_vec)
+        ph.write(self.controls.active, active)
         return goals, port_vec
 
     def _run_policies(self, loop, st, goals, port_vec, active):
@@ -436,7 +437,7 @@ class Navigator:
         if self.cfg.velocity_noise > 0:  # dynamics perturbation: a random velocity kick per robot and step
             kick = np.stack([g.normal(0.0, self.cfg.velocity_noise, 2) for g in self._vel_rng])
             p_center = p_center + self.robot.mass_center * kick * active[:, None]
-            st.p_center.assign(p_center)
+            ph.write(st.p_center, p_center)
         return dict(st=st, center=st.center.numpy().astype(np.float64), p_center=p_center,
                     clear_sensed=ph.min_clearance(model, self.world, st, out=self._clear_buf[0]).astype(np.float64),
                     clear_true=ph.min_clearance(model, self.truth, st, out=self._clear_buf[1]).astype(np.float64),
@@ -498,7 +499,8 @@ class Navigator:
             loop.end_step[b] = t
         loop.done |= ending
         log_now = (t - 1) % cfg.log_every == 0
-        energy = ph.energies(model, self.world, st, self.controls)["hamiltonian"] if (t - 1) % cfg.energy_log_every == 0 else None
+        energy = (ph.energies(model, self.world, st, self.controls, self._energy_scratch)["hamiltonian"]
+                  if (t - 1) % cfg.energy_log_every == 0 else None)
         ring_now = (t - 1) % cfg.ring_log_every == 0
         if ring_now or ending.any():
             outline = ph.batch_ring_samples(model, st)

@@ -87,10 +87,10 @@ class SensorPolicy:
             f = np.asarray(free_points[b]).reshape(-1, 2)[: cfg.max_free]
             fr[b, : len(f)] = f
             fcnt[b] = len(f)
-        self.obs.assign(obs)
-        self.obs_count.assign(cnt)
-        self.free.assign(fr)
-        self.free_count.assign(fcnt)
+        ph.write(self.obs, obs)
+        ph.write(self.obs_count, cnt)
+        ph.write(self.free, fr)
+        ph.write(self.free_count, fcnt)
         steps = n_iter if self.adapt else 0
         traj = wp.zeros((B, steps + 1, 2), dtype=wp.float64)
         scores = wp.zeros((B, steps + 1, 2), dtype=wp.float64)
@@ -121,15 +121,15 @@ class RolloutPolicy:
         """``start_clearance``: the clearance of z_0 on this world when the caller already has it
         (the navigator's post-step clearance of the same state, while the map is unchanged)."""
         c, t = self.controls, q.terms
-        c.goal.assign(t["goal"])
-        c.beta.assign(t["beta"] if self.use_goal else self._zeros)
-        c.lam.assign(t["lam"] if self.use_shape else self._zeros)
-        c.alpha.assign(t["alpha"])
-        c.alpha_raster.assign(t["alpha_raster"])
-        c.mu.assign(t["mu"] if self.use_goal else self._zeros)
-        c.port.assign(t["port"] if self.use_port else self._zeros2)
-        c.active.assign(t["active"])
-        self.rollout.initial.copy_from(q.state)
+        ph.write(c.goal, t["goal"])
+        ph.write(c.beta, t["beta"] if self.use_goal else self._zeros)
+        ph.write(c.lam, t["lam"] if self.use_shape else self._zeros)
+        ph.write(c.alpha, t["alpha"])
+        ph.write(c.alpha_raster, t["alpha_raster"])
+        ph.write(c.mu, t["mu"] if self.use_goal else self._zeros)
+        ph.write(c.port, t["port"] if self.use_port else self._zeros2)
+        ph.write(c.active, t["active"])
+        self.rollout.initial.set_from(q.state)
         self.rollout.run()
         m_o = self.model.params.mass_center
         qoi = {"velocities": self.rollout.states[-1].p_center.numpy() / m_o}

@@ -167,8 +167,18 @@ class RingState:
         return self
 
     def copy_from(self, other: "RingState"):
+        """Copy another state's values in (``wp.copy``: on a tape, the copy is differentiated)."""
         for a, b in zip(self.arrays, other.arrays):
             wp.copy(a, b)
+
+    def set_from(self, other: "RingState"):
+        """Copy another state's values in, off any tape (on the CPU in place through the numpy
+        views, without ``wp.copy``'s per-call cost; elsewhere ``wp.copy``)."""
+        for a, b in zip(self.arrays, other.arrays):
+            if a.device.is_cpu and b.device.is_cpu:
+                a.numpy()[...] = b.numpy()
+            else:
+                wp.copy(a, b)
 
     def numpy(self) -> dict:
         return {f: getattr(self, f).numpy().copy() for f in STATE_FIELDS}
@@ -535,6 +545,17 @@ class RingSimulator:
 
 
 # ----------------------------------------------------------------------------- numpy API
+def write(arr: wp.array, values):
+    """Write numpy ``values`` into ``arr`` in place, cast to its dtype: on the CPU through the
+    array's own numpy view (no staging array, a fifth of ``assign``'s cost), elsewhere ``assign``.
+    The same values either way."""
+    if arr.device.is_cpu:
+        view = arr.numpy()
+        view[...] = np.asarray(values).reshape(view.shape)
+    else:
+        arr.assign(values)
+
+
 def _single_state(model: RingModel, center, theta, scale, shape_offsets, requires_grad=False) -> RingState:
     st = RingState.zeros(model, 1, requires_grad)
     st.assign(center=np.asarray(center, dtype=np.float64).reshape(1, 2), theta=[theta], scale=[scale])
@@ -597,10 +618,15 @@ def goal_force(model: RingModel, state: RingState, controls: RingControls, out: 
     return out.numpy().astype(np.float64)
 
 
-def energies(model: RingModel, world: RingWorld, state: RingState, controls: RingControls) -> dict:
-    """Energy report of a batched state as a dict of (B,) numpy arrays (names in ENERGY_FIELDS)."""
-    scratch = StepScratch.zeros(model, world.batch)
-    out = wp.zeros((world.batch, wt.N_ENERGY), dtype=model.dtype)
+def energies(model: RingModel, world: RingWorld, state: RingState, controls: RingControls,
+             scratch: StepScratch | None = None, out: wp.array | None = None) -> dict:
+    """Energy report of a batched state as a dict of (B,) numpy arrays (names in ENERGY_FIELDS);
+    ``scratch`` and a (B, N_ENERGY) ``out`` may be buffers to reuse (a loop that reports often)."""
+    if scratch is None:
+        scratch = StepScratch.zeros(model, world.batch)
+    else:
+        scratch.zero()
+    out = wp.zeros((world.batch, wt.N_ENERGY), dtype=model.dtype) if out is None else out
     launch_energy(model, world, state, controls, scratch, out)
     e = out.numpy()
     return {name: e[:, i].copy() for i, name in enumerate(wt.ENERGY_FIELDS)}
