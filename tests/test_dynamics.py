@@ -119,6 +119,9 @@ def test_write_and_set_from_equal_assign_and_copy():
         ph.write(a, values)
         b.assign(values.astype(np.int32) if dtype is wp.int32 else values)
         assert np.array_equal(a.numpy(), b.numpy()) and np.any(a.numpy() != 0)
+    c = wp.zeros(4, dtype=wp.float32)
+    ph.write(c, 0.25)   # a scalar fills the array
+    assert np.all(c.numpy() == 0.25)
     src = ph.RingState.zeros(model, 2).assign(center=rng.normal(size=(2, 2)), psi=rng.normal(size=(2, 20, 2)),
                                               p_theta=rng.normal(size=2))
     fast, plain = ph.RingState.zeros(model, 2), ph.RingState.zeros(model, 2)

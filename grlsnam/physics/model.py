@@ -550,8 +550,8 @@ def write(arr: wp.array, values):
     array's own numpy view (no staging array, a fifth of ``assign``'s cost), elsewhere ``assign``.
     The same values either way."""
     if arr.device.is_cpu:
-        view = arr.numpy()
-        view[...] = np.asarray(values).reshape(view.shape)
+        view, v = arr.numpy(), np.asarray(values)
+        view[...] = v.reshape(view.shape) if v.size == view.size else v   # else numpy broadcasts (a scalar)
     else:
         arr.assign(values)
 
