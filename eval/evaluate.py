@@ -51,9 +51,14 @@ def run_eval(suite: Suite, out_dir, workers: int = 2, resume: bool = False, prog
              address: str | None = None) -> list[dict]:
     out = Path(out_dir)
     js = jobs(suite)
-    if not resume and out.is_dir():  # a fresh run's figures are its own: none of an earlier run stays
-        for f in out.glob("fig*.png"):
-            f.unlink()
+    if out.is_dir():
+        # the report and summary are made from the records at the end: until then none of an earlier
+        # run's stands beside records it did not come from (an interrupted run leaves episodes only)
+        for name in ("report.md", "summary.csv"):
+            (out / name).unlink(missing_ok=True)
+        if not resume:  # a fresh run's figures are its own: none of an earlier run stays
+            for f in out.glob("fig*.png"):
+                f.unlink()
     records = run_jobs(js, out, workers=workers, resume=resume, progress=progress, backend=backend, address=address)
     rows = write_tables(records, out, suite.name, command)
     ok = [r for r in records if r.get("error") is None]
@@ -69,6 +74,8 @@ def run_eval(suite: Suite, out_dir, workers: int = 2, resume: bool = False, prog
 
 
 def main_eval(args) -> int:
+    if args.methods is not None and not args.methods.strip():
+        raise GrlsnamInputError("--methods", args.methods, "must name at least one method")
     methods = args.methods.split(",") if args.methods else None
     suite = build_suite(args.suite, args.scenes, methods, args.trials)
     out = args.out or f"results/{suite.name}"

@@ -25,7 +25,7 @@ import sys
 from pathlib import Path
 
 from . import jsonio
-from .errors import GrlsnamInputError, check_output_folder, is_number
+from .errors import GrlsnamInputError, check_output_file, check_output_folder, is_number
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pdf", ".svg")
 
@@ -44,10 +44,7 @@ def _check_out_image(field: str, path) -> Path:
     p = Path(path)
     if p.suffix.lower() not in IMAGE_SUFFIXES:
         raise GrlsnamInputError(field, str(path), f"needs an image extension ({', '.join(IMAGE_SUFFIXES)})")
-    if p.is_dir():
-        raise GrlsnamInputError(field, str(path), "is a folder")
-    check_output_folder(field, p.parent)
-    return p
+    return check_output_file(field, p)
 
 
 def _load_any_scene(path: str, resolution: float):
@@ -95,6 +92,7 @@ def cmd_scene_generate(args) -> int:
         if args.family not in FAMILIES:
             raise GrlsnamInputError("--family", args.family, f"unknown family; choose from {sorted(FAMILIES)}")
         config = FAMILIES[args.family]["configs"].get(args.generator)
+    check_output_file("--out", args.out)
     scene = generate(args.generator, args.seed, config)
     out = scene.save(args.out)
     print(f"wrote {out} ({len(scene.obstacles)} obstacles, feasible path {scene.meta['feasible_length']:.2f} m)")
@@ -110,7 +108,7 @@ def cmd_scene_dungeon(args) -> int:
         raise GrlsnamInputError("--out", args.out, "the scene is JSON: give a .json path (its raster goes beside it)")
     if out_json.with_suffix(".png").resolve() == Path(args.map).resolve():
         raise GrlsnamInputError("--out", args.out, "would overwrite the map itself with its raster")
-    check_output_folder("--out", out_json.parent)
+    check_output_file("--out", out_json)
     scene = load_dungeon(args.map, args.resolution)
     out = scene.save(args.out)
     print(f"wrote {out} and {Path(out).with_suffix('.png')}")
@@ -128,6 +126,8 @@ def _scene_from_args(args):
     if args.scene:
         return load_scene(args.scene)
     if args.dungeon:
+        if not Path(args.dungeon).is_file():
+            raise GrlsnamInputError("--dungeon", args.dungeon, "not a file")
         return load_dungeon(args.dungeon, args.resolution)
     if args.seed_scene is None:
         raise GrlsnamInputError("--seed", None, "--generator needs --seed N")
@@ -218,6 +218,7 @@ def cmd_bench_navigator(args) -> int:
         raise GrlsnamInputError("--batches", args.batches, "batch sizes must be >= 1")
     if args.repeats < 1 or args.steps < 1:
         raise GrlsnamInputError("--repeats" if args.repeats < 1 else "--steps", min(args.repeats, args.steps), "must be >= 1")
+    check_output_file("--out", args.out)
     bench_navigator.run(args.batches, args.steps, args.out, args.repeats, args.frame_rollout)
     print(f"wrote {args.out}")
     return 0
@@ -282,6 +283,7 @@ def cmd_bench_eval(args) -> int:
     from .distributed import check_backend
 
     check_backend(args.backend)
+    check_output_file("--out", args.out)
     bench_eval.run(args.scenes, args.out, backends=("pool", "ray") if args.backend == "ray" else ("pool",))
     return 0
 
@@ -303,6 +305,7 @@ def cmd_bench_env(args) -> int:
         _check_number("--envs", n, 1, 1024, integer=True)
     _check_number("--steps", args.steps, 1, 10**6, integer=True)
     _check_number("--repeats", args.repeats, 1, 100, integer=True)
+    check_output_file("--out", args.out)
     bench_env.run(args.controls, args.envs, args.steps, args.repeats, args.out)
     print(f"wrote {args.out}")
     return 0
@@ -325,6 +328,7 @@ def cmd_bench_kernels(args) -> int:
     if any(b < 1 for b in args.batches):
         raise GrlsnamInputError("--batches", args.batches, "batch sizes must be >= 1")
     _check_number("--repeats", args.repeats, 1, 1000, integer=True)
+    check_output_file("--out", args.out)
     print(bench_kernels.format_rows([]))
     bench_kernels.run(args.batches, args.out, args.repeats)
     print(f"wrote {args.out}")
@@ -478,7 +482,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_device(p)
     p.add_argument("--batches", type=int, nargs="+", default=[1, 16, 64, 256, 1024],
                    help="batch sizes (robots per launch), each >= 1 (default: %(default)s)")
-    p.add_argument("--repeats", type=int, default=7, help="timed repeats per case, in [1, 1000]; the median counts (default: %(default)s)")
+    p.add_argument("--repeats", type=int, default=7, help="timed repeats per case, in [1, 1000]; the best (the least noisy on a shared machine) counts (default: %(default)s)")
     p.add_argument("--out", default="results/bench/kernels.json", help="JSON file to write (default: %(default)s)")
     p.set_defaults(func=cmd_bench_kernels)
     p = bsub.add_parser("navigator", help="navigator env-steps per second and where the time goes")

@@ -39,6 +39,18 @@ def check_output_folder(field: str, path):
     return p
 
 
+def check_output_file(field: str, path):
+    """An output file that can be written: not an existing folder, and no file among its parents;
+    checked before any work. Returns it as a ``Path``."""
+    from pathlib import Path
+
+    p = Path(path)
+    if p.is_dir():
+        raise GrlsnamInputError(field, str(path), "is a folder, not a file")
+    check_output_folder(field, p.parent)
+    return p
+
+
 def require_ints(obj, prefix: str, names, minimum: int = 1):
     """Each ``obj.<name>`` an integer >= ``minimum``; else the error names ``prefix.name``."""
     for name in names:

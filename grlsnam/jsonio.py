@@ -39,8 +39,12 @@ def write(path, obj, **kw) -> Path:
     """Write ``obj`` as strict JSON to ``path`` atomically (a temporary file, then a rename)."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(dumps(obj, **kw) + "\n")
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(dumps(obj, **kw) + "\n")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)   # nothing half-written stays behind
+        raise
     return path
 
 

@@ -64,11 +64,18 @@ def test_outputs_are_checked_before_any_work(tmp_path):
                  ["navigate", "--generator", "gates", "--seed", "1", "--out", str(afile / "sub")],
                  ["field", "--generator", "gates", "--seed", "1", "--out", str(tmp_path / "noext")],
                  ["eval", "--scenes", str(afile), "--out", str(tmp_path / "e")],
-                 ["train", "--out", str(afile)]):
+                 ["train", "--out", str(afile)],
+                 # a file output that is a folder, or below a file: refused before the work, no .tmp left
+                 ["scene", "generate", "--generator", "gates", "--seed", "1", "--out", str(tmp_path)],
+                 ["scene", "generate", "--generator", "gates", "--seed", "1", "--out", str(afile / "x.json")],
+                 ["bench", "kernels", "--batches", "1", "--out", str(tmp_path)],
+                 ["bench", "navigator", "--batches", "1", "--out", str(tmp_path)],
+                 ["navigate", "--dungeon", str(tmp_path / "missing.png"), "--out", str(tmp_path / "n")]):
         r = run(*args)
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, (args, r.stderr)
-        assert "--out" in r.stderr or "scene" in r.stderr
+        assert "--out" in r.stderr or "scene" in r.stderr or "--dungeon" in r.stderr
     assert afile.read_text() == "x" and not (tmp_path / "noext").exists() and not (tmp_path / "e").exists()
+    assert not list(tmp_path.parent.glob("*.tmp")) and not (tmp_path / "n").exists()
     # a dungeon conversion never overwrites its own map with the raster
     m = tmp_path / "m.png"
     m.write_bytes((DATA / "dungeon" / "1.png").read_bytes())

@@ -109,6 +109,30 @@ def test_eval_cli_json_and_errors(tmp_path):
     assert bad.returncode == 2 and "--suite" in bad.stderr and not (tmp_path / "x").exists()
     with pytest.raises(GrlsnamInputError, match="--methods"):
         build_suite(None, [str(scene)], ["bogus"])
+    empty = subprocess.run([sys.executable, "-m", "grlsnam", "eval", "--scenes", str(scene), "--methods", "",
+                            "--out", str(tmp_path / "y")], capture_output=True, text=True)
+    assert empty.returncode == 2 and "--methods" in empty.stderr and not (tmp_path / "y").exists()
+
+
+def test_an_interrupted_run_leaves_no_earlier_report_beside_its_episodes(tmp_path, monkeypatch):
+    """report.md and summary.csv are made from the records at the end: a run (fresh or resumed)
+    that stops before then must not leave an earlier run's beside its own episodes."""
+    import eval.evaluate as ev
+
+    for name in ("report.md", "summary.csv", "fig9_pareto.png"):
+        (tmp_path / name).write_text("an earlier run's")
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ev, "run_jobs", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_eval(small_suite(), tmp_path, workers=1, progress=False, resume=True)
+    assert not (tmp_path / "report.md").exists() and not (tmp_path / "summary.csv").exists()
+    assert (tmp_path / "fig9_pareto.png").exists()   # a resumed run keeps its figures until it redraws them
+    with pytest.raises(KeyboardInterrupt):
+        run_eval(small_suite(), tmp_path, workers=1, progress=False)
+    assert not (tmp_path / "fig9_pareto.png").exists()
 
 
 def test_family_split_can_start_at_a_scene_index():

@@ -173,3 +173,19 @@ def test_oversized_world_and_image_refused_before_allocation(tmp_path):
     with pytest.raises(GrlsnamInputError, match="Mpx") as err:
         read_png(tmp_path / "big.png")
     assert err.value.field == "occupancy.png"
+
+
+def test_an_atomic_write_that_fails_leaves_no_temporary_file(tmp_path):
+    """jsonio.write and Scene.save write a .tmp and rename it; when the rename fails (the target
+    is a folder), the .tmp goes too."""
+    from grlsnam import jsonio
+    from grlsnam.world.generators import generate
+
+    target = tmp_path / "taken"
+    target.mkdir()
+    (target / "inside").write_text("x")
+    with pytest.raises(OSError):
+        jsonio.write(target, {"a": 1})
+    with pytest.raises(OSError):
+        generate("gates", 1).save(target)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"]

@@ -221,8 +221,12 @@ class Scene:
             save_occupancy_png(self.occupancy.grid, path.with_suffix(".png"))
         text = json.dumps(self.to_dict(png_rel), indent=1)
         tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(text + "\n")
-        os.replace(tmp, path)
+        try:
+            tmp.write_text(text + "\n")
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)   # nothing half-written stays behind
+            raise
         return path
 
 
