@@ -66,6 +66,18 @@ def test_every_struct_holds_its_owners_very_arrays():
     assert len(kinds) == 2     # one struct type per scalar type
 
 
+def test_the_model_struct_holds_the_ring_parameters():
+    """The kernels' constants (``model.dt`` ...) are the RingParams values of the same name, and the
+    derived ones (a_ref, goal_per_sample) what the model computed."""
+    params = ph.RingParams(dt=0.02, k_bulk=7.0, dhat=0.6)
+    model = ph.RingModel(params, wp.float64, goal_per_sample=True)
+    named = [n for n in wt.FIELDS[wt.MODEL] if hasattr(params, n)]
+    assert len(named) == len(wt.FIELDS[wt.MODEL]) - 2
+    for n in named:
+        assert getattr(model.model, n) == getattr(params, n), n
+    assert model.model.a_ref == model.a_ref and model.model.goal_per_sample == 1.0
+
+
 def test_the_scratch_structs_have_the_shapes_their_kernels_index():
     """Warp checks a field's dtype and ndim; the shapes are the scratch's own: per robot (B,),
     per sample (B, K), F_psi (B, n_ctrl)."""

@@ -358,13 +358,12 @@ def test_dhat_has_one_source_the_robot():
     from grlsnam.baselines.local import LocalConfig
     from grlsnam.navigation.navigator import Navigator
     from grlsnam.world.scene import Scene
-    from warp_kernels.types import DHAT
 
     base = Scene("d", [0, 0, 6, 3], [0.6, 1.5], [5.4, 1.5], np.array([[3.0, 0.4, 0.3]]))
     for dhat in (0.5, 1.0):
         scene = Scene("d", base.bounds, base.start, base.goal, base.obstacles, robot=replace(base.robot, dhat=dhat))
         nav = Navigator([scene])
-        assert nav.dhat == dhat and float(nav.model.model.numpy()[DHAT]) == pytest.approx(dhat)
+        assert nav.dhat == dhat and float(nav.model.model.dhat) == pytest.approx(dhat)
         assert nav.sensor.y.numpy()[0, 0] == dhat
         assert LocalConfig().margin(scene.robot) == dhat and LocalConfig(window_margin=0.2).margin(scene.robot) == 0.2
 

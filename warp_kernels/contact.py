@@ -23,21 +23,21 @@ import warp as wp
 from .bulk import soft_clearance_term_and_grad, soft_clearance_term_grad_hess
 from .distance import circle_distance, raster_distance
 from .ipc_barrier import ipc_barrier_and_grad, ipc_barrier_grad_hess
-from .types import BARRIER_DC, CONTACT_VEC, DHAT, SCALAR_TYPES, SOFT_DCAP, SOFT_DCLIP, SOFT_KAPPA, STRUCTS, VEC2, WORLD
+from .types import CONTACT_VEC, MODEL, SCALAR_TYPES, STRUCTS, VEC2, WORLD
 
 
 @wp.func
-def contact_constants(model: wp.array(dtype=Any)):
+def contact_constants(model: Any):
     """d_hat, d_c, kappa, d_clip, d_cap and the reach max(d_hat, d_cap) beyond which a pair
     contributes nothing."""
-    dhat = model[DHAT]
-    dcap = model[SOFT_DCAP]
-    return dhat, model[BARRIER_DC] * dhat, model[SOFT_KAPPA], model[SOFT_DCLIP], dcap, wp.max(dhat, dcap)
+    dhat = model.dhat
+    dcap = model.soft_dcap
+    return dhat, model.barrier_dc * dhat, model.soft_kappa, model.soft_dclip, dcap, wp.max(dhat, dcap)
 
 
-def _contact_sums_for(T, V, S, W):
+def _contact_sums_for(T, V, S, W, C):
     @wp.func
-    def contact_sums(x: V, v: V, b: int, j: int, model: wp.array(dtype=T), world: W, alpha: wp.array2d(dtype=T),
+    def contact_sums(x: V, v: V, b: int, j: int, model: C, world: W, alpha: wp.array2d(dtype=T),
                      stored: wp.array2d(dtype=S)):
         """(sum_k alpha_k b, sum_k alpha_k b' grad d, S_j, dS_j/dx, sum_k |alpha_k b'| v_t) over the
         circles, packed in one vector; the caller stores it into ``stored[b, j]``."""
@@ -65,12 +65,12 @@ def _contact_sums_for(T, V, S, W):
         return S(energy, grad[0], grad[1], soft, soft_grad[0], soft_grad[1], friction[0], friction[1])
 
     @wp.func_replay(contact_sums)
-    def replay_contact_sums(x: V, v: V, b: int, j: int, model: wp.array(dtype=T), world: W, alpha: wp.array2d(dtype=T),
+    def replay_contact_sums(x: V, v: V, b: int, j: int, model: C, world: W, alpha: wp.array2d(dtype=T),
                             stored: wp.array2d(dtype=S)):
         return stored[b, j]
 
     @wp.func_grad(contact_sums)
-    def adj_contact_sums(x: V, v: V, b: int, j: int, model: wp.array(dtype=T), world: W, alpha: wp.array2d(dtype=T),
+    def adj_contact_sums(x: V, v: V, b: int, j: int, model: C, world: W, alpha: wp.array2d(dtype=T),
                          stored: wp.array2d(dtype=S), adj_ret: S):
         """Per pair, with n = (x - c)/rho, d = rho - r, db = alpha b'(d) and P = I - n n^T:
         d/dd collects alpha b' aE + alpha b'' (aG.n) + sgn(db) alpha b'' (aF.v_t) + S' aS + S'' (aSG.n),
@@ -132,7 +132,7 @@ def _contact_sums_for(T, V, S, W):
 
 
 def _typed(scalar):
-    return _contact_sums_for(scalar, VEC2[scalar], CONTACT_VEC[scalar], STRUCTS[WORLD][scalar])
+    return _contact_sums_for(scalar, VEC2[scalar], CONTACT_VEC[scalar], STRUCTS[WORLD][scalar], STRUCTS[MODEL][scalar])
 
 
 contact_sums = _typed(SCALAR_TYPES[0])
@@ -147,9 +147,9 @@ def unpack_contact_sums(s: Any):
 
 
 @wp.func
-def raster_contact(x: Any, v: Any, b: int, model: wp.array(dtype=Any), ctl: Any, world: Any):
+def raster_contact(x: Any, v: Any, b: int, model: Any, ctl: Any, world: Any):
     """The raster SDF's share of the same five sums (zero for a robot without a raster)."""
-    zero = model[DHAT] - model[DHAT]
+    zero = model.dhat - model.dhat
     energy = zero
     soft = zero
     grad = x - x

@@ -30,7 +30,7 @@ from .types import overload_all
 
 
 @wp.kernel
-def contact_force_kernel(model: wp.array(dtype=Any), geom: Any, q: Any, p: Any, ctl: Any, world: Any,
+def contact_force_kernel(model: Any, geom: Any, q: Any, p: Any, ctl: Any, world: Any,
                          alpha: wp.array2d(dtype=Any), sums: Any, samples: Any, stored: wp.array2d(dtype=Any)):
     """Sample j: X_j - o, X'_j, the barrier + friction force on X_j and on X'_j (Algorithm 1
     lines 4-10), dA/dX_j, dS_j/dX_j and the shape-energy gradients w.r.t. A'_j, A''_j; adds its
@@ -55,10 +55,10 @@ def contact_force_kernel(model: wp.array(dtype=Any), geom: Any, q: Any, p: Any, 
     for m in range(4):
         psidot += p.psi[b, wrap_index(geom.first[j] + m, n)] * geom.weights[j, m]
     v = (
-        p.center[b] / model[t.M_O]
-        + perp(rj) * (p.theta[b] / model[t.INERTIA])
-        + rj * (p.scale[b] / (model[t.M_S] * s))
-        + rotate_cs(c, sn, psidot) * (s / model[t.M_PSI])
+        p.center[b] / model.mass_center
+        + perp(rj) * (p.theta[b] / model.inertia)
+        + rj * (p.scale[b] / (model.mass_scale * s))
+        + rotate_cs(c, sn, psidot) * (s / model.mass_shape)
     )
 
     packed = contact_sums(x, v, b, j, model, world, alpha, stored)
@@ -75,7 +75,7 @@ def contact_force_kernel(model: wp.array(dtype=Any), geom: Any, q: Any, p: Any, 
     wp.atomic_add(sums.area, b, type(s)(0.5) * s * s * cross2(a, an))
     wp.atomic_add(sums.soft_sum, b, soft)
     if j == 0:
-        wp.atomic_add(sums.soft_sum, b, wp.exp(-model[t.SOFT_KAPPA] * model[t.SOFT_DCAP]))
+        wp.atomic_add(sums.soft_sum, b, wp.exp(-model.soft_kappa * model.soft_dcap))
 
     # body-frame shape energies lambda (k_smooth E_smooth + k_stretch E_stretch)
     g1, g2 = smoothness_density_grad(a1, a2, geom.kappa_ref[j])
@@ -84,21 +84,21 @@ def contact_force_kernel(model: wp.array(dtype=Any), geom: Any, q: Any, p: Any, 
     samples.rel[b, j] = rj
     samples.tangent[b, j] = xt
     # barrier (through X_j and its length weight l_j = |X'_j|) and contact friction
-    samples.f_direct[b, j] = -grad * (w * length) - friction * (model[t.CONTACT_MU] * w * length)
+    samples.f_direct[b, j] = -grad * (w * length) - friction * (model.contact_mu * w * length)
     samples.f_tangent[b, j] = -wp.normalize(xt) * (w * energy)
     samples.g_area[b, j] = shoelace_area_grad(rotate_cs(c, sn, ap) * s, rotate_cs(c, sn, an) * s)
     samples.g_soft[b, j] = soft_grad
-    samples.g_a1[b, j] = (g1 * model[t.K_SMOOTH] + gs * model[t.K_STRETCH]) * (w * ctl.lam[b])
-    samples.g_a2[b, j] = g2 * (model[t.K_SMOOTH] * w * ctl.lam[b])
+    samples.g_a1[b, j] = (g1 * model.k_smooth + gs * model.k_stretch) * (w * ctl.lam[b])
+    samples.g_a2[b, j] = g2 * (model.k_smooth * w * ctl.lam[b])
 
 
-overload_all(contact_force_kernel, ("model", "aT"), ("geom", t.GEOMETRY), ("q", t.COORDS), ("p", t.COORDS),
+overload_all(contact_force_kernel, ("model", t.MODEL), ("geom", t.GEOMETRY), ("q", t.COORDS), ("p", t.COORDS),
              ("ctl", t.CONTROLS), ("world", t.WORLD), ("alpha", "a2T"), ("sums", t.SUMS), ("samples", t.SAMPLES),
              ("stored", "a2S"))
 
 
 @wp.kernel
-def generalized_force_kernel(model: wp.array(dtype=Any), geom: Any, q: Any, ctl: Any, sums: Any, samples: Any, f: Any):
+def generalized_force_kernel(model: Any, geom: Any, q: Any, ctl: Any, sums: Any, samples: Any, f: Any):
     """Generalized forces (F_o, tau, F_s, F_psi) of one robot by virtual work (eqs. 42-44): per
     sample f_j = f_direct_j - lambda k (A - A_target) [dA/dX_j + A_target' dS_j/dX_j / (kappa S)],
     plus the goal force -beta dE_goal/do (or, with GOAL_PER_SAMPLE, -beta w_j dE_goal/dX_j on
@@ -109,17 +109,17 @@ def generalized_force_kernel(model: wp.array(dtype=Any), geom: Any, q: Any, ctl:
     s = q.scale[b]
     c = wp.cos(q.theta[b])
     sn = wp.sin(q.theta[b])
-    kappa = model[t.SOFT_KAPPA]
+    kappa = model.soft_kappa
     total = sums.soft_sum[b]
     dsoft = soft_clearance(total, kappa)
-    target = area_target(dsoft, model[t.AREA_ALPHA], model[t.AREA_BETA], model[t.A_REF])
-    dtarget = area_target_grad(dsoft, model[t.AREA_ALPHA], model[t.AREA_BETA], model[t.A_REF])
-    coeff = ctl.lam[b] * model[t.K_BULK] * (sums.area[b] - target)
+    target = area_target(dsoft, model.area_alpha, model.area_beta, model.a_ref)
+    dtarget = area_target_grad(dsoft, model.area_alpha, model.area_beta, model.a_ref)
+    coeff = ctl.lam[b] * model.k_bulk * (sums.area[b] - target)
     ca = -coeff
     cs = -coeff * dtarget / (kappa * total)
-    per_sample = model[t.GOAL_PER_SAMPLE] > type(s)(0.5)
+    per_sample = model.goal_per_sample > type(s)(0.5)
     w = type(s)(1.0) / type(s)(n_samples)
-    fo = -goal_energy_grad(q.center[b] - ctl.goal[b], model[t.GOAL_HUBER]) * ctl.beta[b]
+    fo = -goal_energy_grad(q.center[b] - ctl.goal[b], model.goal_huber) * ctl.beta[b]
     if per_sample:
         fo = fo - fo
     fth = s - s
@@ -127,7 +127,7 @@ def generalized_force_kernel(model: wp.array(dtype=Any), geom: Any, q: Any, ctl:
     for j in range(n_samples):
         fj = samples.f_direct[b, j] + samples.g_area[b, j] * ca + samples.g_soft[b, j] * cs
         if per_sample:  # the goal force on sample j (Algorithm 1 line 9): -beta w_j dE_goal/dX_j
-            fj = fj - goal_energy_grad(q.center[b] + samples.rel[b, j] - ctl.goal[b], model[t.GOAL_HUBER]) * (
+            fj = fj - goal_energy_grad(q.center[b] + samples.rel[b, j] - ctl.goal[b], model.goal_huber) * (
                 ctl.beta[b] * w)
         ft = samples.f_tangent[b, j]
         r = samples.rel[b, j]
@@ -142,11 +142,11 @@ def generalized_force_kernel(model: wp.array(dtype=Any), geom: Any, q: Any, ctl:
                             - samples.g_a2[b, j] * geom.ddweights[j, m])
             wp.atomic_add(f.psi, b, wrap_index(geom.first[j] + m, n), contribution)
     for i in range(n):
-        wp.atomic_add(f.psi, b, i, q.psi[b, i] * (-type(s)(2.0) * ctl.lam[b] * model[t.K_TARGET] / type(s)(n)))
+        wp.atomic_add(f.psi, b, i, q.psi[b, i] * (-type(s)(2.0) * ctl.lam[b] * model.k_target / type(s)(n)))
     f.center[b] = fo
     f.theta[b] = fth
     f.scale[b] = fs
 
 
-overload_all(generalized_force_kernel, ("model", "aT"), ("geom", t.GEOMETRY), ("q", t.COORDS), ("ctl", t.CONTROLS),
+overload_all(generalized_force_kernel, ("model", t.MODEL), ("geom", t.GEOMETRY), ("q", t.COORDS), ("ctl", t.CONTROLS),
              ("sums", t.SUMS), ("samples", t.SAMPLES), ("f", t.COORDS))

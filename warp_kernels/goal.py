@@ -32,11 +32,11 @@ def goal_energy_grad(e: Any, delta: Any):
 
 
 @wp.kernel
-def goal_force_kernel(model: wp.array(dtype=Any), q: Any, ctl: Any, f_goal: wp.array(dtype=Any)):
+def goal_force_kernel(model: Any, q: Any, ctl: Any, f_goal: wp.array(dtype=Any)):
     """The centre form's goal force -beta dE_goal/dc (eq. 45 with the Huber tail), the very term the
     generalized force adds, for the navigator's step log."""
     b = wp.tid()
-    f_goal[b] = -goal_energy_grad(q.center[b] - ctl.goal[b], model[t.GOAL_HUBER]) * ctl.beta[b]
+    f_goal[b] = -goal_energy_grad(q.center[b] - ctl.goal[b], model.goal_huber) * ctl.beta[b]
 
 
-overload_all(goal_force_kernel, ("model", "aT"), ("q", t.COORDS), ("ctl", t.CONTROLS), ("f_goal", "aV"))
+overload_all(goal_force_kernel, ("model", t.MODEL), ("q", t.COORDS), ("ctl", t.CONTROLS), ("f_goal", "aV"))

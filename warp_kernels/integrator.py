@@ -18,30 +18,30 @@ from .types import overload_all
 
 
 @wp.kernel
-def symplectic_euler_kernel(model: wp.array(dtype=Any), q: Any, p: Any, f: Any, ctl: Any, q_out: Any, p_out: Any,
+def symplectic_euler_kernel(model: Any, q: Any, p: Any, f: Any, ctl: Any, q_out: Any, p_out: Any,
                             numerical: wp.array(dtype=wp.int32)):
     b = wp.tid()
-    dt = model[t.DT]
+    dt = model.dt
     n = q.psi.shape[1]
     zero = dt - dt
-    m_o = model[t.M_O]
-    m_th = model[t.INERTIA]
-    m_s = model[t.M_S]
-    m_psi = model[t.M_PSI]
+    m_o = model.mass_center
+    m_th = model.inertia
+    m_s = model.mass_scale
+    m_psi = model.mass_shape
 
-    fo = f.center[b] - p.center[b] * ((model[t.GAMMA_O] + ctl.mu[b]) / m_o) + ctl.port[b]
-    fth = f.theta[b] - model[t.GAMMA_TH] * p.theta[b] / m_th
-    fs = f.scale[b] - model[t.GAMMA_S] * p.scale[b] / m_s
+    fo = f.center[b] - p.center[b] * ((model.gamma_center + ctl.mu[b]) / m_o) + ctl.port[b]
+    fth = f.theta[b] - model.gamma_theta * p.theta[b] / m_th
+    fs = f.scale[b] - model.gamma_scale * p.scale[b] / m_s
     po = p.center[b] + fo * dt
     pth = p.theta[b] + fth * dt
     ps = p.scale[b] + fs * dt
     o_new = q.center[b] + po * (dt / m_o)
     th_new = q.theta[b] + pth * dt / m_th
     s_raw = q.scale[b] + ps * dt / m_s
-    s_new = wp.clamp(s_raw, model[t.S_MIN], model[t.S_MAX])
-    if s_raw < model[t.S_MIN] and ps < zero:
+    s_new = wp.clamp(s_raw, model.s_min, model.s_max)
+    if s_raw < model.s_min and ps < zero:
         ps = zero
-    if s_raw > model[t.S_MAX] and ps > zero:
+    if s_raw > model.s_max and ps > zero:
         ps = zero
 
     bad = int(0)
@@ -50,7 +50,7 @@ def symplectic_euler_kernel(model: wp.array(dtype=Any), q: Any, p: Any, f: Any, 
     if not (wp.isfinite(s_new) and wp.isfinite(ps)):
         bad += 1
     for i in range(n):
-        pp = p.psi[b, i] + (f.psi[b, i] - p.psi[b, i] * (model[t.GAMMA_PSI] / m_psi)) * dt
+        pp = p.psi[b, i] + (f.psi[b, i] - p.psi[b, i] * (model.gamma_shape / m_psi)) * dt
         qq = q.psi[b, i] + pp * (dt / m_psi)
         if not (wp.isfinite(pp) and wp.isfinite(qq)):
             bad += 1
@@ -84,10 +84,10 @@ def symplectic_euler_kernel(model: wp.array(dtype=Any), q: Any, p: Any, f: Any, 
     p_out.theta[b] = pth
     p_out.scale[b] = ps
     for i in range(n):
-        pp = p.psi[b, i] + (f.psi[b, i] - p.psi[b, i] * (model[t.GAMMA_PSI] / m_psi)) * dt
+        pp = p.psi[b, i] + (f.psi[b, i] - p.psi[b, i] * (model.gamma_shape / m_psi)) * dt
         q_out.psi[b, i] = q.psi[b, i] + pp * (dt / m_psi)
         p_out.psi[b, i] = pp
 
 
-overload_all(symplectic_euler_kernel, ("model", "aT"), ("q", t.COORDS), ("p", t.COORDS), ("f", t.COORDS),
+overload_all(symplectic_euler_kernel, ("model", t.MODEL), ("q", t.COORDS), ("p", t.COORDS), ("f", t.COORDS),
              ("ctl", t.CONTROLS), ("q_out", t.COORDS), ("p_out", t.COORDS), ("numerical", "ai"))

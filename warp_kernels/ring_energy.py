@@ -21,7 +21,7 @@ from .types import overload_all
 
 
 @wp.kernel
-def ring_sums_kernel(model: wp.array(dtype=Any), geom: Any, q: Any, ctl: Any, world: Any, alpha: wp.array2d(dtype=Any),
+def ring_sums_kernel(model: Any, geom: Any, q: Any, ctl: Any, world: Any, alpha: wp.array2d(dtype=Any),
                      sums: Any, stored: wp.array2d(dtype=Any)):
     """Accumulate area, soft-clearance sum S, U_barrier, E_smooth, E_stretch and the samples'
     goal energy sum_j w_j E_goal(X_j - x_g) per robot (the energy report; a dynamics step gets A
@@ -36,7 +36,7 @@ def ring_sums_kernel(model: wp.array(dtype=Any), geom: Any, q: Any, ctl: Any, wo
     xt = rotate(q.theta[b], a1) * s
     wp.atomic_add(sums.area, b, type(s)(0.5) * s * s * cross2(a, an))
     if j == 0:
-        wp.atomic_add(sums.soft_sum, b, wp.exp(-model[t.SOFT_KAPPA] * model[t.SOFT_DCAP]))
+        wp.atomic_add(sums.soft_sum, b, wp.exp(-model.soft_kappa * model.soft_dcap))
     packed = contact_sums(x, x - x, b, j, model, world, alpha, stored)
     stored[b, j] = packed
     energy, grad, soft, soft_grad, friction = unpack_contact_sums(packed)
@@ -48,17 +48,17 @@ def ring_sums_kernel(model: wp.array(dtype=Any), geom: Any, q: Any, ctl: Any, wo
     friction += r_friction
     wp.atomic_add(sums.soft_sum, b, soft)
     wp.atomic_add(sums.u_barrier, b, w * wp.length(xt) * energy)
-    wp.atomic_add(sums.e_goal_samples, b, w * goal_energy(x - ctl.goal[b], model[t.GOAL_HUBER]))
+    wp.atomic_add(sums.e_goal_samples, b, w * goal_energy(x - ctl.goal[b], model.goal_huber))
     wp.atomic_add(sums.e_smooth, b, w * smoothness_density(a1, a2, geom.kappa_ref[j]))
     wp.atomic_add(sums.e_stretch, b, w * stretch_density(a1, geom.l_ref[j]))
 
 
-overload_all(ring_sums_kernel, ("model", "aT"), ("geom", t.GEOMETRY), ("q", t.COORDS), ("ctl", t.CONTROLS),
+overload_all(ring_sums_kernel, ("model", t.MODEL), ("geom", t.GEOMETRY), ("q", t.COORDS), ("ctl", t.CONTROLS),
              ("world", t.WORLD), ("alpha", "a2T"), ("sums", t.SUMS), ("stored", "a2S"))
 
 
 @wp.kernel
-def ring_energy_kernel(model: wp.array(dtype=Any), q: Any, p: Any, ctl: Any, sums: Any,
+def ring_energy_kernel(model: Any, q: Any, p: Any, ctl: Any, sums: Any,
                        energies: wp.array2d(dtype=Any)):
     """Per-robot energy report (columns in :mod:`warp_kernels.types`), H = T + R."""
     b = wp.tid()
@@ -71,19 +71,19 @@ def ring_energy_kernel(model: wp.array(dtype=Any), q: Any, p: Any, ctl: Any, sum
         kin_psi += wp.dot(p.psi[b, i], p.psi[b, i])
     e_target = e_target / type(half)(n)
     kinetic = half * (
-        wp.dot(p.center[b], p.center[b]) / model[t.M_O]
-        + p.theta[b] * p.theta[b] / model[t.INERTIA]
-        + p.scale[b] * p.scale[b] / model[t.M_S]
-        + kin_psi / model[t.M_PSI]
+        wp.dot(p.center[b], p.center[b]) / model.mass_center
+        + p.theta[b] * p.theta[b] / model.inertia
+        + p.scale[b] * p.scale[b] / model.mass_scale
+        + kin_psi / model.mass_shape
     )
-    dsoft = soft_clearance(sums.soft_sum[b], model[t.SOFT_KAPPA])
-    target = area_target(dsoft, model[t.AREA_ALPHA], model[t.AREA_BETA], model[t.A_REF])
-    u_bulk = half * model[t.K_BULK] * (sums.area[b] - target) * (sums.area[b] - target)
-    e_goal = goal_energy(q.center[b] - ctl.goal[b], model[t.GOAL_HUBER])
-    if model[t.GOAL_PER_SAMPLE] > half:
+    dsoft = soft_clearance(sums.soft_sum[b], model.soft_kappa)
+    target = area_target(dsoft, model.area_alpha, model.area_beta, model.a_ref)
+    u_bulk = half * model.k_bulk * (sums.area[b] - target) * (sums.area[b] - target)
+    e_goal = goal_energy(q.center[b] - ctl.goal[b], model.goal_huber)
+    if model.goal_per_sample > half:
         e_goal = sums.e_goal_samples[b]
-    e_obj = (u_bulk + model[t.K_SMOOTH] * sums.e_smooth[b] + model[t.K_STRETCH] * sums.e_stretch[b]
-             + model[t.K_TARGET] * e_target)
+    e_obj = (u_bulk + model.k_smooth * sums.e_smooth[b] + model.k_stretch * sums.e_stretch[b]
+             + model.k_target * e_target)
     potential = ctl.beta[b] * e_goal + sums.u_barrier[b] + ctl.lam[b] * e_obj
     energies[b, t.E_GOAL] = e_goal
     energies[b, t.U_BARRIER] = sums.u_barrier[b]
@@ -98,5 +98,5 @@ def ring_energy_kernel(model: wp.array(dtype=Any), q: Any, p: Any, ctl: Any, sum
     energies[b, t.AREA] = sums.area[b]
 
 
-overload_all(ring_energy_kernel, ("model", "aT"), ("q", t.COORDS), ("p", t.COORDS), ("ctl", t.CONTROLS),
+overload_all(ring_energy_kernel, ("model", t.MODEL), ("q", t.COORDS), ("p", t.COORDS), ("ctl", t.CONTROLS),
              ("sums", t.SUMS), ("energies", "a2T"))

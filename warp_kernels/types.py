@@ -1,7 +1,7 @@
-"""Scalar/vector type registry and the layout of the model-constant array.
+"""Scalar/vector type registry, the ring's constants and the kernels' argument structs.
 
-All ring constants that a kernel needs travel in one 1-D ``model`` array (indices below), and the
-arrays that travel together in one ``wp.struct`` each (geometry, a configuration, controls, world,
+All ring constants that a kernel needs travel in one ``model`` struct of scalars, and the arrays
+that travel together in one ``wp.struct`` each (geometry, a configuration, controls, world,
 sums, per-sample buffers; declared once below), so a kernel has few arguments and the same kernels
 serve float32 and float64.
 """
@@ -13,42 +13,36 @@ VEC2 = {wp.float32: wp.vec2, wp.float64: wp.vec2d}
 # a sample's contact sums packed in one vector (energy, grad x y, soft, soft grad x y, friction x y)
 CONTACT_VEC = {T: wp.types.vector(length=8, dtype=T) for T in SCALAR_TYPES}
 
-# indices into the model-constant array
-DHAT = wp.constant(0)          # barrier activation distance d_hat (eq. 39)
-K_BULK = wp.constant(1)        # bulk stiffness (eq. 40)
-AREA_ALPHA = wp.constant(2)    # alpha of A_target (eq. 41)
-AREA_BETA = wp.constant(3)     # beta of A_target (eq. 41)
-A_REF = wp.constant(4)         # enclosed area of the undeformed ring at s = 1
-K_SMOOTH = wp.constant(5)      # smoothness weight (eq. 57)
-K_STRETCH = wp.constant(6)     # stretching weight (eq. 58)
-K_TARGET = wp.constant(7)      # target-shape weight (eq. 59)
-SOFT_KAPPA = wp.constant(8)    # sharpness of the soft minimum clearance
-SOFT_DCLIP = wp.constant(9)    # distances below -SOFT_DCLIP are clipped (overflow guard)
-SOFT_DCAP = wp.constant(10)    # floor term: soft clearance never exceeds SOFT_DCAP
-M_O = wp.constant(11)          # translational mass
-INERTIA = wp.constant(12)      # rotational inertia
-M_S = wp.constant(13)          # scale mass
-M_PSI = wp.constant(14)        # mass of one shape offset (per control point)
-GAMMA_O = wp.constant(15)      # damping of the centre
-GAMMA_TH = wp.constant(16)     # damping of the orientation
-GAMMA_S = wp.constant(17)      # damping of the scale
-GAMMA_PSI = wp.constant(18)    # damping of the shape offsets
-CONTACT_MU = wp.constant(19)   # contact friction coefficient (Algorithm 1 line 10)
-DT = wp.constant(20)           # time step tau
-S_MIN = wp.constant(21)        # scale lower bound
-S_MAX = wp.constant(22)        # scale upper bound
-BARRIER_DC = wp.constant(23)   # barrier continuation starts at d_c = BARRIER_DC * d_hat
-GOAL_HUBER = wp.constant(24)   # goal attraction is quadratic within this distance, linear beyond (<= 0: quadratic)
-GOAL_PER_SAMPLE = wp.constant(25)  # 1: E_goal = sum_j w_j E(X_j - x_g) on the samples (Algorithm 1 line 9); 0: on the centre
-N_MODEL = 26
-
+# the ring's constants, one struct of scalars (``model.dt`` in a kernel); grlsnam.physics fills it
+# from RingParams (the meaning of each: grlsnam/robot.py and docs/physics.md)
 MODEL_FIELDS = (
-    "dhat", "k_bulk", "area_alpha", "area_beta", "a_ref", "k_smooth", "k_stretch",
-    "k_target", "soft_kappa", "soft_dclip", "soft_dcap", "mass_center", "inertia",
-    "mass_scale", "mass_shape", "gamma_center", "gamma_theta", "gamma_scale",
-    "gamma_shape", "contact_mu", "dt", "s_min", "s_max", "barrier_dc", "goal_huber", "goal_per_sample",
+    "dhat",             # barrier activation distance d_hat (eq. 39)
+    "k_bulk",           # bulk stiffness (eq. 40)
+    "area_alpha",       # alpha of A_target (eq. 41)
+    "area_beta",        # beta of A_target (eq. 41)
+    "a_ref",            # enclosed area of the undeformed ring at s = 1
+    "k_smooth",         # smoothness weight (eq. 57)
+    "k_stretch",        # stretching weight (eq. 58)
+    "k_target",         # target-shape weight (eq. 59)
+    "soft_kappa",       # sharpness of the soft minimum clearance
+    "soft_dclip",       # distances below -soft_dclip are clipped (overflow guard)
+    "soft_dcap",        # floor term: soft clearance never exceeds soft_dcap
+    "mass_center",      # translational mass
+    "inertia",          # rotational inertia
+    "mass_scale",       # scale mass
+    "mass_shape",       # mass of one shape offset (per control point)
+    "gamma_center",     # damping of the centre
+    "gamma_theta",      # damping of the orientation
+    "gamma_scale",      # damping of the scale
+    "gamma_shape",      # damping of the shape offsets
+    "contact_mu",       # contact friction coefficient (Algorithm 1 line 10)
+    "dt",               # time step tau
+    "s_min",            # scale lower bound
+    "s_max",            # scale upper bound
+    "barrier_dc",       # barrier continuation starts at d_c = barrier_dc * d_hat
+    "goal_huber",       # goal attraction is quadratic within this distance, linear beyond (<= 0: quadratic)
+    "goal_per_sample",  # 1: E_goal = sum_j w_j E(X_j - x_g) on the samples (Algorithm 1 line 9); 0: on the centre
 )
-assert len(MODEL_FIELDS) == N_MODEL
 
 
 def _array_type(code, scalar):
@@ -124,6 +118,7 @@ def struct_arrays(value) -> list:
     return []
 
 
+MODEL = declare_struct("Model", tuple((n, "T") for n in MODEL_FIELDS), "The ring's constants (MODEL_FIELDS).")
 GEOMETRY = declare_struct("Geometry", (("rest", "aV"), ("weights", "a2T"), ("dweights", "a2T"), ("ddweights", "a2T"),
                                        ("first", "ai"), ("l_ref", "aT"), ("kappa_ref", "aT")),
                           "Rest control points P0, the (K x 4) basis tables and first indices, rest lengths and "

@@ -79,7 +79,7 @@ class RingModel:
             s_min=params.s_min, s_max=params.s_max, barrier_dc=params.barrier_dc,
             goal_huber=params.goal_huber, goal_per_sample=1.0 if goal_per_sample else 0.0,
         )
-        self.model = wp.array([values[f] for f in wt.MODEL_FIELDS], dtype=self.dtype)
+        self.model = wt.make_struct(wt.MODEL, types.SimpleNamespace(**values), scalar=self.dtype)
         self.geom = wt.make_struct(wt.GEOMETRY, self, scalar=self.dtype)
         k = self.kernels = types.SimpleNamespace()
         k.sums = wt.concrete(ring_sums_kernel, self.dtype)
