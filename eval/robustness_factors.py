@@ -22,9 +22,9 @@ import sys
 import time
 from collections import Counter
 from dataclasses import replace
-from pathlib import Path
 
-from grlsnam.errors import GrlsnamInputError
+from grlsnam import jsonio
+from grlsnam.errors import GrlsnamInputError, check_output_folder
 
 TERMINATIONS = ("success", "collision", "stuck", "timeout", "numerical")   # the table's columns, in this order
 
@@ -136,6 +136,7 @@ def main(argv=None) -> int:
                     raise GrlsnamInputError("--only", name, f"unknown variant; choose from {names}")
             todo = [v for v in todo if v["name"] in args.only]
         overrides = navigator_overrides(args.navigator)
+        out = check_output_folder("--out", args.out)   # before the runs, not after them
     except (GrlsnamInputError, TypeError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -146,7 +147,6 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         rows.append({"name": v["name"], "counts": dict(run_variant(picked, v, overrides)),
                      "wall_s": time.perf_counter() - t0})
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     cmd = f"python -m eval.robustness_factors --suite {args.suite} --level {args.level} --method {args.method}"
     if args.only:
@@ -156,8 +156,8 @@ def main(argv=None) -> int:
     head = f"{args.method} on {args.suite}, level {pert['name']}: {len(picked)} jobs per variant (`{cmd}`)"
     md = head + "\n\n" + table(rows, len(picked)) + "\n"
     (out / "factors.md").write_text(md)
-    (out / "factors.json").write_text(json.dumps({"command": cmd, "suite": args.suite, "level": pert,
-                                                   "method": args.method, "jobs": len(picked), "variants": rows}, indent=1))
+    jsonio.write(out / "factors.json", {"command": cmd, "suite": args.suite, "level": pert, "method": args.method,
+                                        "jobs": len(picked), "variants": rows}, indent=1)
     print(md)
     return 0
 

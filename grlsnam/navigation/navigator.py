@@ -269,9 +269,9 @@ class Navigator:
         for b, circ in enumerate(circles_per_robot):
             k = min(len(circ), N)
             c[b, :k], r[b, :k], n[b] = circ[:k, :2], circ[:k, 2], k
-        world.obs_center.assign(c)
-        world.obs_radius.assign(r)
-        world.obs_count.assign(n)
+        ph.write(world.obs_center, c)
+        ph.write(world.obs_radius, r)
+        ph.write(world.obs_count, n)
         padded = np.concatenate([c, np.where(np.arange(N)[None, :] < n[:, None], r, -1.0)[..., None]], axis=2)
         return padded  # (B, N, 3); padding has radius -1 (never "inside")
 
@@ -369,7 +369,7 @@ class Navigator:
                     slot = self.world.sdf[b]  # robot b's raster only, not the whole stack
                     grid = slot.numpy()
                     grid[: sdf.shape[0], : sdf.shape[1]] = sdf
-                    slot.assign(grid)
+                    ph.write(slot, grid)   # on the CPU grid is the slot's own view: nothing is copied twice
             phys.append(self._refresh_physics_obstacles(b, center[b], extent[b]))
             truth.append(self._truth_circles(b, center[b], extent[b] + 2.0))
         self._write_world(phys, self.world)
@@ -470,8 +470,7 @@ class Navigator:
             beta, lam, mu, alpha_new, u, residual, _ = self.adapter.step(
                 active, clr, dist, speed, self.beta, self.lam, self.mu, ids, vals, m_target,
                 port=self.port if cfg.port else np.zeros(B))
-            self.beta, self.lam, self.mu = np.where(active, beta, self.beta), np.where(active, lam, self.lam), \
-                np.where(active, mu, self.mu)
+            self.beta, self.lam, self.mu = beta, lam, mu   # the adapter keeps an inactive robot's values
             if cfg.port:
                 self.port = np.where(active, u, self.port)
             bb, ss = np.nonzero((ids >= 0) & active[:, None])

@@ -176,7 +176,7 @@ class RingState:
         views, without ``wp.copy``'s per-call cost; elsewhere ``wp.copy``)."""
         for a, b in zip(self.arrays, other.arrays):
             if a.device.is_cpu and b.device.is_cpu:
-                a.numpy()[...] = b.numpy()
+                write(a, b.numpy())
             else:
                 wp.copy(a, b)
 
