@@ -126,9 +126,7 @@ def _scene_from_args(args):
     if args.scene:
         return load_scene(args.scene)
     if args.dungeon:
-        if not Path(args.dungeon).is_file():
-            raise GrlsnamInputError("--dungeon", args.dungeon, "not a file")
-        return load_dungeon(args.dungeon, args.resolution)
+        return load_dungeon(args.dungeon, args.resolution, field="--dungeon")
     if args.seed_scene is None:
         raise GrlsnamInputError("--seed", None, "--generator needs --seed N")
     return generate(args.generator, args.seed_scene)

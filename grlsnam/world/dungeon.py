@@ -26,11 +26,12 @@ def _marker_centroid(mask: np.ndarray, name: str, path, resolution: float) -> np
     return np.array([(ix.mean() + 0.5) * resolution, (iy.mean() + 0.5) * resolution])
 
 
-def load_dungeon(path, resolution: float = 0.05, robot: RingParams | None = None) -> Scene:
-    """Load a dungeon PNG as a :class:`Scene` with an occupancy raster at ``resolution`` m/px."""
+def load_dungeon(path, resolution: float = 0.05, robot: RingParams | None = None, field: str = "occupancy.png") -> Scene:
+    """Load a dungeon PNG as a :class:`Scene` with an occupancy raster at ``resolution`` m/px
+    (an unreadable PNG is an error naming ``field``)."""
     if not (isinstance(resolution, (int, float)) and np.isfinite(resolution) and resolution > 0):
         raise GrlsnamInputError("resolution", resolution, "must be a finite number > 0")
-    rgb = read_png(path).astype(np.int32)[::-1]  # row 0 = bottom
+    rgb = read_png(path, field).astype(np.int32)[::-1]  # row 0 = bottom
     r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
     yellow = (r > 200) & (g > 170) & (b < 100)
     red = (r > 200) & (g < 120) & (b < 120)

@@ -257,9 +257,9 @@ def validate_scene(scene: Scene) -> None:
 
 
 # ----------------------------------------------------------------------------- PNG rasters
-def read_png(path) -> np.ndarray:
+def read_png(path, field: str = "occupancy.png") -> np.ndarray:
     """An image as an (H, W, 3) uint8 array; refuses, from the header alone, an image of more than
-    MAX_GRID_CELLS pixels."""
+    MAX_GRID_CELLS pixels. Errors name ``field``."""
     import warnings
 
     from PIL import Image, UnidentifiedImageError
@@ -272,12 +272,12 @@ def read_png(path) -> np.ndarray:
         with im:
             w, h = im.size
             if w * h > MAX_GRID_CELLS:
-                raise GrlsnamInputError("occupancy.png", str(path), f"{w} x {h} = {w * h / 1e6:.0f} Mpx {too_big}")
+                raise GrlsnamInputError(field, str(path), f"{w} x {h} = {w * h / 1e6:.0f} Mpx {too_big}")
             return np.asarray(im.convert("RGB"))
     except Image.DecompressionBombError:
-        raise GrlsnamInputError("occupancy.png", str(path), f"the image {too_big}") from None
+        raise GrlsnamInputError(field, str(path), f"the image {too_big}") from None
     except (OSError, UnidentifiedImageError) as exc:
-        raise GrlsnamInputError("occupancy.png", str(path), f"cannot read PNG ({exc.__class__.__name__})") from None
+        raise GrlsnamInputError(field, str(path), f"cannot read PNG ({exc.__class__.__name__})") from None
 
 
 def load_occupancy_png(path, resolution: float, origin) -> Occupancy:
