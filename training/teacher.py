@@ -35,7 +35,7 @@ from tqdm import tqdm
 from grlsnam import physics as ph
 from grlsnam.physics.bridge import STATE_INPUTS, RolloutEngine, warp_rollout
 from grlsnam.coefficients import E2_DEFAULTS, box_width, from_unconstrained, port_direction, to_unconstrained
-from grlsnam.errors import GrlsnamInputError, require_ints
+from grlsnam.errors import require_ints, require_numbers
 
 DTYPE = torch.float64
 SCALAR_COEFFS = ("beta", "lam", "mu", "port")
@@ -61,11 +61,8 @@ class TeacherConfig:
 
     def __post_init__(self):
         require_ints(self, "teacher", ("horizon", "iterations", "batch", "max_true_obstacles"))
-        for name, v in asdict(self).items():
-            if isinstance(v, float) and (not np.isfinite(v) or v < 0):
-                raise GrlsnamInputError(f"teacher.{name}", v, "must be finite and >= 0")
-        if self.lr <= 0 or self.lead <= 0 or self.d_pen <= 0 or self.m_safe <= 0:
-            raise GrlsnamInputError("teacher", asdict(self), "lr, lead, d_pen and m_safe must be > 0")
+        require_numbers(self, "teacher", [name for name, v in asdict(self).items() if isinstance(v, float)])
+        require_numbers(self, "teacher", ("lr", "lead", "d_pen", "m_safe"), positive=True)
 
 
 class WindowBatch:
