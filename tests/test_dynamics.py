@@ -130,3 +130,31 @@ def test_write_and_set_from_equal_assign_and_copy():
     for f in ph.STATE_FIELDS:
         assert np.array_equal(getattr(fast, f).numpy(), getattr(plain, f).numpy())
     assert np.any(fast.psi.numpy() != 0)
+
+
+def test_prepared_queries_follow_their_arrays_in_place():
+    """PreparedQuery (the navigator's per-step clearance and goal-force launches, prepared once)
+    answers what the plain functions answer after the state, the world and the controls change in
+    place, call after call: a query bound to stale or wrong arrays (the other buffer's state, the
+    other world) would keep an old answer."""
+    rng = np.random.default_rng(2)
+    model = ph.RingModel(ph.RingParams(), wp.float64)
+    world = ph.RingWorld.build(model, [np.array([[0.9, 0.3, 0.25]]), np.array([[-0.8, 0.1, 0.3]])])
+    other = ph.RingWorld.build(model, [np.array([[0.0, 0.9, 0.2]]), np.array([[0.0, -0.9, 0.2]])])
+    ctrl = ph.RingControls.constant(model, 2, world.n_max, goal=(0.4, 0.1))
+    sim = ph.RingSimulator(model, world, ctrl)
+    queries = {id(s): (ph.PreparedQuery.min_clearance(model, world, s), ph.PreparedQuery.min_clearance(model, other, s),
+                       ph.PreparedQuery.goal_force(model, s, ctrl)) for s in sim.buffers}
+    answers = []
+    for step in range(6):
+        sim.state.assign(center=rng.uniform(-0.3, 0.3, (2, 2)), theta=rng.uniform(-1, 1, 2))
+        ph.write(ctrl.beta, rng.uniform(1, 4, 2))
+        if step == 3:   # the world rewritten in place, as sensing does
+            ph.write(world.obs_center, rng.uniform(-1, 1, (2, world.n_max, 2)))
+        clear, clear_other, f_goal = queries[id(sim.state)]
+        np.testing.assert_array_equal(clear(), ph.min_clearance(model, world, sim.state))
+        np.testing.assert_array_equal(clear_other(), ph.min_clearance(model, other, sim.state))
+        np.testing.assert_array_equal(f_goal(), ph.goal_force(model, sim.state, ctrl))
+        answers.append(clear().copy())
+        sim.step()
+    assert len({a.tobytes() for a in answers}) == len(answers), "every call answered anew"

@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from eval.evaluate import build_suite, run_eval
@@ -303,3 +304,28 @@ def test_robustness_factors_split_a_level_into_its_parts():
     with pytest.raises(GrlsnamInputError, match="--level"):
         level_jobs(load_suite("robustness-train"), "nominal", "grlsnam")
     assert main(["--level", "extreme"]) == 2
+
+
+def test_ulp_sensitivity_nudges_the_start_by_one_ulp_and_refuses_bad_input(tmp_path, capsys):
+    """The probe's second run differs from the first by the start alone, by the smallest step the
+    navigator's float32 physics can take (a float64 ulp vanishes in the cast and measures nothing;
+    a nudge of a metre, or of another field, would measure something else); an
+    unknown method or a suite without GRL-SNAM is a one-line error with nothing written."""
+    from eval.ulp_sensitivity import PHYSICS_DTYPE, groups, main, nudged
+    from grlsnam.navigation.navigator import Navigator, NavigatorConfig
+    from grlsnam.world.families import family_scenes
+
+    s = family_scenes("test-id", 1)[0]
+    n = nudged(s)
+    assert Navigator([s], NavigatorConfig(t_max=1)).model.np_dtype == PHYSICS_DTYPE   # the navigator's physics
+    s32, n32 = s.start.astype(np.float32), n.start.astype(np.float32)
+    assert np.all(n32 > s32) and np.all(np.nextafter(s32, np.float32(np.inf)) == n32)
+    assert np.abs(n.start - s.start).max() < 1e-6
+    assert np.array_equal(n.goal, s.goal) and np.array_equal(n.obstacles, s.obstacles) and n.robot == s.robot
+    todo = [j for j in jobs(load_suite("learned")) if j["method"]["method"] == "grlsnam"]
+    batches = groups(todo)
+    assert sum(len(v) for v in batches.values()) == len(todo) == 120
+    assert {k[0] for k in batches} == {"grlsnam", "grlsnam-learned"}
+    out = tmp_path / "u"
+    assert main(["--suite", "learned", "--method", "nope", "--out", str(out)]) == 2
+    assert "--method" in capsys.readouterr().err and not out.exists()

@@ -17,7 +17,7 @@ the last step's progress below eps_prog (a constant -eps_prog would drive beta u
 zeta is projected onto a box of sane values, not only onto R_+ (beta >= 1 keeps the goal pull
 alive: a clearance-only objective would otherwise stall the robot in every narrow gate); the
 clearance target is capped by what the sensed passage allows (``m_target``); every secant entry
-keeps its prior's sign (``sign_floor``, :func:`keep_prior_sign`); eq. 79 is solved on the box with
+keeps its prior's sign (``sign_floor``, :func:`prior_sign_box`); eq. 79 is solved on the box with
 one active-set pass (:func:`box_least_squares`); the speed and progress targets taper near the
 goal (``arrive_distance``, :func:`arrival_taper`); and P's secant pairs each dy with the change of
 the port applied in the steps that produced it.
@@ -25,6 +25,7 @@ the port applied in the steps that produced it.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,28 +76,34 @@ def arrival_taper(dist, arrive_distance: float) -> np.ndarray:
         np.ones(np.shape(dist))
 
 
-def keep_prior_sign(J: np.ndarray, prior: np.ndarray, floor: float) -> np.ndarray:
-    """Project secant entries onto the prior's sign pattern: an entry whose prior is nonzero keeps
-    that sign with at least ``floor`` x the prior's magnitude (a sensitivity estimated from a
-    coincidence, e.g. slowing down on arrival while beta rose, cannot turn a lever round)."""
-    if floor <= 0:
-        return J
-    lo = np.where(prior > 0, floor * prior, -np.inf)
-    hi = np.where(prior < 0, floor * prior, np.inf)
-    return np.clip(J, lo, hi)
+def prior_sign_box(prior: np.ndarray, floor: float) -> tuple[np.ndarray, np.ndarray]:
+    """The (lo, hi) box the secant entries are clipped to each step so that they keep the prior's
+    sign pattern: an entry whose prior is nonzero keeps that sign with at least ``floor`` x the
+    prior's magnitude, the others are free (a sensitivity estimated from a coincidence, e.g.
+    slowing down on arrival while beta rose, cannot turn a lever round)."""
+    return np.where(prior > 0, floor * prior, -np.inf), np.where(prior < 0, floor * prior, np.inf)
 
 
 def _tikhonov(J, dy, mask, lam):
     """(J^T J + lam I)^-1 J^T dy per robot over the columns in ``mask`` (eq. 79), and which robots'
     systems were finite (the others get dz = 0)."""
     P = J.shape[2]
+    eye = _eye(P)
     J = J * mask[:, None, :]
-    A = np.einsum("bij,bik->bjk", J, J) + lam * np.eye(P)[None]
+    A = np.einsum("bij,bik->bjk", J, J) + lam * eye[None]
     rhs = np.einsum("bij,bi->bj", J, dy)
-    ok = (np.all(np.isfinite(A), axis=(1, 2)) & np.all(np.isfinite(rhs), axis=1)
+    ok = (np.isfinite(A).all(axis=(1, 2)) & np.isfinite(rhs).all(axis=1)
           & (np.abs(A).max(axis=(1, 2)) < 1e12) & (np.abs(rhs).max(axis=1) < 1e12))
-    A[~ok], rhs[~ok] = np.eye(P), 0.0
+    if not ok.all():
+        A[~ok], rhs[~ok] = eye, 0.0
     return np.linalg.solve(A, rhs[..., None])[..., 0] * mask, ok
+
+
+@functools.lru_cache(maxsize=8)
+def _eye(n: int) -> np.ndarray:
+    eye = np.eye(n)
+    eye.flags.writeable = False
+    return eye
 
 
 def box_least_squares(J, dy, mask, zeta, lo, hi, lam):
@@ -150,6 +157,15 @@ class SecantAdapter:
         self.prev2_u = np.zeros(batch)                  # the port applied one step before the last (paired once prev_y is finite)
         self.prev_dist = np.full(batch, np.nan)
         self.m = m
+        # per-column step sizes and boxes of zeta = [beta, lambda, alpha_1..alpha_M, mu], and the
+        # sign boxes of the secant entries: fixed by the config
+        c = config
+        self._kappa = np.array([c.kappa_beta, c.kappa_lambda] + [c.kappa_alpha] * m + [c.kappa_mu])
+        self._lo = np.array([c.beta_box[0], c.lambda_box[0]] + [c.alpha_box[0]] * m + [c.mu_box[0]])
+        self._hi = np.array([c.beta_box[1], c.lambda_box[1]] + [c.alpha_box[1]] * m + [c.mu_box[1]])
+        self._sign_base = prior_sign_box(PRIOR_BASE, c.sign_floor) if c.sign_floor > 0 else None
+        self._sign_alpha = prior_sign_box(PRIOR_ALPHA, c.sign_floor) if c.sign_floor > 0 else None
+        self._sign_port = prior_sign_box(PRIOR_PORT[:, None] * c.kappa_v, PORT_SIGN_FLOOR)
 
     def _grow(self, max_id: int):
         n = self.J_alpha.shape[1]
@@ -218,8 +234,9 @@ class SecantAdapter:
                 ii = ids[bb, ss]
                 acol = dyv[bb] * (dz_alpha[bb, ss] * scale[bb])[:, None]
                 self.J_alpha[bb, ii] = c.rho * self.J_alpha[bb, ii] + (1 - c.rho) * acol
-        self.J_base = keep_prior_sign(self.J_base, PRIOR_BASE, c.sign_floor)
-        self.J_alpha = keep_prior_sign(self.J_alpha, PRIOR_ALPHA, c.sign_floor)
+        if self._sign_base is not None:   # the prior's signs, at the config's floor
+            self.J_base = np.clip(self.J_base, *self._sign_base)
+            self.J_alpha = np.clip(self.J_alpha, *self._sign_alpha)
         # a secant estimate that overflowed (a deep penetration run through contact) carries no
         # information: that robot's Jacobians restart from the prior instead of breaking the solve
         broken = ~(np.all(np.isfinite(self.J_base), axis=(1, 2)) & np.all(np.isfinite(self.J_alpha), axis=(1, 2)))
@@ -244,9 +261,7 @@ class SecantAdapter:
         mask = np.zeros((B, P), dtype=bool)
         mask[:, [0, 1, 2 + M]] = active_mask[:, None]
         mask[:, 2:2 + M] = valid
-        kappa = np.array([c.kappa_beta, c.kappa_lambda] + [c.kappa_alpha] * M + [c.kappa_mu])
-        lo = np.array([c.beta_box[0], c.lambda_box[0]] + [c.alpha_box[0]] * M + [c.mu_box[0]])
-        hi = np.array([c.beta_box[1], c.lambda_box[1]] + [c.alpha_box[1]] * M + [c.mu_box[1]])
+        kappa, lo, hi = self._kappa, self._lo, self._hi
         dz, ok = box_least_squares(J, dy_des, mask, zeta, lo, hi, c.lambda_zeta)
         # a non-finite or overflowing system (a ring thrown out of a deep penetration run through
         # contact): no update for that robot this step, and its secant Jacobians restart next step
@@ -265,7 +280,7 @@ class SecantAdapter:
                 tilde = (y - np.where(np.isfinite(self.prev_y), self.prev_y, y)) * (du / (du * du + c.eps))[:, None]
             self.P[ok, :, 0] = c.rho_port * self.P[ok, :, 0] + (1 - c.rho_port) * tilde[ok]
             # keep the speed sensitivity's sign physical (a push along the exit direction speeds up)
-            self.P = keep_prior_sign(self.P, PRIOR_PORT[:, None] * c.kappa_v, PORT_SIGN_FLOOR)
+            self.P = np.clip(self.P, *self._sign_port)   # the prior's sign, at PORT_SIGN_FLOOR
         Pm = self.P
         u = np.einsum("bij,bi->bj", Pm, residual)[:, 0] / (np.einsum("bij,bij->b", Pm, Pm) + c.lambda_u)
         u = np.clip(np.where(np.isfinite(u), u, 0.0), -c.u_max, c.u_max)  # never a NaN port

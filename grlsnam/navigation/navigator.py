@@ -200,8 +200,14 @@ class Navigator:
         # beta, lambda, mu, port: set from the meta-policy at every stage start (the first at t = 0)
         self.beta, self.lam, self.mu, self.port = np.zeros(B), np.zeros(B), np.zeros(B), np.zeros(B)
         self.window = np.zeros((B, 3))   # centre x, y and half-size
-        self._clear_buf = [wp.zeros(B, dtype=model.dtype), wp.zeros(B, dtype=model.dtype)]
-        self._goal_buf = wp.zeros(B, dtype=model.vec)   # physics.goal_force's output
+        # the per-step queries, prepared once on each of the simulator's two states: the clearance
+        # to the sensed and the true world, and the log's goal force
+        clear_sensed, clear_true = wp.zeros(B, dtype=model.dtype), wp.zeros(B, dtype=model.dtype)
+        goal_buf = wp.zeros(B, dtype=model.vec)
+        self._queries = {id(s): (ph.PreparedQuery.min_clearance(model, self.world, s, out=clear_sensed),
+                                 ph.PreparedQuery.min_clearance(model, self.truth, s, out=clear_true),
+                                 ph.PreparedQuery.goal_force(model, s, self.controls, out=goal_buf))
+                         for s in self.sim.buffers}
         self._energy_scratch = ph.StepScratch.zeros(model, B)   # physics.energies' buffers (the log's H)
         self._truth_np = np.zeros((B, 1, 3)) - np.array([0.0, 0.0, 1.0])
         self._truth_version = -1
@@ -431,16 +437,15 @@ class Navigator:
     def _integrate(self, active) -> dict:
         """4. One symplectic Euler step of the full ring state (lines 16-20), the velocity kick of
         the robustness levels, and the clearances to the sensed and the true world."""
-        model = self.model
         st = self.sim.step()
         p_center = st.p_center.numpy().astype(np.float64)
         if self.cfg.velocity_noise > 0:  # dynamics perturbation: a random velocity kick per robot and step
             kick = np.stack([g.normal(0.0, self.cfg.velocity_noise, 2) for g in self._vel_rng])
             p_center = p_center + self.robot.mass_center * kick * active[:, None]
             ph.write(st.p_center, p_center)
+        sensed, true, _ = self._queries[id(st)]
         return dict(st=st, center=st.center.numpy().astype(np.float64), p_center=p_center,
-                    clear_sensed=ph.min_clearance(model, self.world, st, out=self._clear_buf[0]).astype(np.float64),
-                    clear_true=ph.min_clearance(model, self.truth, st, out=self._clear_buf[1]).astype(np.float64),
+                    clear_sensed=sensed().astype(np.float64), clear_true=true().astype(np.float64),
                     numerical=self.sim.numerical.numpy().astype(bool))
 
     def _adapt(self, active, step: dict, shape_clear) -> dict:
@@ -509,7 +514,7 @@ class Navigator:
         if record.any():
             # the goal force the step applied (its start state, the controls it ran with), by the
             # kernels' own Huber rule; the barrier's share is the rest of the centre force
-            f_goal = ph.goal_force(model, self.sim.previous, self.controls, self._goal_buf)
+            f_goal = self._queries[id(self.sim.previous)][2]()
             act = self.active_ids >= 0
             n_act = act.sum(axis=1)
             alpha_mean = np.where(n_act > 0, np.sum(self.slots.alpha_at(self.active_ids, 0.0), axis=1) / np.maximum(n_act, 1),

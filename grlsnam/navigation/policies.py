@@ -113,7 +113,8 @@ class RolloutPolicy:
         self.use_goal, self.use_shape, self.use_port = use_goal, use_shape, use_port
         self.controls = ph.RingControls.constant(model, world.batch, world.n_max)
         self.rollout = ph.RingRollout(model, world, self.controls, horizon)
-        self._clear = [wp.zeros(world.batch, dtype=model.dtype) for _ in range(horizon + 1)]
+        # the clearance of each rollout state, prepared once (the states never rebind their arrays)
+        self._clear = [ph.PreparedQuery.min_clearance(model, world, st) for st in self.rollout.states]
         self._zeros = np.zeros(world.batch)
         self._zeros2 = np.zeros((world.batch, 2))
 
@@ -134,9 +135,8 @@ class RolloutPolicy:
         m_o = self.model.params.mass_center
         qoi = {"velocities": self.rollout.states[-1].p_center.numpy() / m_o}
         if clearance:
-            qoi["clearance"] = np.stack([start_clearance if (i == 0 and start_clearance is not None)
-                                         else ph.min_clearance(self.model, self.world, st, out=o)
-                                         for i, (st, o) in enumerate(zip(self.rollout.states, self._clear))])
+            qoi["clearance"] = np.stack([start_clearance if (i == 0 and start_clearance is not None) else query()
+                                         for i, query in enumerate(self._clear)])
         return PolicyResponse(z=self.rollout.states, scores=self.rollout.scratch, qoi=qoi)
 
 

@@ -535,6 +535,11 @@ class RingSimulator:
         """The state the last step started from (its forces are in ``scratch``)."""
         return self._states[1 - self._current]
 
+    @property
+    def buffers(self) -> tuple:
+        """The two states ``state`` and ``previous`` alternate between (for queries prepared on them)."""
+        return tuple(self._states)
+
     def step(self, n: int = 1) -> RingState:
         for _ in range(n):
             self.scratch.zero()
@@ -598,13 +603,22 @@ def batch_ring_samples(model: RingModel, state: RingState) -> np.ndarray:
     return pts.numpy()
 
 
+def _clearance_launch(model: RingModel, world: RingWorld, state: RingState, out: wp.array, cap: float) -> dict:
+    return dict(kernel=model.kernels.clearance, dim=world.batch,
+                inputs=[model.geom, state.q, world.struct, model.dtype(cap)], outputs=[out])
+
+
+def _goal_force_launch(model: RingModel, state: RingState, controls: RingControls, out: wp.array) -> dict:
+    return dict(kernel=model.kernels.goal_force, dim=state.center.shape[0],
+                inputs=[model.model, state.q, controls.ctl], outputs=[out])
+
+
 def min_clearance(model: RingModel, world: RingWorld, state: RingState, cap: float = 1e3,
                   out: wp.array | None = None) -> np.ndarray:
     """Hard minimum clearance min_jk d_jk (B,) of the ring samples (Algorithm 1 line 4);
     ``out`` may be a preallocated (B,) array to write into."""
     out = wp.zeros(world.batch, dtype=model.dtype) if out is None else out
-    wp.launch(model.kernels.clearance, dim=world.batch, inputs=[model.geom, state.q, world.struct, model.dtype(cap)],
-              outputs=[out])
+    wp.launch(**_clearance_launch(model, world, state, out, cap))
     return out.numpy()
 
 
@@ -612,10 +626,42 @@ def goal_force(model: RingModel, state: RingState, controls: RingControls, out: 
     """(B, 2) goal force of the centre form at ``state`` with the controls' goal and beta,
     -beta dE_goal/dc: the generalized force kernel's own term (the same Huber rule). ``out``: a
     (B,) vec array to reuse."""
-    n = state.center.shape[0]
-    out = out if out is not None else wp.zeros(n, dtype=model.vec)
-    wp.launch(model.kernels.goal_force, dim=n, inputs=[model.model, state.q, controls.ctl], outputs=[out])
+    out = out if out is not None else wp.zeros(state.center.shape[0], dtype=model.vec)
+    wp.launch(**_goal_force_launch(model, state, controls, out))
     return out.numpy().astype(np.float64)
+
+
+class PreparedQuery:
+    """A query launch prepared once (``record_cmd``) over arrays that stay bound, replayed on each
+    call: the same kernel on the same arrays as the plain function, without packing its arguments
+    again (6 µs a call against 16 µs for the plain launch at B = 1 on the project's CPU machine).
+    The navigator's double-buffered states and a policy's rollout states never rebind their
+    arrays, so one query per (world, state) pair serves a whole run. Calling it returns the output
+    as the plain function does (a view of its output array, overwritten by the next call)."""
+
+    def __init__(self, launch: dict, convert=None):
+        self._cmd = wp.launch(**launch, record_cmd=True)
+        self._out = launch["outputs"][0]
+        self._convert = convert
+
+    def __call__(self) -> np.ndarray:
+        self._cmd.launch()
+        out = self._out.numpy()
+        return out if self._convert is None else self._convert(out)
+
+    @classmethod
+    def min_clearance(cls, model: RingModel, world: RingWorld, state: RingState, out: wp.array | None = None,
+                      cap: float = 1e3) -> "PreparedQuery":
+        """:func:`min_clearance` of ``state`` on ``world``, prepared."""
+        out = wp.zeros(world.batch, dtype=model.dtype) if out is None else out
+        return cls(_clearance_launch(model, world, state, out, cap))
+
+    @classmethod
+    def goal_force(cls, model: RingModel, state: RingState, controls: RingControls,
+                   out: wp.array | None = None) -> "PreparedQuery":
+        """:func:`goal_force` of ``state`` under ``controls``, prepared."""
+        out = out if out is not None else wp.zeros(state.center.shape[0], dtype=model.vec)
+        return cls(_goal_force_launch(model, state, controls, out), convert=lambda a: a.astype(np.float64))
 
 
 def energies(model: RingModel, world: RingWorld, state: RingState, controls: RingControls,
