@@ -158,3 +158,25 @@ def test_prepared_queries_follow_their_arrays_in_place():
         answers.append(clear().copy())
         sim.step()
     assert len({a.tobytes() for a in answers}) == len(answers), "every call answered anew"
+
+
+def test_an_impulse_moves_the_centre_momentum_by_itself():
+    """The Euler step's impulse (the teacher's velocity kicks) adds to the centre momentum and
+    nothing else: the same step with and without it differs by the impulse in p_o, by tau/m times
+    it in the centre, and not at all in theta, scale or shape."""
+    model = ph.RingModel(ph.RingParams(), wp.float64)
+    world = ph.RingWorld.build(model, [np.array([[0.9, 0.3, 0.25]])] * 2)
+    ctrl = ph.RingControls.constant(model, 2, world.n_max, goal=(0.4, 0.1))
+    start = ph.RingState.zeros(model, 2).assign(p_center=[[0.3, -0.1], [0.0, 0.2]])
+    kick = np.array([[0.05, -0.02], [-0.01, 0.03]])
+    outs = []
+    for imp in (None, wp.array(kick, dtype=model.vec)):
+        out = ph.RingState.zeros(model, 2)
+        ph.launch_step(model, world, start, ctrl, ph.StepScratch.zeros(model, 2), out, wp.zeros(2, dtype=wp.int32), imp)
+        outs.append(out)
+    a, b = outs
+    np.testing.assert_allclose(b.p_center.numpy() - a.p_center.numpy(), kick, rtol=1e-12, atol=1e-15)
+    tau, m = model.params.dt, model.params.mass_center
+    np.testing.assert_allclose(b.center.numpy() - a.center.numpy(), kick * tau / m, rtol=1e-9, atol=1e-15)
+    for f in ("theta", "scale", "psi", "p_theta", "p_scale", "p_psi"):
+        assert np.array_equal(getattr(a, f).numpy(), getattr(b, f).numpy()), f

@@ -111,11 +111,14 @@ def test_physics_launch_lists_follow_the_declarations():
     numerical = wp.zeros(1, dtype=wp.int32)
     srcs = (model, state, controls, world, scratch)
     assert _check_launch(physics_model._sums_args(model, world, state, controls, scratch), srcs) == 8
-    contact, forces, euler = physics_model._step_launches(model, world, state, controls, scratch, out, numerical)
+    impulse = wp.zeros(1, dtype=model.vec)
+    contact, forces, euler = physics_model._step_launches(model, world, state, controls, scratch, out, numerical,
+                                                          impulse)
     assert _check_launch(contact, srcs) == 10 and _check_launch(forces, srcs) == 7
-    assert _check_launch(euler, srcs + ({"q_out": out.q, "p_out": out.p, "numerical": numerical},)) == 8
+    assert _check_launch(euler, srcs + ({"impulse": impulse, "q_out": out.q, "p_out": out.p,
+                                         "numerical": numerical},)) == 9
     assert euler["outputs"] == [out.q, out.p, numerical]
-    assert euler["inputs"] == [model.model, state.q, state.p, scratch.f, controls.ctl]
+    assert euler["inputs"] == [model.model, state.q, state.p, scratch.f, controls.ctl, impulse]
 
 
 def test_the_logged_goal_force_is_the_huber_rule():

@@ -258,3 +258,55 @@ def test_grlsnam_learning_curve_from_snapshots(tmp_path, monkeypatch):
     assert res["data"]["windows"] > 0 and res["data"]["teacher_rollout_steps"] == \
         res["data"]["windows"] * FAST_TEACHER["iterations"] * FAST_TEACHER["horizon"]
     assert (tmp_path / "curve" / "curve.png").is_file() and (tmp_path / "curve" / "curve.csv").is_file()
+
+
+def test_the_teacher_under_kicks_rolls_each_noisy_window_out_several_times(small_dataset):
+    """kick_samples: each noisy window gets that many rollouts, each under its own seeded draw of
+    the level's velocity kicks, and its objective is their mean; a noise-free window keeps its one
+    rollout without kicks (its objective exactly as without kick samples). Kicks that never reach
+    the physics, reach a noise-free window, or repeat across a window's rollouts would fail here."""
+    from training.teacher import TeacherConfig, WindowBatch, constant_zeta, kick_impulses, objective, solve_batch
+
+    samples = small_dataset["samples"]
+    wins = [x for x in samples if x["noise"] == 0][:3] + [x for x in samples if x["noise"] > 0][:3]
+    assert len(wins) == 6
+    rasters = small_dataset["rasters"]
+    model = ph.RingModel(family_scenes("train", 1)[0].robot, wp.float64)
+    T = 12
+    plain = WindowBatch(model, wins, rasters, T)
+    kicked = WindowBatch(model, wins, rasters, T, kicks=3, seed=5)
+    assert list(kicked.owner) == [0, 1, 2, 3, 3, 3, 4, 4, 4, 5, 5, 5]
+    imp = kick_impulses(wins, kicked.owner, T, model.params.mass_center, 3, 5)
+    assert np.array_equal(imp, kick_impulses(wins, kicked.owner, T, model.params.mass_center, 3, 5))
+    assert np.all(imp[:, :3] == 0) and np.all(imp[:, 3:] != 0)
+    assert not np.array_equal(imp[:, 3], imp[:, 4]), "each rollout its own draw"
+    sigma = wins[3]["noise"]
+    assert np.std(imp[:, 3:]) == pytest.approx(model.params.mass_center * sigma, rel=0.35)
+    cfg = TeacherConfig(horizon=T)
+    z = constant_zeta(plain)
+    j_plain = objective(model, plain, z, plain.rollout(z), cfg)["J"]
+    j_kicked = objective(model, kicked, z, kicked.rollout(z), cfg)["J"]
+    assert torch.equal(j_kicked[:3], j_plain[:3])
+    assert torch.all(j_kicked[3:] != j_plain[3:])
+    sol = solve_batch(model, kicked, TeacherConfig(horizon=T, iterations=4))
+    assert torch.all(sol["J"] <= sol["J_constant"]) and sol["zeta"]["beta"].shape == (6,)
+
+
+def test_experiment_configs_are_the_default_but_for_their_one_change():
+    """The configs docs/training.md's experiments cite validate and differ from the default config
+    in just what the docs say (a stray edit would make their numbers another experiment's); a
+    negative kick count is a one-line error naming the field."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent / "training" / "configs"
+    default = load_config(root / "default.json")
+    kicks = load_config(root / "experiments" / "teacher-kicks.json")
+    big = load_config(root / "experiments" / "scenes-72.json")
+    assert kicks["dataset"]["teacher"] == {"kick_samples": 4}
+    assert {**kicks, "dataset": {**kicks["dataset"], "teacher": default["dataset"].get("teacher", {})}} == \
+        {**default, "dataset": {**default["dataset"], "teacher": default["dataset"].get("teacher", {})}}
+    assert (big["dataset"]["n_scenes"], big["steps"]) == (72, 1200)
+    assert {**big, "steps": default["steps"], "dataset": {**big["dataset"], "n_scenes": default["dataset"]["n_scenes"]}} \
+        == default
+    with pytest.raises(GrlsnamInputError, match="kick_samples"):
+        validate_config(dict(CONFIG, dataset=dict(CONFIG["dataset"], teacher={"kick_samples": -1})))

@@ -241,6 +241,8 @@ def build(config: DatasetConfig = DatasetConfig(), progress: bool = False) -> di
                            "closest_distance": float(np.mean(r["closest_distance"])),
                            "min_clearance": float(np.mean(r["min_clearance"])),
                            "penetrating_windows": int(np.sum(r["min_clearance"] <= 0))}
+            if tcfg.kick_samples > 0:   # the objective the teacher solved: the mean over the kicked rollouts
+                score[name]["objective_under_kicks"] = float(np.mean(r["J_solved"]))
     manifest = {"format": FORMAT, "version": __version__, "code": code_digest(), "family": config.family,
                 "config": asdict(config),
                 "teacher": asdict(tcfg), "scenes": [s.name for s in scenes], "windows": len(windows),
@@ -351,8 +353,19 @@ def summary(data: dict) -> dict:
         m = (dist >= lo) & (dist < hi)
         if m.any():
             bands[f"{lo}-{hi} m"] = {"tokens": int(m.sum()), "p10_p50_p90": np.percentile(a_tok[m], [10, 50, 90]).tolist()}
+    # the teacher's mean coefficients at each sensing-noise level of the windows (a teacher that
+    # optimises under the levels' kicks answers them with more friction and stiffer barriers)
+    by_noise = {}
+    for sigma in sorted({float(x["noise"]) for x in s}):
+        part = [x for x in s if float(x["noise"]) == sigma]
+        a = [np.asarray(x["coeff_ref"]["alpha_tokens"], dtype=np.float64) for x in part]
+        a = np.concatenate([v[np.isfinite(v)] for v in a]) if a else np.zeros(0)
+        by_noise[str(sigma)] = {"windows": len(part), **{k: float(np.mean([x["coeff_ref"][k] for x in part]))
+                                                         for k in ("beta", "mu", "port")},
+                                "alpha_tokens_mean": float(a.mean()) if len(a) else None}
     return {"windows": len(s), "scores_on_windows": data["manifest"].get("scores_on_windows"), "teacher_mean": coeff,
-            "teacher_within_1pct_of_a_bound": at_bound, "teacher_alpha_by_distance": bands}
+            "teacher_within_1pct_of_a_bound": at_bound, "teacher_alpha_by_distance": bands,
+            "teacher_mean_by_noise": by_noise}
 
 
 def policy_fit(data: dict, checkpoint) -> dict:

@@ -22,6 +22,13 @@ zeta lives in the adaptation's box (``grlsnam.coefficients.BOX``) through a sigm
 space), starts at E.2, and Adam runs ``iterations`` steps on all windows of a batch at once (one
 batched rollout per step). The best iterate per window is kept, so the teacher's objective is
 never worse than the constant policy's on its own windows; :func:`evaluate` measures both.
+
+Under the robustness levels (``kick_samples`` > 0): a window recorded at sensing-noise level sigma
+is rolled out ``kick_samples`` times, each with its own seeded draw of the level's velocity kicks
+(N(0, sigma) m/s on the centre every step, as the navigator's ``velocity_noise``, entering the
+symplectic Euler step as the momentum impulse m kick), and J is the mean over these rollouts:
+one zeta per window that holds up under the disturbance the navigator will meet there. The
+trajectory references (q_ref, v_ref) and the scores are the rollout without kicks.
 """
 
 from __future__ import annotations
@@ -58,39 +65,80 @@ class TeacherConfig:
     d_pen: float = 0.02            # m: the penetration hinge starts this far outside the surface
     noise_margin: float = 0.0      # the clearance margin grows by this times the window's sensing-noise level sigma
     reach_tolerance: float = 0.15  # m: a window is solved when c_t comes this close to x* with no penetration
+    kick_samples: int = 0          # rollouts per noisy window under the level's velocity kicks (0: none)
+    kick_seed: int = 0
 
     def __post_init__(self):
         require_ints(self, "teacher", ("horizon", "iterations", "batch", "max_true_obstacles"))
+        require_ints(self, "teacher", ("kick_samples", "kick_seed"), minimum=0)
         require_numbers(self, "teacher", [name for name, v in asdict(self).items() if isinstance(v, float)])
         require_numbers(self, "teacher", ("lr", "lead", "d_pen", "m_safe"), positive=True)
 
 
-class WindowBatch:
-    """A batch of windows as one batched Warp world: true circles, the walls raster, targets."""
+def kick_impulses(windows: list, owner: np.ndarray, horizon: int, mass: float, kicks: int, seed: int,
+                  first: int = 0) -> np.ndarray | None:
+    """(T, R, 2) momentum impulses of R rollouts (``owner``: each rollout's window): m N(0, sigma)
+    per step for the rollouts of a window at noise level sigma > 0 (seeded by the window's index
+    ``first + i`` and the rollout's number), zero for noise-free windows; None without kicks."""
+    if kicks <= 0:
+        return None
+    out = np.zeros((horizon, len(owner), 2))
+    copy = np.zeros(len(windows), dtype=np.int64)
+    for r, i in enumerate(owner):
+        sigma = float(windows[i].get("noise", 0.0))
+        if sigma > 0:
+            rng = np.random.default_rng([seed, first + int(i), int(copy[i])])
+            out[:, r] = mass * rng.normal(0.0, sigma, (horizon, 2))
+        copy[i] += 1
+    return out
 
-    def __init__(self, model: ph.RingModel, windows: list, rasters: list, horizon: int):
+
+class WindowBatch:
+    """A batch of windows as one batched Warp world: true circles, the walls raster, targets.
+
+    With ``kicks`` > 0 each noisy window is rolled out ``kicks`` times under its own velocity-kick
+    draws (:func:`kick_impulses`); ``owner`` maps each rollout to its window, the coefficients are
+    one per window, and :meth:`window_mean` averages a per-rollout quantity per window."""
+
+    def __init__(self, model: ph.RingModel, windows: list, rasters: list, horizon: int, kicks: int = 0,
+                 seed: int = 0, first: int = 0):
         self.windows = windows
-        circles = [np.asarray(w["true_circles"]).reshape(-1, 3) for w in windows]
-        self.n_circles = np.array([len(c) for c in circles])
-        self.world = ph.RingWorld.build(model, circles, rasters, [int(w["raster"]) for w in windows])
-        self.target = np.stack([np.asarray(w["target"], dtype=np.float64) for w in windows])
-        self.engine = RolloutEngine(model, self.world, self.target, horizon)
-        self.init = {k: torch.as_tensor(np.stack([np.asarray(w["q0"][k], dtype=np.float64) for w in windows]))
+        reps = [kicks if kicks > 0 and float(w.get("noise", 0.0)) > 0 else 1 for w in windows]
+        self.owner = np.repeat(np.arange(len(windows)), reps)
+        rolled = [windows[i] for i in self.owner]
+        circles = [np.asarray(w["true_circles"]).reshape(-1, 3) for w in rolled]
+        self.n_circles = np.array([len(np.asarray(w["true_circles"]).reshape(-1, 3)) for w in windows])
+        self.world = ph.RingWorld.build(model, circles, rasters, [int(w["raster"]) for w in rolled])
+        self.target = np.stack([np.asarray(w["target"], dtype=np.float64) for w in rolled])
+        impulses = kick_impulses(windows, self.owner, horizon, model.params.mass_center, kicks, seed, first)
+        self.engine = RolloutEngine(model, self.world, self.target, horizon, impulses=impulses)
+        self.init = {k: torch.as_tensor(np.stack([np.asarray(w["q0"][k], dtype=np.float64) for w in rolled]))
                      for k in STATE_INPUTS}
         c0 = self.init["center"].numpy()
         self.heading = torch.as_tensor(port_direction(self.target, c0))
-        self.m_target = torch.as_tensor([float(w["m_target"]) for w in windows], dtype=DTYPE)
-        self.noise = torch.as_tensor([float(w.get("noise", 0.0)) for w in windows], dtype=DTYPE)
+        self.m_target = torch.as_tensor([float(w["m_target"]) for w in rolled], dtype=DTYPE)
+        self.noise = torch.as_tensor([float(w.get("noise", 0.0)) for w in rolled], dtype=DTYPE)
         n_max = self.world.n_max
-        self.alpha_mask = torch.as_tensor(np.arange(n_max)[None, :] < self.n_circles[:, None])
+        self.alpha_mask = torch.as_tensor(np.arange(n_max)[None, :] < self.n_circles[self.owner][:, None])
+        self._owner = torch.as_tensor(self.owner)
+        self._count = torch.as_tensor(np.bincount(self.owner, minlength=len(windows)), dtype=DTYPE)
+
+    def per_rollout(self, zeta: dict) -> dict:
+        """Per-window coefficients -> one row per rollout."""
+        return {k: v[self._owner] for k, v in zeta.items()}
+
+    def window_mean(self, x: torch.Tensor) -> torch.Tensor:
+        """A per-rollout quantity (R,) -> its mean over each window's rollouts (B,)."""
+        return torch.zeros(len(self.windows), dtype=x.dtype).index_add(0, self._owner, x) / self._count
 
     def controls(self, zeta: dict) -> dict:
-        """zeta: beta, lam, mu, port (B,) and alpha (B, n_max) -> the bridge's controls."""
+        """zeta per rollout: beta, lam, mu, port (R,) and alpha (R, n_max) -> the bridge's controls."""
         return {"beta": zeta["beta"], "lam": zeta["lam"], "alpha": zeta["alpha"], "mu": zeta["mu"],
                 "port": zeta["port"][:, None] * self.heading}
 
     def rollout(self, zeta: dict) -> dict:
-        return warp_rollout(self.engine, self.init, self.controls(zeta))
+        """The rollouts of per-window coefficients ``zeta``."""
+        return warp_rollout(self.engine, self.init, self.controls(self.per_rollout(zeta)))
 
 
 def soft_clearance(model: ph.RingModel, soft_sum: torch.Tensor) -> torch.Tensor:
@@ -100,7 +148,14 @@ def soft_clearance(model: ph.RingModel, soft_sum: torch.Tensor) -> torch.Tensor:
 
 
 def objective(model: ph.RingModel, batch: WindowBatch, zeta: dict, traj: dict, cfg: TeacherConfig) -> dict:
-    """Per-window objective terms (B,) and their weighted sum ``J``."""
+    """Per-window objective terms (B,) and their weighted sum ``J``: each the mean over the window's
+    rollouts (one rollout without kicks)."""
+    terms = rollout_objective(model, batch, batch.per_rollout(zeta), traj, cfg)
+    return {k: batch.window_mean(v) for k, v in terms.items()}
+
+
+def rollout_objective(model: ph.RingModel, batch: WindowBatch, zeta: dict, traj: dict, cfg: TeacherConfig) -> dict:
+    """The objective's terms per rollout (R,), ``zeta`` per rollout."""
     target = torch.as_tensor(batch.target)
     c = traj["center"]                                          # (T+1, B, 2)
     d0 = ((c[0] - target) ** 2).sum(-1).clamp_min(0.05 ** 2)
@@ -158,7 +213,9 @@ def solve_batch(model: ph.RingModel, batch: WindowBatch, cfg: TeacherConfig) -> 
 def evaluate(model: ph.RingModel, batch: WindowBatch, zeta: dict, cfg: TeacherConfig) -> dict:
     """Rollout of fixed coefficients: objective, final distance to x*, the hard minimum clearance
     along the rollout (ring boundary to the true obstacles) and the window's success (x* reached
-within the tolerance at some step, no penetration)."""
+within the tolerance at some step, no penetration). ``batch``: one rollout per window (no kick samples)."""
+    if len(batch.owner) != len(batch.windows):
+        raise ValueError("evaluate scores one rollout per window: pass a WindowBatch without kick samples")
     with torch.no_grad():
         traj = batch.rollout(zeta)
         terms = objective(model, batch, zeta, traj, cfg)
@@ -185,14 +242,17 @@ def solve(model: ph.RingModel, windows: list, rasters: list, cfg: TeacherConfig 
           progress: bool = False) -> dict:
     """Teacher coefficients and rollouts for every window (batches of ``cfg.batch``), plus the
     constant policy's and the teacher's scores on the same windows."""
-    keys = ("J", "final_distance", "closest_distance", "min_clearance", "success")
+    keys = ("J", "J_solved", "final_distance", "closest_distance", "min_clearance", "success")
     res = {"teacher": {k: [] for k in keys}, "constant": {k: [] for k in keys}, "zeta": [], "trajectory": []}
     starts = range(0, len(windows), cfg.batch)
     for s in tqdm(starts, desc="teacher", unit="batch", disable=not progress):
-        wb = WindowBatch(model, windows[s:s + cfg.batch], rasters, cfg.horizon)
+        part = windows[s:s + cfg.batch]
+        wb = WindowBatch(model, part, rasters, cfg.horizon, cfg.kick_samples, cfg.kick_seed, first=s)
         sol = solve_batch(model, wb, cfg)
-        for name, zeta in (("teacher", sol["zeta"]), ("constant", constant_zeta(wb))):
-            ev = evaluate(model, wb, zeta, cfg)
+        nominal = wb if cfg.kick_samples <= 0 else WindowBatch(model, part, rasters, cfg.horizon)
+        for name, zeta, J_kicks in (("teacher", sol["zeta"], sol["J"]), ("constant", constant_zeta(wb), sol["J_constant"])):
+            ev = evaluate(model, nominal, zeta, cfg)   # scores and references: the rollout without kicks
+            ev["J_solved"] = J_kicks.numpy()          # the objective solved for (under kicks, if any)
             for k in keys:
                 res[name][k].append(ev[k])
             if name == "teacher":

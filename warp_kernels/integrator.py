@@ -1,7 +1,9 @@
 """Port-Hamiltonian symplectic (semi-implicit) Euler step (paper eqs. 68-69, Alg. 3 lines 18-20).
 
-p' = p + tau (F - Gamma M^-1 p + u),   q' = q + tau M^-1 p'
-with F = -dR/dq + friction from :mod:`warp_kernels.generalized_force`.
+p' = p + tau (F - Gamma M^-1 p + u) + iota,   q' = q + tau M^-1 p'
+with F = -dR/dq + friction from :mod:`warp_kernels.generalized_force`, and iota an optional
+momentum impulse on the centre per step (zero in the navigator; the teacher's rollouts draw the
+robustness levels' velocity kicks into it, m * kick).
 Gamma = diag(gamma_o + mu, gamma_theta, gamma_s, gamma_psi): mu is the FPE friction of
 eq. 46 (Gamma_f = mu I on the centre). The port u acts on the centre momentum.
 The scale is clamped to [s_min, s_max] (outward momentum dropped). A robot whose new state
@@ -18,8 +20,8 @@ from .types import overload_all
 
 
 @wp.kernel
-def symplectic_euler_kernel(model: Any, q: Any, p: Any, f: Any, ctl: Any, q_out: Any, p_out: Any,
-                            numerical: wp.array(dtype=wp.int32)):
+def symplectic_euler_kernel(model: Any, q: Any, p: Any, f: Any, ctl: Any, impulse: wp.array(dtype=Any), q_out: Any,
+                            p_out: Any, numerical: wp.array(dtype=wp.int32)):
     b = wp.tid()
     dt = model.dt
     n = q.psi.shape[1]
@@ -32,7 +34,7 @@ def symplectic_euler_kernel(model: Any, q: Any, p: Any, f: Any, ctl: Any, q_out:
     fo = f.center[b] - p.center[b] * ((model.gamma_center + ctl.mu[b]) / m_o) + ctl.port[b]
     fth = f.theta[b] - model.gamma_theta * p.theta[b] / m_th
     fs = f.scale[b] - model.gamma_scale * p.scale[b] / m_s
-    po = p.center[b] + fo * dt
+    po = p.center[b] + fo * dt + impulse[b]
     pth = p.theta[b] + fth * dt
     ps = p.scale[b] + fs * dt
     o_new = q.center[b] + po * (dt / m_o)
@@ -90,4 +92,4 @@ def symplectic_euler_kernel(model: Any, q: Any, p: Any, f: Any, ctl: Any, q_out:
 
 
 overload_all(symplectic_euler_kernel, ("model", t.MODEL), ("q", t.COORDS), ("p", t.COORDS), ("f", t.COORDS),
-             ("ctl", t.CONTROLS), ("q_out", t.COORDS), ("p_out", t.COORDS), ("numerical", "ai"))
+             ("ctl", t.CONTROLS), ("impulse", "aV"), ("q_out", t.COORDS), ("p_out", t.COORDS), ("numerical", "ai"))

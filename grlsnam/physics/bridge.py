@@ -27,17 +27,27 @@ STEP_OUTPUTS = ("soft_sum",)
 class RolloutEngine:
     """Fixed model, world, goal and horizon; differentiable in the initial state and the controls."""
 
-    def __init__(self, model: ph.RingModel, world: ph.RingWorld, goal, horizon: int, alpha_raster: float = 1.5):
+    def __init__(self, model: ph.RingModel, world: ph.RingWorld, goal, horizon: int, alpha_raster: float = 1.5,
+                 impulses=None):
+        """``impulses``: optional (T, B, 2) momentum impulses on the centres, one per step (fixed
+        data, e.g. a draw of velocity kicks; not differentiated)."""
         self.model, self.world, self.horizon = model, world, horizon
         self.goal = np.broadcast_to(np.asarray(goal, dtype=np.float64), (world.batch, 2)).copy()
         self.alpha_raster = alpha_raster
         self.torch_dtype = TORCH_DTYPES[model.dtype]
+        self.impulses = None if impulses is None else np.asarray(impulses, dtype=np.float64)
+        if self.impulses is not None and self.impulses.shape != (horizon, world.batch, 2):
+            raise GrlsnamInputError("impulses", self.impulses.shape, f"must have shape ({horizon}, {world.batch}, 2)")
 
     def new_rollout(self) -> ph.RingRollout:
         ctrl = ph.RingControls.constant(self.model, self.world.batch, self.world.n_max, goal=self.goal,
                                         requires_grad=True)
         ctrl.alpha_raster.assign(np.full(self.world.batch, self.alpha_raster))
-        return ph.RingRollout(self.model, self.world, ctrl, self.horizon, requires_grad=True)
+        roll = ph.RingRollout(self.model, self.world, ctrl, self.horizon, requires_grad=True)
+        if self.impulses is not None:
+            for arr, value in zip(roll.impulses, self.impulses):
+                arr.assign(value)
+        return roll
 
 
 def _to_np(t: torch.Tensor) -> np.ndarray:

@@ -379,15 +379,17 @@ def _forces_args(model, world, state, controls, scratch):
     return _declared(model.kernels.forces, world.batch, 1, model, state, controls, scratch)
 
 
-def _euler_args(model, world, state, controls, scratch, out, numerical):
+def _euler_args(model, world, state, controls, scratch, out, numerical, impulse):
     return _declared(model.kernels.euler, world.batch, 3, model, state, controls, scratch,
-                     {"q_out": out.q, "p_out": out.p, "numerical": numerical})
+                     {"impulse": impulse, "q_out": out.q, "p_out": out.p, "numerical": numerical})
 
 
-def _step_launches(model, world, state, controls, scratch, out, numerical):
-    """The three launches of one step: contact pass, generalized forces, symplectic Euler."""
+def _step_launches(model, world, state, controls, scratch, out, numerical, impulse=None):
+    """The three launches of one step: contact pass, generalized forces, symplectic Euler (with the
+    centre's momentum impulse ``impulse`` (B,) vec, zero if None)."""
+    impulse = wp.zeros(world.batch, dtype=model.vec) if impulse is None else impulse
     return [_contact_args(model, world, state, controls, scratch), _forces_args(model, world, state, controls, scratch),
-            _euler_args(model, world, state, controls, scratch, out, numerical)]
+            _euler_args(model, world, state, controls, scratch, out, numerical, impulse)]
 
 
 def launch_sums(model: RingModel, world: RingWorld, state: RingState, controls: RingControls, scratch: StepScratch):
@@ -403,9 +405,10 @@ def launch_forces(model: RingModel, world: RingWorld, state: RingState, controls
 
 
 def launch_step(model: RingModel, world: RingWorld, state: RingState, controls: RingControls,
-                scratch: StepScratch, out: RingState, numerical: wp.array):
-    """One symplectic Euler step ``state -> out`` (3 launches); ``scratch`` must be zeroed."""
-    for args in _step_launches(model, world, state, controls, scratch, out, numerical):
+                scratch: StepScratch, out: RingState, numerical: wp.array, impulse: wp.array | None = None):
+    """One symplectic Euler step ``state -> out`` (3 launches); ``scratch`` must be zeroed;
+    ``impulse``: a momentum impulse (B,) on the centres (none if None)."""
+    for args in _step_launches(model, world, state, controls, scratch, out, numerical, impulse):
         wp.launch(**args)
 
 
@@ -447,6 +450,8 @@ class RingRollout:
         self.states = [RingState.zeros(model, b, requires_grad) for _ in range(horizon + 1)]
         self.scratch = [StepScratch.zeros(model, b, requires_grad) for _ in range(horizon)]
         self.numerical = wp.zeros(b, dtype=wp.int32)
+        # a momentum impulse on the centre per step (zero unless set: the teacher's velocity kicks)
+        self.impulses = [wp.zeros(b, dtype=model.vec) for _ in range(horizon)]
         self.tape = wp.Tape() if requires_grad else None
         # each launch prepared once, forward and (taped) adjoint; Warp's own Tape decides which
         # argument has which adjoint, as Tape.backward would
@@ -454,7 +459,7 @@ class RingRollout:
         self._launches = []
         for t in range(horizon):
             for args in _step_launches(model, world, self.states[t], controls, self.scratch[t], self.states[t + 1],
-                                       self.numerical):
+                                       self.numerical, self.impulses[t]):
                 adj, grads = None, []
                 if requires_grad:
                     adj = wp.launch(**args, adj_inputs=[helper.get_adjoint(a) for a in args["inputs"]],
@@ -520,11 +525,13 @@ class RingSimulator:
         self._current = 0
         self.scratch = StepScratch.zeros(model, world.batch)
         self.numerical = wp.zeros(world.batch, dtype=wp.int32)
+        self._no_impulse = wp.zeros(world.batch, dtype=model.vec)
         self._cmds = []
         for src, dst in ((0, 1), (1, 0)):
             a, b = self._states[src], self._states[dst]
             self._cmds.append([wp.launch(**args, record_cmd=True) for args in
-                               _step_launches(model, world, a, controls, self.scratch, b, self.numerical)])
+                               _step_launches(model, world, a, controls, self.scratch, b, self.numerical,
+                                              self._no_impulse)])
 
     @property
     def state(self) -> RingState:
