@@ -66,6 +66,32 @@ def paired_lines(records: list[dict], methods: list, splits: list, perturbation)
     return L + [""]
 
 
+def discordant_lines(records: list[dict], methods: list, splits: list, perturbation) -> list[str]:
+    """Success on the same episodes: per split, each method against the first, the (scene, trial)
+    pairs that one of the two solved and the other did not, and the exact two-sided sign test on
+    them (McNemar's exact test: the concordant pairs carry no information on which succeeds more)."""
+    if len(methods) < 2:
+        return []
+    from scipy.stats import binomtest
+
+    ref = methods[0]
+    L = [f"## Paired success (each method against {ref})", "",
+         "| split | method | pairs | solved by it only | solved by the reference only | sign test p (two-sided) |",
+         "|---|---|---|---|---|---|"]
+    for sp in splits:
+        by = {}
+        for r in records:
+            if r["split"] == sp and r.get("error") is None and (perturbation is None or r.get("perturbation") == perturbation):
+                by.setdefault((r["scene_index"], r["trial"]), {})[r["method"]] = r
+        for m in methods[1:]:
+            pairs = [v for v in by.values() if m in v and ref in v]
+            only_m = sum(v[m]["success"] and not v[ref]["success"] for v in pairs)
+            only_ref = sum(v[ref]["success"] and not v[m]["success"] for v in pairs)
+            p = binomtest(only_m, only_m + only_ref).pvalue if only_m + only_ref else 1.0
+            L.append(f"| {sp} | {m} | {len(pairs)} | {only_m} | {only_ref} | {p:.2f} |")
+    return L + ["", "A p well below 0.05 is a difference in success the episodes show; near 1, none.", ""]
+
+
 def rl_lines(records: list[dict], methods: list, perturbation) -> list[str]:
     """The deep-RL baselines' algorithm x control table (with their training runs) and the best
     control per algorithm (the paper's Table 1 rows)."""
@@ -206,6 +232,7 @@ def write_tables(records: list[dict], out_dir, suite_name: str, command: str) ->
 
     L += rl_lines(records, methods, nominal)
     L += paired_lines(records, methods, splits, nominal)
+    L += discordant_lines(records, methods, splits, nominal)
 
     # honest reading: which method is best on each column (ours)
     L += ["## Who wins where (our measurements)", "",

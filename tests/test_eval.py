@@ -329,3 +329,26 @@ def test_ulp_sensitivity_nudges_the_start_by_one_ulp_and_refuses_bad_input(tmp_p
     out = tmp_path / "u"
     assert main(["--suite", "learned", "--method", "nope", "--out", str(out)]) == 2
     assert "--method" in capsys.readouterr().err and not out.exists()
+
+
+def test_paired_success_counts_the_discordant_episodes_and_tests_them():
+    """Each method against the first on the same (scene, trial): the episodes only one of the two
+    solved, and the exact sign test on them (5 against 2: p = 0.453; 9 against 0: p = 0.004). Counting
+    concordant pairs, pairing across splits or trials, or swapping the two columns would fail."""
+    from eval.report import discordant_lines
+
+    def rec(split, i, trial, method, ok):
+        return {"split": split, "scene_index": i, "trial": trial, "method": method, "success": ok,
+                "perturbation": "nominal"}
+
+    outcomes = [(True, True)] * 20 + [(False, True)] * 5 + [(True, False)] * 2 + [(False, False)] * 3
+    records = []
+    for i, (a, b) in enumerate(outcomes):
+        records += [rec("s1", i, 0, "ref", a), rec("s1", i, 0, "new", b)]
+        records += [rec("s1", i, 1, "ref", False), rec("s1", i, 1, "new", False)]   # another trial: both fail
+    records += [rec("s2", i, 0, "ref", False) for i in range(9)] + [rec("s2", i, 0, "new", True) for i in range(9)]
+    lines = discordant_lines(records, ["ref", "new"], ["s1", "s2"], "nominal")
+    rows = [ln for ln in lines if ln.startswith(("| s1 ", "| s2 "))]
+    assert rows[0] == "| s1 | new | 60 | 5 | 2 | 0.45 |"
+    assert rows[1] == "| s2 | new | 9 | 9 | 0 | 0.00 |"
+    assert discordant_lines(records, ["ref"], ["s1"], "nominal") == []
