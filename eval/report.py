@@ -75,7 +75,7 @@ def discordant_lines(records: list[dict], methods: list, splits: list, perturbat
     from scipy.stats import binomtest
 
     ref = methods[0]
-    L = [f"## Paired success (each method against {ref})", "",
+    L = [f"## Paired success (each method against {ref}, {perturbation})", "",
          "| split | method | pairs | solved by it only | solved by the reference only | sign test p (two-sided) |",
          "|---|---|---|---|---|---|"]
     for sp in splits:
@@ -88,7 +88,7 @@ def discordant_lines(records: list[dict], methods: list, splits: list, perturbat
             only_m = sum(v[m]["success"] and not v[ref]["success"] for v in pairs)
             only_ref = sum(v[ref]["success"] and not v[m]["success"] for v in pairs)
             p = binomtest(only_m, only_m + only_ref).pvalue if only_m + only_ref else 1.0
-            L.append(f"| {sp} | {m} | {len(pairs)} | {only_m} | {only_ref} | {p:.2f} |")
+            L.append(f"| {sp} | {m} | {len(pairs)} | {only_m} | {only_ref} | {p:.2g} |")
     return L + ["", "A p well below 0.05 is a difference in success the episodes show; near 1, none.", ""]
 
 

@@ -329,6 +329,11 @@ def test_ulp_sensitivity_nudges_the_start_by_one_ulp_and_refuses_bad_input(tmp_p
     out = tmp_path / "u"
     assert main(["--suite", "learned", "--method", "nope", "--out", str(out)]) == 2
     assert "--method" in capsys.readouterr().err and not out.exists()
+    no_grlsnam = tmp_path / "cbf-only.json"
+    no_grlsnam.write_text(json.dumps({"format": "grlsnam-suite/1", "name": "cbf-only", "methods": ["cbf"],
+                                      "splits": [{"name": "test-id", "family": "test-id", "n": 1}]}))
+    assert main(["--suite", str(no_grlsnam), "--out", str(out)]) == 2
+    assert "GRL-SNAM" in capsys.readouterr().err and not out.exists()
 
 
 def test_paired_success_counts_the_discordant_episodes_and_tests_them():
@@ -350,5 +355,6 @@ def test_paired_success_counts_the_discordant_episodes_and_tests_them():
     lines = discordant_lines(records, ["ref", "new"], ["s1", "s2"], "nominal")
     rows = [ln for ln in lines if ln.startswith(("| s1 ", "| s2 "))]
     assert rows[0] == "| s1 | new | 60 | 5 | 2 | 0.45 |"
-    assert rows[1] == "| s2 | new | 9 | 9 | 0 | 0.00 |"
+    assert rows[1] == "| s2 | new | 9 | 9 | 0 | 0.0039 |"
+    assert "nominal" in lines[0]
     assert discordant_lines(records, ["ref"], ["s1"], "nominal") == []

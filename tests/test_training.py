@@ -310,3 +310,28 @@ def test_experiment_configs_are_the_default_but_for_their_one_change():
         == default
     with pytest.raises(GrlsnamInputError, match="kick_samples"):
         validate_config(dict(CONFIG, dataset=dict(CONFIG["dataset"], teacher={"kick_samples": -1})))
+
+
+def test_a_dataset_solved_under_kicks_changes_only_its_noisy_windows(small_dataset):
+    """The whole kicked path (solve's per-window results with several rollouts a window, the
+    nominal references, the manifest and the summary): a noise-free window's teacher coefficients
+    and references are exactly those of the teacher without kicks (one rollout, no kick), a noisy
+    window's are not, and the manifest reports the objective solved under kicks for both policies."""
+    kicked = ds.build(ds.DatasetConfig(**{**CONFIG["dataset"], "teacher": {**FAST_TEACHER, "kick_samples": 2}}))
+    plain = small_dataset["samples"]
+    assert len(kicked["samples"]) == len(plain)
+    noisy_changed = 0
+    for a, b in zip(plain, kicked["samples"]):
+        assert (a["scene"], a["step"], a["noise"]) == (b["scene"], b["step"], b["noise"])
+        same = all(np.array_equal(a["coeff_ref"][k], b["coeff_ref"][k]) for k in ("beta", "mu", "port", "alpha"))
+        if a["noise"] == 0:
+            assert same and np.array_equal(a["q_ref"]["center"], b["q_ref"]["center"])
+        else:
+            noisy_changed += not same
+        assert b["q_ref"]["center"].shape == a["q_ref"]["center"].shape
+    assert noisy_changed > 0
+    score = kicked["manifest"]["scores_on_windows"]
+    assert score["teacher"]["objective_under_kicks"] <= score["constant"]["objective_under_kicks"]
+    assert "objective_under_kicks" not in small_dataset["manifest"]["scores_on_windows"]["teacher"]
+    by_noise = ds.summary(kicked)["teacher_mean_by_noise"]
+    assert set(by_noise) == {"0.0", "0.1"} and sum(v["windows"] for v in by_noise.values()) == len(plain)

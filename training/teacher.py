@@ -25,8 +25,10 @@ never worse than the constant policy's on its own windows; :func:`evaluate` meas
 
 Under the robustness levels (``kick_samples`` > 0): a window recorded at sensing-noise level sigma
 is rolled out ``kick_samples`` times, each with its own seeded draw of the level's velocity kicks
-(N(0, sigma) m/s on the centre every step, as the navigator's ``velocity_noise``, entering the
-symplectic Euler step as the momentum impulse m kick), and J is the mean over these rollouts:
+(N(0, sigma) m/s on the centre every step, the navigator's ``velocity_noise``, entering the
+symplectic Euler step as the momentum impulse m kick: where the navigator kicks the momentum after
+a step, here the kick already moves the centre in the step it enters, one step sooner), and J is
+the mean over these rollouts:
 one zeta per window that holds up under the disturbance the navigator will meet there. The
 trajectory references (q_ref, v_ref) and the scores are the rollout without kicks.
 """
@@ -112,6 +114,7 @@ class WindowBatch:
         self.target = np.stack([np.asarray(w["target"], dtype=np.float64) for w in rolled])
         impulses = kick_impulses(windows, self.owner, horizon, model.params.mass_center, kicks, seed, first)
         self.engine = RolloutEngine(model, self.world, self.target, horizon, impulses=impulses)
+        self.kicked = impulses is not None
         self.init = {k: torch.as_tensor(np.stack([np.asarray(w["q0"][k], dtype=np.float64) for w in rolled]))
                      for k in STATE_INPUTS}
         c0 = self.init["center"].numpy()
@@ -149,7 +152,7 @@ def soft_clearance(model: ph.RingModel, soft_sum: torch.Tensor) -> torch.Tensor:
 
 def objective(model: ph.RingModel, batch: WindowBatch, zeta: dict, traj: dict, cfg: TeacherConfig) -> dict:
     """Per-window objective terms (B,) and their weighted sum ``J``: each the mean over the window's
-    rollouts (one rollout without kicks)."""
+    rollouts (a noise-free window, or any window without kick samples, has just one)."""
     terms = rollout_objective(model, batch, batch.per_rollout(zeta), traj, cfg)
     return {k: batch.window_mean(v) for k, v in terms.items()}
 
@@ -213,9 +216,9 @@ def solve_batch(model: ph.RingModel, batch: WindowBatch, cfg: TeacherConfig) -> 
 def evaluate(model: ph.RingModel, batch: WindowBatch, zeta: dict, cfg: TeacherConfig) -> dict:
     """Rollout of fixed coefficients: objective, final distance to x*, the hard minimum clearance
     along the rollout (ring boundary to the true obstacles) and the window's success (x* reached
-within the tolerance at some step, no penetration). ``batch``: one rollout per window (no kick samples)."""
-    if len(batch.owner) != len(batch.windows):
-        raise ValueError("evaluate scores one rollout per window: pass a WindowBatch without kick samples")
+within the tolerance at some step, no penetration). ``batch``: one without kick samples."""
+    if batch.kicked:
+        raise ValueError("evaluate scores the rollout without kicks: pass a WindowBatch without kick samples")
     with torch.no_grad():
         traj = batch.rollout(zeta)
         terms = objective(model, batch, zeta, traj, cfg)

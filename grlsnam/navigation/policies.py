@@ -135,8 +135,8 @@ class RolloutPolicy:
         m_o = self.model.params.mass_center
         qoi = {"velocities": self.rollout.states[-1].p_center.numpy() / m_o}
         if clearance:
-            qoi["clearance"] = np.stack([start_clearance if (i == 0 and start_clearance is not None) else query()
-                                         for i, query in enumerate(self._clear)])
+            qoi["clearance"] = np.stack([start_clearance if (i == 0 and start_clearance is not None) else clear()
+                                         for i, clear in enumerate(self._clear)])
         return PolicyResponse(z=self.rollout.states, scores=self.rollout.scratch, qoi=qoi)
 
 

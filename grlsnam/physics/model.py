@@ -48,6 +48,7 @@ class RingModel:
         self.dtype = DTYPES.get(dtype, dtype)
         self.vec = wt.VEC2[self.dtype]
         self.np_dtype = NP_DTYPES[self.dtype]
+        self._zero_impulses = {}   # batch size -> a (B,) zero impulse, read-only for the kernels
         n, k = params.n_ctrl, params.n_samples
         self.weights = wp.zeros((k, 4), dtype=self.dtype)
         self.dweights = wp.zeros((k, 4), dtype=self.dtype)
@@ -387,7 +388,10 @@ def _euler_args(model, world, state, controls, scratch, out, numerical, impulse)
 def _step_launches(model, world, state, controls, scratch, out, numerical, impulse=None):
     """The three launches of one step: contact pass, generalized forces, symplectic Euler (with the
     centre's momentum impulse ``impulse`` (B,) vec, zero if None)."""
-    impulse = wp.zeros(world.batch, dtype=model.vec) if impulse is None else impulse
+    if impulse is None:   # one shared zero per batch size (no allocation per launch)
+        impulse = model._zero_impulses.get(world.batch)
+        if impulse is None:
+            impulse = model._zero_impulses[world.batch] = wp.zeros(world.batch, dtype=model.vec)
     return [_contact_args(model, world, state, controls, scratch), _forces_args(model, world, state, controls, scratch),
             _euler_args(model, world, state, controls, scratch, out, numerical, impulse)]
 
@@ -525,13 +529,11 @@ class RingSimulator:
         self._current = 0
         self.scratch = StepScratch.zeros(model, world.batch)
         self.numerical = wp.zeros(world.batch, dtype=wp.int32)
-        self._no_impulse = wp.zeros(world.batch, dtype=model.vec)
         self._cmds = []
         for src, dst in ((0, 1), (1, 0)):
             a, b = self._states[src], self._states[dst]
             self._cmds.append([wp.launch(**args, record_cmd=True) for args in
-                               _step_launches(model, world, a, controls, self.scratch, b, self.numerical,
-                                              self._no_impulse)])
+                               _step_launches(model, world, a, controls, self.scratch, b, self.numerical)])
 
     @property
     def state(self) -> RingState:
@@ -657,14 +659,14 @@ class PreparedQuery:
         return out if self._convert is None else self._convert(out)
 
     @classmethod
-    def min_clearance(cls, model: RingModel, world: RingWorld, state: RingState, out: wp.array | None = None,
-                      cap: float = 1e3) -> "PreparedQuery":
+    def min_clearance(cls, model: RingModel, world: RingWorld, state: RingState, *, cap: float = 1e3,
+                      out: wp.array | None = None) -> "PreparedQuery":
         """:func:`min_clearance` of ``state`` on ``world``, prepared."""
         out = wp.zeros(world.batch, dtype=model.dtype) if out is None else out
         return cls(_clearance_launch(model, world, state, out, cap))
 
     @classmethod
-    def goal_force(cls, model: RingModel, state: RingState, controls: RingControls,
+    def goal_force(cls, model: RingModel, state: RingState, controls: RingControls, *,
                    out: wp.array | None = None) -> "PreparedQuery":
         """:func:`goal_force` of ``state`` under ``controls``, prepared."""
         out = out if out is not None else wp.zeros(state.center.shape[0], dtype=model.vec)
