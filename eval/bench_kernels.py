@@ -240,7 +240,8 @@ def run(batches=(1, 16, 64, 256, 1024), out: str | None = "results/bench/kernels
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from grlsnam.cli import doc_summary
+    ap = argparse.ArgumentParser(description=doc_summary(__doc__))
     ap.add_argument("--batches", type=int, nargs="+", default=[1, 16, 64, 256, 1024])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--out", default="results/bench/kernels.json")

@@ -83,7 +83,8 @@ def run(batches=(1, 16, 128), steps: int = 300, out: str | None = "results/bench
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from grlsnam.cli import doc_summary
+    ap = argparse.ArgumentParser(description=doc_summary(__doc__))
     ap.add_argument("--batches", type=int, nargs="+", default=[1, 16, 128])
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--repeats", type=int, default=3)

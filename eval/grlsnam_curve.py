@@ -98,7 +98,8 @@ def main(argv=None) -> int:
     from grlsnam.errors import GrlsnamInputError, check_output_folder, is_int
     from training.configs import DEFAULT_CONFIG
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from grlsnam.cli import doc_summary
+    ap = argparse.ArgumentParser(description=doc_summary(__doc__))
     ap.add_argument("--config", default=str(DEFAULT_CONFIG), help="training config (default: the shipped one)")
     ap.add_argument("--every", type=int, default=100, help="gradient steps between snapshots, >= 1 (default: %(default)s)")
     ap.add_argument("--out", default="results/grlsnam_curve", help="output folder (default: %(default)s)")

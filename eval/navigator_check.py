@@ -23,7 +23,8 @@ from grlsnam.navigation.navigator import navigate
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from grlsnam.cli import doc_summary
+    ap = argparse.ArgumentParser(description=doc_summary(__doc__))
     ap.add_argument("--n", type=int, default=20)
     ap.add_argument("--family", default="test-id")
     ap.add_argument("--generators", nargs="+", default=["gates", "clutter"])

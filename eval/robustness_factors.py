@@ -115,7 +115,8 @@ def table(rows: list[dict], n: int) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from grlsnam.cli import doc_summary
+    ap = argparse.ArgumentParser(description=doc_summary(__doc__))
     ap.add_argument("--suite", default="robustness-train")
     ap.add_argument("--level", default="severe", help="a substring of the level's name")
     ap.add_argument("--method", default="grlsnam", help="the suite's method name (a GRL-SNAM entry)")

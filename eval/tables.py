@@ -178,7 +178,8 @@ def table5_lines(base: dict, out: Path, workers: int, n_scenes: int) -> list:
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from grlsnam.cli import doc_summary
+    ap = argparse.ArgumentParser(description=doc_summary(__doc__))
     from training.configs import DEFAULT_CONFIG
 
     ap.add_argument("--config", default=str(DEFAULT_CONFIG),

@@ -55,7 +55,8 @@ def main(argv=None) -> int:
     from grlsnam import jsonio
     from grlsnam.errors import GrlsnamInputError, check_output_folder
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from grlsnam.cli import doc_summary
+    ap = argparse.ArgumentParser(description=doc_summary(__doc__))
     ap.add_argument("--out", default="results/tune_baselines", help="output folder (default: %(default)s)")
     ap.add_argument("--scenes", type=int, default=16, help="held-out train scenes, >= 1 (default: %(default)s)")
     ap.add_argument("--workers", type=int, default=2, help="worker processes (default: %(default)s)")

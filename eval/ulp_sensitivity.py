@@ -90,10 +90,11 @@ def table(summary: dict) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from grlsnam.cli import doc_summary
+    ap = argparse.ArgumentParser(description=doc_summary(__doc__))
     ap.add_argument("--suite", default="learned", help="a suite name or JSON file (its GRL-SNAM jobs are run)")
     ap.add_argument("--method", nargs="+", metavar="NAME", help="only these GRL-SNAM methods of the suite")
-    ap.add_argument("--out", default="results/ulp-sensitivity")
+    ap.add_argument("--out", default="results/ulp-sensitivity", help="output folder (default: results/ulp-sensitivity)")
     args = ap.parse_args(argv)
     try:
         from eval.suite import jobs as suite_jobs

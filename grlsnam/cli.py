@@ -30,6 +30,12 @@ from .errors import GrlsnamInputError, check_output_file, check_output_folder, i
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pdf", ".svg")
 
 
+def doc_summary(doc: str) -> str:
+    """The first paragraph of a module docstring as one line: a ``python -m`` tool's ``--help``
+    description (its first line alone stops mid-sentence when the sentence wraps)."""
+    return " ".join((doc or "").strip().split("\n\n")[0].split())
+
+
 def _check_number(field: str, value, lo=None, hi=None, integer=False):
     """One-line error unless ``value`` is finite (an integer if asked) and within [lo, hi]."""
     if value is None:

@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -164,3 +165,16 @@ def test_device_cpu_runs_and_cuda_is_refused_without_a_gpu(tmp_path):
         lines = [l for l in r.stderr.splitlines() if l.strip()]
         assert r.returncode == 2 and len(lines) == 1 and "--device" in lines[0] and "no CUDA device" in lines[0]
         assert not (tmp_path / "gpu").exists()
+
+
+def test_tool_help_is_the_whole_first_paragraph():
+    """A python -m tool's --help description is its docstring's whole first paragraph on one line
+    (the first line alone stopped mid-sentence in six tools); no tool takes the first line again."""
+    from grlsnam.cli import doc_summary
+
+    assert doc_summary("A first\n  sentence that wraps.\n\nMore text.") == "A first sentence that wraps."
+    assert doc_summary(None) == ""
+    root = Path(__file__).resolve().parent.parent
+    offenders = [str(p.relative_to(root)) for d in ("eval", "training", "grlsnam") for p in (root / d).rglob("*.py")
+                 if "__doc__.splitlines()[0]" in p.read_text()]
+    assert offenders == []

@@ -43,7 +43,8 @@ def plot(records: list[dict], out: Path) -> Path:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from grlsnam.cli import doc_summary
+    ap = argparse.ArgumentParser(description=doc_summary(__doc__))
     ap.add_argument("--records", nargs="+", help="run records (default: the shipped policies' records)")
     ap.add_argument("--out", default="docs/img/rl_learning_curves.png", help="image file (default: %(default)s)")
     a = ap.parse_args(argv)
