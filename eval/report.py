@@ -46,6 +46,16 @@ def aggregate(records: list[dict], split: str | None, method: str, perturbation:
     return row
 
 
+def episodes_by_pair(records: list[dict], split: str, perturbation) -> dict:
+    """The error-free records of one split (and perturbation, unless None) by (scene, trial), then
+    by method: the pairing of the paired tables."""
+    by = {}
+    for r in records:
+        if r["split"] == split and r.get("error") is None and (perturbation is None or r.get("perturbation") == perturbation):
+            by.setdefault((r["scene_index"], r["trial"]), {})[r["method"]] = r
+    return by
+
+
 def paired_lines(records: list[dict], methods: list, splits: list, perturbation) -> list[str]:
     """Quality on the same episodes: per split, the (scene, trial) pairs every method solved."""
     if len(methods) < 2:
@@ -53,10 +63,7 @@ def paired_lines(records: list[dict], methods: list, splits: list, perturbation)
     L = ["## Paired comparison (the episodes every method solved)", "",
          "| split | method | episodes | SPL | min clearance (m) | steps | time to goal (s) |", "|---|---|---|---|---|---|---|"]
     for sp in splits:
-        by = {}
-        for r in records:
-            if r["split"] == sp and r.get("error") is None and (perturbation is None or r.get("perturbation") == perturbation):
-                by.setdefault((r["scene_index"], r["trial"]), {})[r["method"]] = r
+        by = episodes_by_pair(records, sp, perturbation)
         both = [v for v in by.values() if all(m in v and v[m]["success"] for m in methods)]
         for m in methods:
             rs = [v[m] for v in both]
@@ -79,10 +86,7 @@ def discordant_lines(records: list[dict], methods: list, splits: list, perturbat
          "| split | method | pairs | solved by it only | solved by the reference only | sign test p (two-sided) |",
          "|---|---|---|---|---|---|"]
     for sp in splits:
-        by = {}
-        for r in records:
-            if r["split"] == sp and r.get("error") is None and (perturbation is None or r.get("perturbation") == perturbation):
-                by.setdefault((r["scene_index"], r["trial"]), {})[r["method"]] = r
+        by = episodes_by_pair(records, sp, perturbation)
         for m in methods[1:]:
             pairs = [v for v in by.values() if m in v and ref in v]
             only_m = sum(v[m]["success"] and not v[ref]["success"] for v in pairs)

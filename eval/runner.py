@@ -175,19 +175,26 @@ def run_job(job: dict, trace_dir: str | None = None) -> dict:
         return _error(job, exc, t0)
 
 
+def navigate_prepared(batch: list[dict], scenes: list, noise) -> list[dict]:
+    """The navigator episodes of GRL-SNAM jobs of one variant and perturbation in one lockstep batch,
+    on their prepared ``scenes`` (``_prepare``: start jittered, dynamics perturbed) with the level's
+    sensing ``noise``, the method's navigator settings, meta-policy and the jobs' seeds."""
+    from grlsnam.navigation.navigator import NavigatorConfig, navigate
+
+    sigma = float(batch[0]["perturbation"].get("noise", 0.0))
+    cfg = NavigatorConfig(noise=noise, velocity_noise=sigma, **batch[0]["method"]["navigator"])
+    return navigate(scenes, cfg, _meta_policy(batch[0]), seeds=[j["seed"] for j in batch])
+
+
 def run_grlsnam_batch(batch: list[dict], trace_dir: str | None = None) -> list[dict]:
     """GRL-SNAM jobs of one variant and perturbation as one lockstep navigator batch (the results
     equal single runs: robots never interact). Falls back to one job at a time on any error."""
     t0 = time.perf_counter()
     try:
-        from grlsnam.navigation.navigator import NavigatorConfig, navigate
-
         prepared = [_prepare(j) for j in batch]
         if len({repr(s.robot) for s, _ in prepared}) > 1:
             raise ValueError("mixed robot parameters")
-        sigma = float(batch[0]["perturbation"].get("noise", 0.0))
-        cfg = NavigatorConfig(noise=prepared[0][1], velocity_noise=sigma, **batch[0]["method"]["navigator"])
-        eps = navigate([s for s, _ in prepared], cfg, _meta_policy(batch[0]), seeds=[j["seed"] for j in batch])
+        eps = navigate_prepared(batch, [s for s, _ in prepared], prepared[0][1])
         wall = (time.perf_counter() - t0) / len(batch)
         return [_finish(j, s, ep, trace_dir, wall) for j, (s, _), ep in zip(batch, prepared, eps)]
     except Exception:  # noqa: BLE001

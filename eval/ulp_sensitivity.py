@@ -39,28 +39,27 @@ def nudged(scene, dtype=PHYSICS_DTYPE):
                  scene.obstacles, scene.occupancy, scene.robot, meta=dict(scene.meta))
 
 
-def run_group(jobs: list[dict], nudge: bool) -> list[dict]:
-    """One lockstep navigator batch over jobs of one method and perturbation, as the suite's
-    runner builds it (``eval.runner.run_grlsnam_batch``), optionally with every start nudged."""
-    from eval.runner import _meta_policy, _prepare
-    from grlsnam.navigation.navigator import NavigatorConfig, navigate
-
-    prepared = [_prepare(j) for j in jobs]
-    scenes = [nudged(s) if nudge else s for s, _ in prepared]
-    sigma = float(jobs[0]["perturbation"].get("noise", 0.0))
-    cfg = NavigatorConfig(noise=prepared[0][1], velocity_noise=sigma, **jobs[0]["method"]["navigator"])
-    return navigate(scenes, cfg, _meta_policy(jobs[0]), seeds=[j["seed"] for j in jobs])
-
-
 def groups(jobs: list[dict]) -> dict:
-    """GRL-SNAM jobs by (method, perturbation, robot parameters): the batches the runner would form."""
-    from eval.runner import load_scene_ref
+    """GRL-SNAM jobs by (method, perturbation, prepared robot): the batches the suite's runner
+    forms (``eval.runner.run_grlsnam_batch``), each job with its prepared scene and noise
+    (``_prepare``, done once per job)."""
+    from eval.runner import _prepare
 
     out = defaultdict(list)
     for j in jobs:
-        robot = repr(load_scene_ref(j["scene_ref"]).robot)
-        out[(j["method"]["name"], j["perturbation"]["name"], robot)].append(j)
+        scene, noise = _prepare(j)
+        out[(j["method"]["name"], j["perturbation"]["name"], repr(scene.robot))].append((j, scene, noise))
     return out
+
+
+def run_group(group: list, nudge: bool) -> list[dict]:
+    """One lockstep navigator batch over a group of :func:`groups`, as the suite's runner runs it
+    (``eval.runner.navigate_prepared``), optionally with every start nudged."""
+    from eval.runner import navigate_prepared
+
+    jobs = [j for j, _, _ in group]
+    scenes = [nudged(s) if nudge else s for _, s, _ in group]
+    return navigate_prepared(jobs, scenes, group[0][2])
 
 
 def compare(rows: list[dict]) -> dict:
@@ -119,9 +118,9 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     rows, by = [], defaultdict(list)
     batches = groups(todo)
-    for (method, pert, _), jobs in tqdm(batches.items(), desc="batches (as run + nudged)", unit="batch"):
-        pair = run_group(jobs, nudge=False), run_group(jobs, nudge=True)
-        for j, a, b in zip(jobs, *pair):
+    for (method, pert, _), group in tqdm(batches.items(), desc="batches (as run + nudged)", unit="batch"):
+        pair = run_group(group, nudge=False), run_group(group, nudge=True)
+        for (j, _, _), a, b in zip(group, *pair):
             row = {"key": j["key"], "method": method, "perturbation": pert,
                    "termination": [a["termination"], b["termination"]], "steps": [a["steps"], b["steps"]],
                    "min_clearance": [a["min_clearance"], b["min_clearance"]]}

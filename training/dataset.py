@@ -346,6 +346,7 @@ def summary(data: dict) -> dict:
         ok = np.isfinite(a)
         a_tok.append(a[ok])
         dist.append(np.asarray(x["tokens"]["obstacles"]).reshape(-1, 5)[: len(a)][ok, 3])
+    per_sample = a_tok
     a_tok = np.concatenate(a_tok) if a_tok else np.zeros(0)
     dist = np.concatenate(dist) if dist else np.zeros(0)
     bands = {}
@@ -357,9 +358,9 @@ def summary(data: dict) -> dict:
     # optimises under the levels' kicks answers them with more friction and stiffer barriers)
     by_noise = {}
     for sigma in sorted({float(x["noise"]) for x in s}):
-        part = [x for x in s if float(x["noise"]) == sigma]
-        a = [np.asarray(x["coeff_ref"]["alpha_tokens"], dtype=np.float64) for x in part]
-        a = np.concatenate([v[np.isfinite(v)] for v in a]) if a else np.zeros(0)
+        at = [i for i, x in enumerate(s) if float(x["noise"]) == sigma]
+        part = [s[i] for i in at]
+        a = np.concatenate([per_sample[i] for i in at])   # the finite token alphas, as above
         by_noise[str(sigma)] = {"windows": len(part), **{k: float(np.mean([x["coeff_ref"][k] for x in part]))
                                                          for k in ("beta", "mu", "port")},
                                 "alpha_tokens_mean": float(a.mean()) if len(a) else None}

@@ -108,9 +108,10 @@ class WindowBatch:
         reps = [kicks if kicks > 0 and float(w.get("noise", 0.0)) > 0 else 1 for w in windows]
         self.owner = np.repeat(np.arange(len(windows)), reps)
         rolled = [windows[i] for i in self.owner]
-        circles = [np.asarray(w["true_circles"]).reshape(-1, 3) for w in rolled]
-        self.n_circles = np.array([len(np.asarray(w["true_circles"]).reshape(-1, 3)) for w in windows])
-        self.world = ph.RingWorld.build(model, circles, rasters, [int(w["raster"]) for w in rolled])
+        circles = [np.asarray(w["true_circles"]).reshape(-1, 3) for w in windows]
+        self.n_circles = np.array([len(c) for c in circles])
+        self.world = ph.RingWorld.build(model, [circles[i] for i in self.owner], rasters,
+                                        [int(w["raster"]) for w in rolled])
         self.target = np.stack([np.asarray(w["target"], dtype=np.float64) for w in rolled])
         impulses = kick_impulses(windows, self.owner, horizon, model.params.mass_center, kicks, seed, first)
         self.engine = RolloutEngine(model, self.world, self.target, horizon, impulses=impulses)

@@ -35,19 +35,13 @@ class RolloutEngine:
         self.goal = np.broadcast_to(np.asarray(goal, dtype=np.float64), (world.batch, 2)).copy()
         self.alpha_raster = alpha_raster
         self.torch_dtype = TORCH_DTYPES[model.dtype]
-        self.impulses = None if impulses is None else np.asarray(impulses, dtype=np.float64)
-        if self.impulses is not None and self.impulses.shape != (horizon, world.batch, 2):
-            raise GrlsnamInputError("impulses", self.impulses.shape, f"must have shape ({horizon}, {world.batch}, 2)")
+        self.impulses = impulses   # RingRollout checks the shape
 
     def new_rollout(self) -> ph.RingRollout:
         ctrl = ph.RingControls.constant(self.model, self.world.batch, self.world.n_max, goal=self.goal,
                                         requires_grad=True)
         ctrl.alpha_raster.assign(np.full(self.world.batch, self.alpha_raster))
-        roll = ph.RingRollout(self.model, self.world, ctrl, self.horizon, requires_grad=True)
-        if self.impulses is not None:
-            for arr, value in zip(roll.impulses, self.impulses):
-                arr.assign(value)
-        return roll
+        return ph.RingRollout(self.model, self.world, ctrl, self.horizon, requires_grad=True, impulses=self.impulses)
 
 
 def _to_np(t: torch.Tensor) -> np.ndarray:

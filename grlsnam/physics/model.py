@@ -10,6 +10,7 @@ an optional raster SDF). :class:`RingRollout` preallocates one state per step so
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import types
 from dataclasses import dataclass
@@ -445,7 +446,9 @@ class RingRollout:
     """
 
     def __init__(self, model: RingModel, world: RingWorld, controls: RingControls, horizon: int,
-                 requires_grad: bool = False):
+                 requires_grad: bool = False, impulses=None):
+        """``impulses``: optional (T, B, 2) momentum impulses on the centres, one per step (fixed
+        data, e.g. the teacher's draw of velocity kicks; not differentiated); none if None."""
         if horizon < 1:
             raise GrlsnamInputError("horizon", horizon, "must be >= 1")
         self.model, self.world, self.controls, self.horizon = model, world, controls, horizon
@@ -454,8 +457,12 @@ class RingRollout:
         self.states = [RingState.zeros(model, b, requires_grad) for _ in range(horizon + 1)]
         self.scratch = [StepScratch.zeros(model, b, requires_grad) for _ in range(horizon)]
         self.numerical = wp.zeros(b, dtype=wp.int32)
-        # a momentum impulse on the centre per step (zero unless set: the teacher's velocity kicks)
-        self.impulses = [wp.zeros(b, dtype=model.vec) for _ in range(horizon)]
+        per_step = [None] * horizon   # None: the model's shared zero impulse (_step_launches)
+        if impulses is not None:
+            impulses = np.asarray(impulses, dtype=np.float64)
+            if impulses.shape != (horizon, b, 2):
+                raise GrlsnamInputError("impulses", impulses.shape, f"must have shape ({horizon}, {b}, 2)")
+            per_step = [wp.array(v, dtype=model.vec) for v in impulses]
         self.tape = wp.Tape() if requires_grad else None
         # each launch prepared once, forward and (taped) adjoint; Warp's own Tape decides which
         # argument has which adjoint, as Tape.backward would
@@ -463,7 +470,7 @@ class RingRollout:
         self._launches = []
         for t in range(horizon):
             for args in _step_launches(model, world, self.states[t], controls, self.scratch[t], self.states[t + 1],
-                                       self.numerical, self.impulses[t]):
+                                       self.numerical, per_step[t]):
                 adj, grads = None, []
                 if requires_grad:
                     adj = wp.launch(**args, adj_inputs=[helper.get_adjoint(a) for a in args["inputs"]],
@@ -502,10 +509,7 @@ class RingRollout:
         into ``loss`` (zeroed first), on the tape when the rollout has one."""
         loss.zero_()
         self.run()
-        if self.tape is None:
-            launch_tracking_loss(self.model, self.states[1:], ref, loss, weight)
-            return
-        with self.tape:
+        with self.tape if self.tape is not None else contextlib.nullcontext():
             launch_tracking_loss(self.model, self.states[1:], ref, loss, weight)
 
     def _steps(self):
@@ -612,32 +616,38 @@ def batch_ring_samples(model: RingModel, state: RingState) -> np.ndarray:
     return pts.numpy()
 
 
-def _clearance_launch(model: RingModel, world: RingWorld, state: RingState, out: wp.array, cap: float) -> dict:
+def _clearance_launch(model: RingModel, world: RingWorld, state: RingState, out: wp.array | None, cap: float) -> dict:
+    out = wp.zeros(world.batch, dtype=model.dtype) if out is None else out
     return dict(kernel=model.kernels.clearance, dim=world.batch,
                 inputs=[model.geom, state.q, world.struct, model.dtype(cap)], outputs=[out])
 
 
-def _goal_force_launch(model: RingModel, state: RingState, controls: RingControls, out: wp.array) -> dict:
+def _goal_force_launch(model: RingModel, state: RingState, controls: RingControls, out: wp.array | None) -> dict:
+    out = wp.zeros(state.center.shape[0], dtype=model.vec) if out is None else out
     return dict(kernel=model.kernels.goal_force, dim=state.center.shape[0],
                 inputs=[model.model, state.q, controls.ctl], outputs=[out])
+
+
+def _as_float64(a: np.ndarray) -> np.ndarray:
+    return a.astype(np.float64)
 
 
 def min_clearance(model: RingModel, world: RingWorld, state: RingState, cap: float = 1e3,
                   out: wp.array | None = None) -> np.ndarray:
     """Hard minimum clearance min_jk d_jk (B,) of the ring samples (Algorithm 1 line 4);
     ``out`` may be a preallocated (B,) array to write into."""
-    out = wp.zeros(world.batch, dtype=model.dtype) if out is None else out
-    wp.launch(**_clearance_launch(model, world, state, out, cap))
-    return out.numpy()
+    args = _clearance_launch(model, world, state, out, cap)
+    wp.launch(**args)
+    return args["outputs"][0].numpy()
 
 
 def goal_force(model: RingModel, state: RingState, controls: RingControls, out: wp.array | None = None) -> np.ndarray:
     """(B, 2) goal force of the centre form at ``state`` with the controls' goal and beta,
     -beta dE_goal/dc: the generalized force kernel's own term (the same Huber rule). ``out``: a
     (B,) vec array to reuse."""
-    out = out if out is not None else wp.zeros(state.center.shape[0], dtype=model.vec)
-    wp.launch(**_goal_force_launch(model, state, controls, out))
-    return out.numpy().astype(np.float64)
+    args = _goal_force_launch(model, state, controls, out)
+    wp.launch(**args)
+    return _as_float64(args["outputs"][0].numpy())
 
 
 class PreparedQuery:
@@ -662,15 +672,13 @@ class PreparedQuery:
     def min_clearance(cls, model: RingModel, world: RingWorld, state: RingState, *, cap: float = 1e3,
                       out: wp.array | None = None) -> "PreparedQuery":
         """:func:`min_clearance` of ``state`` on ``world``, prepared."""
-        out = wp.zeros(world.batch, dtype=model.dtype) if out is None else out
         return cls(_clearance_launch(model, world, state, out, cap))
 
     @classmethod
     def goal_force(cls, model: RingModel, state: RingState, controls: RingControls, *,
                    out: wp.array | None = None) -> "PreparedQuery":
         """:func:`goal_force` of ``state`` under ``controls``, prepared."""
-        out = out if out is not None else wp.zeros(state.center.shape[0], dtype=model.vec)
-        return cls(_goal_force_launch(model, state, controls, out), convert=lambda a: a.astype(np.float64))
+        return cls(_goal_force_launch(model, state, controls, out), convert=_as_float64)
 
 
 def energies(model: RingModel, world: RingWorld, state: RingState, controls: RingControls,

@@ -10,7 +10,6 @@ navigator (the grid covers exactly the bounds).
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -19,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
+from .. import jsonio
 from ..errors import GrlsnamInputError
 from ..robot import RingParams
 
@@ -219,15 +219,7 @@ class Scene:
         if self.occupancy is not None:
             png_rel = path.with_suffix(".png").name
             save_occupancy_png(self.occupancy.grid, path.with_suffix(".png"))
-        text = json.dumps(self.to_dict(png_rel), indent=1)
-        tmp = path.with_name(path.name + ".tmp")
-        try:
-            tmp.write_text(text + "\n")
-            os.replace(tmp, path)
-        except BaseException:
-            tmp.unlink(missing_ok=True)   # nothing half-written stays behind
-            raise
-        return path
+        return jsonio.write(path, self.to_dict(png_rel), indent=1)
 
 
 def validate_scene(scene: Scene) -> None:
