@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from grlsnam import jsonio
+from grlsnam.errors import GrlsnamInputError, is_int
 
 from .runner import run_jobs
 from .suite import jobs, load_suite
@@ -16,8 +17,12 @@ from .suite import jobs, load_suite
 
 def run(n_scenes: int = 4, out: str = "results/bench/eval.json", backends=("pool",)) -> dict:
     suite = load_suite("default")
+    k = len(suite.splits)
+    if not is_int(n_scenes) or n_scenes < k or n_scenes % k:
+        raise GrlsnamInputError("--scenes", n_scenes, f"must be a positive multiple of {k} (an equal share per split "
+                                                     f"of the default suite)")
     for sp in suite.splits:
-        sp["n"] = max(1, n_scenes // len(suite.splits))
+        sp["n"] = n_scenes // k
     all_jobs = jobs(suite)
     res = {"per_method": {}, "workers": {}}
     with tempfile.TemporaryDirectory() as d:

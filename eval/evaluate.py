@@ -7,13 +7,14 @@ import json
 import sys
 from pathlib import Path
 
+from grlsnam.cli import invocation, resume_command
 from grlsnam.distributed import check_backend
 from grlsnam.errors import GrlsnamInputError, check_output_folder
 
 from . import figures
 from .report import write_tables
 from .runner import EvalInterrupted, load_scene_ref, run_jobs
-from .suite import Suite, _method_entry, check_scene, jobs, load_suite
+from .suite import Suite, _method_entry, jobs, load_checked, load_suite
 
 
 def build_suite(suite: str | None, scenes=None, methods=None, trials=None) -> Suite:
@@ -34,7 +35,7 @@ def build_suite(suite: str | None, scenes=None, methods=None, trials=None) -> Su
         for i, p in enumerate(scenes):
             if not Path(p).is_file():
                 raise GrlsnamInputError(f"--scenes[{i}]", p, "not a scene file")
-            check_scene(load_scene(p))  # a bad scene is bad input (exit 2), not an episode error
+            load_checked(load_scene, p, f"--scenes[{i}]")  # a bad scene is bad input (exit 2), not an episode error
         s = Suite("custom", [{"name": "custom", "scenes": [str(Path(p).resolve()) for p in scenes]}],
                   [_method_entry(m, i) for i, m in enumerate(methods or ["grlsnam"])], trials or 1)
         return s
@@ -83,13 +84,13 @@ def main_eval(args) -> int:
         raise GrlsnamInputError("--workers", args.workers, "must be >= 1")
     check_output_folder("--out", out)
     check_backend(args.backend, args.address)   # Ray not installed: one line and exit 2, before any work
-    command = "grlsnam " + " ".join(sys.argv[1:])
+    command = invocation()
     try:
         rows = run_eval(suite, out, workers=args.workers, resume=args.resume, progress=not args.json, command=command,
                         backend=args.backend, address=args.address)
     except EvalInterrupted as stop:
-        again = command if "--resume" in command.split() else command + " --resume"
-        print(f"grlsnam: interrupted: {stop.done} of {stop.total} episodes are in {stop.path}; continue with: {again}",
+        print(f"grlsnam: interrupted: {stop.done} of {stop.total} episodes are in {stop.path}; "
+              f"continue with: {resume_command(command)}",
               file=sys.stderr)
         return 130
     if args.json:

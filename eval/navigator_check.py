@@ -12,12 +12,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from grlsnam import jsonio
+from grlsnam.errors import GrlsnamInputError, check_output_file
 from grlsnam.world.families import family_scenes
 from grlsnam.navigation.navigator import navigate
 
@@ -25,12 +27,20 @@ from grlsnam.navigation.navigator import navigate
 def main(argv=None):
     from grlsnam.cli import doc_summary
     ap = argparse.ArgumentParser(description=doc_summary(__doc__))
-    ap.add_argument("--n", type=int, default=20)
-    ap.add_argument("--family", default="test-id")
-    ap.add_argument("--generators", nargs="+", default=["gates", "clutter"])
-    ap.add_argument("--out", default="results/navigator_check.json")
+    ap.add_argument("--n", type=int, default=20, help="scenes, >= 1 (default: %(default)s)")
+    ap.add_argument("--family", default="test-id", help="scene family (default: %(default)s)")
+    ap.add_argument("--generators", nargs="+", default=["gates", "clutter"],
+                    help="the family's generators to draw from (default: %(default)s)")
+    ap.add_argument("--out", default="results/navigator_check.json", help="output JSON (default: %(default)s)")
     a = ap.parse_args(argv)
-    scenes = family_scenes(a.family, a.n, generators=a.generators)
+    try:
+        if a.n < 1:
+            raise GrlsnamInputError("--n", a.n, "must be >= 1")
+        check_output_file("--out", a.out)
+        scenes = family_scenes(a.family, a.n, generators=a.generators)
+    except GrlsnamInputError as exc:
+        print(f"eval.navigator_check: error: {exc}", file=sys.stderr)
+        return 2
     t0 = time.perf_counter()
     eps = navigate(scenes, progress=True)
     wall = time.perf_counter() - t0
@@ -61,7 +71,8 @@ def main(argv=None):
     path.parent.mkdir(parents=True, exist_ok=True)
     jsonio.write(path, {"summary": summary, "episodes": [{k: v for k, v in e.items() if k not in ("log", "rings")}
                                                          for e in eps]})
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,8 +1,7 @@
 """Ship a trained meta-policy: write the record ``meta_policy_default.json`` of the checkpoint
 ``grlsnam/checkpoints/meta_policy_default.pt`` from the files the commands wrote, so that no number
 in the record is typed by hand. The order: copy the training run's ``meta_policy.pt`` there, run the
-three suites (they evaluate the shipped file), then
-
+three suites (they evaluate the shipped file), then run this tool.
 
     python -m eval.ship_checkpoint [--train results/train] [--learned results/learned]
         [--learned-train results/learned-train] [--robustness results/robustness]

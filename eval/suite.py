@@ -139,6 +139,15 @@ def check_scene(scene):
     return scene
 
 
+def load_checked(load, path, field: str):
+    """``check_scene(load(path))``, its error naming which file of several (``field``, the path) is
+    bad before what is wrong in it."""
+    try:
+        return check_scene(load(path))
+    except GrlsnamInputError as exc:
+        raise GrlsnamInputError(f"{field} {path}", exc.value, f"{exc.field}: {exc.reason}") from None
+
+
 def _split(s, i: int, base: Path | None) -> dict:
     from grlsnam.world.dungeon import load_dungeon
     from grlsnam.world.scene import load_scene
@@ -166,13 +175,13 @@ def _split(s, i: int, base: Path | None) -> dict:
         if not is_number(res) or not 0.005 <= res <= 1.0:
             raise GrlsnamInputError(f"splits[{i}].resolution", res, "must be a number in [0.005, 1] m per pixel")
         paths = _paths(s, "dungeon", i, base)
-        for p in paths:
-            check_scene(load_dungeon(p, float(res)))  # a bad map is bad input, not an episode error
+        for j, p in enumerate(paths):   # a bad map is bad input, not an episode error
+            load_checked(lambda q: load_dungeon(q, float(res)), p, f"splits[{i}].dungeon[{j}]")
         return {"name": s["name"], "dungeon": paths, "resolution": float(res)}
     if "scenes" in s:
         paths = _paths(s, "scenes", i, base)
-        for p in paths:
-            check_scene(load_scene(p))
+        for j, p in enumerate(paths):
+            load_checked(load_scene, p, f"splits[{i}].scenes[{j}]")
         return {"name": s["name"], "scenes": paths}
     raise GrlsnamInputError(f"splits[{i}]", s, "needs 'family', 'dungeon' or 'scenes'")
 
@@ -233,6 +242,8 @@ def suite_from_dict(d: dict, base: Path) -> Suite:
 def load_suite(name_or_path: str) -> Suite:
     p = Path(name_or_path)
     if not p.suffix:
+        if p.is_dir() and not (SUITE_DIR / f"{name_or_path}.json").exists():
+            raise GrlsnamInputError("--suite", name_or_path, "is a folder, not a suite file")
         p = SUITE_DIR / f"{name_or_path}.json"
     if not p.exists():
         raise GrlsnamInputError("--suite", name_or_path, f"no such suite (built in: {sorted(q.stem for q in SUITE_DIR.glob('*.json'))})")

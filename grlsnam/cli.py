@@ -36,6 +36,16 @@ def doc_summary(doc: str) -> str:
     return " ".join((doc or "").strip().split("\n\n")[0].split())
 
 
+def invocation() -> str:
+    """This run's command line, as records and the continue line after a Ctrl-C give it."""
+    return "grlsnam " + " ".join(sys.argv[1:])
+
+
+def resume_command(command: str) -> str:
+    """The command that continues an interrupted run: the same one with ``--resume``."""
+    return command if "--resume" in command.split() else command + " --resume"
+
+
 def _check_number(field: str, value, lo=None, hi=None, integer=False):
     """One-line error unless ``value`` is finite (an integer if asked) and within [lo, hi]."""
     if value is None:
@@ -129,10 +139,13 @@ def _scene_from_args(args):
     chosen = [x for x in (args.scene, args.generator, args.dungeon) if x]
     if len(chosen) != 1:
         raise GrlsnamInputError("scene", chosen or None, "give exactly one of --scene, --generator, --dungeon")
+    if args.resolution is not None and not args.dungeon:
+        raise GrlsnamInputError("--resolution", args.resolution, "is the m/px of a --dungeon map; other scenes have their own")
     if args.scene:
         return load_scene(args.scene)
     if args.dungeon:
-        return load_dungeon(args.dungeon, args.resolution, field="--dungeon")
+        _check_number("--resolution", args.resolution, 0.005, 1.0)
+        return load_dungeon(args.dungeon, 0.05 if args.resolution is None else args.resolution, field="--dungeon")
     if args.seed_scene is None:
         raise GrlsnamInputError("--seed", None, "--generator needs --seed N")
     return generate(args.generator, args.seed_scene)
@@ -164,6 +177,7 @@ def cmd_navigate(args) -> int:
     _check_number("--t-max", args.t_max, 1, 10**6, integer=True)
     out = check_output_folder("--out", args.out)  # before the episode, not after it
     scene = _scene_from_args(args)
+    scene.grid_shape()   # every method rasterises the world at 0.05 m (walls, plans, coverage): refused before allocating
     meta = _meta_policy(args.meta_policy)
     noise = SensingNoise(args.noise_position, args.noise_radius, args.noise_miss, args.noise_false_positive)
     cfg = NavigatorConfig(t_max=args.t_max, adapt=not args.no_adapt, port=not args.no_port, deform=not args.rigid,
@@ -229,11 +243,17 @@ def cmd_bench_navigator(args) -> int:
 
 
 def cmd_train(args) -> int:
-    from training.train import load_config, train
+    from training.train import TrainInterrupted, load_config, train
 
     cfg = load_config(args.config)
     out = str(check_output_folder("--out", args.out or "results/train"))
-    summary = train(cfg, out, resume=args.resume, progress=not args.quiet)
+    try:
+        summary = train(cfg, out, resume=args.resume, progress=not args.quiet)
+    except TrainInterrupted as stop:
+        saved = (f"steps 1-{stop.saved} of {stop.total} are saved in {stop.checkpoint} (and its policy in "
+                 f"{Path(out) / 'meta_policy.pt'})" if stop.saved else f"no step of {stop.total} is saved yet")
+        print(f"grlsnam: interrupted: {saved}; continue with: {resume_command(invocation())}", file=sys.stderr)
+        return 130
     print(json.dumps(summary, indent=1))
     print(f"wrote {Path(out) / 'meta_policy.pt'} (use: grlsnam navigate --meta-policy {Path(out) / 'meta_policy.pt'})")
     return 0
@@ -248,7 +268,7 @@ def cmd_train_rl(args) -> int:
         cfg["total_timesteps"] = args.timesteps
     out = args.out or f"results/rl/{args.algo}-{args.control}"
     summary = train_rl(args.algo, args.control, cfg, out, resume=args.resume, progress=not args.quiet,
-                       command="grlsnam " + " ".join(sys.argv[1:]))
+                       command=invocation())
     print(json.dumps(summary, indent=1))
     print(f"wrote {Path(out) / 'best.zip'} (use: grlsnam navigate --method {args.algo}-{args.control} "
           f"--rl-checkpoint {Path(out) / 'best.zip'} ...)")
@@ -299,7 +319,7 @@ def _add_scene_args(p):
     p.add_argument("--generator", choices=list(GENERATORS), help="scene generator (with --seed)")
     p.add_argument("--seed", dest="seed_scene", type=int, help="generator seed (with --generator)")
     p.add_argument("--dungeon", help="dungeon map PNG")
-    p.add_argument("--resolution", type=float, default=0.05, help="m/px for --dungeon")
+    p.add_argument("--resolution", type=float, help="m/px of the --dungeon map, in [0.005, 1] (default: 0.05)")
 
 
 def cmd_bench_env(args) -> int:
@@ -494,7 +514,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--batches", type=int, nargs="+", default=[1, 16, 128],
                    help="scenes run side by side, each >= 1 (default: %(default)s)")
     p.add_argument("--steps", type=int, default=300, help="navigator steps per run, >= 1 (default: %(default)s)")
-    p.add_argument("--repeats", type=int, default=3, help="runs per batch size, taking turns; the best counts")
+    p.add_argument("--repeats", type=int, default=3,
+                   help="runs per batch size, taking turns; the best counts (default: %(default)s)")
     p.add_argument("--out", default="results/bench/navigator.json", help="JSON file to write (default: %(default)s)")
     p.add_argument("--frame-rollout", action="store_true",
                    help="also run the frame policy's logging-only rollout (the navigator before it became optional)")
@@ -511,7 +532,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_bench_env)
     p = bsub.add_parser("eval", help="evaluation episodes per minute per method, one and two workers")
     _add_device(p)
-    p.add_argument("--scenes", type=int, default=4, help="test-id scenes per method, >= 1 (default: %(default)s)")
+    p.add_argument("--scenes", type=int, default=4,
+                   help="scenes per method, an equal share from each split of the default suite (test-id, "
+                        "test-ood): a multiple of 2 (default: %(default)s)")
     p.add_argument("--backend", choices=["pool", "ray"], default="pool",
                    help="ray: also time the same jobs as Ray tasks on a local instance, beside the pool")
     p.add_argument("--out", default="results/bench/eval.json", help="JSON file to write (default: %(default)s)")

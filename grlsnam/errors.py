@@ -8,7 +8,10 @@ class GrlsnamInputError(ValueError):
         self.field = field
         self.value = value
         self.reason = reason
-        shown = repr(value)
+        try:
+            shown = repr(value)
+        except ValueError:   # an integer past Python's digit limit for str()
+            shown = "<an integer of thousands of digits>"
         if len(shown) > 80:
             shown = shown[:77] + "..."
         super().__init__(f"{field}: {reason} (got {shown})")
@@ -24,7 +27,12 @@ def is_number(v) -> bool:
     import math
     import numbers
 
-    return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
+    if not isinstance(v, numbers.Real) or isinstance(v, bool):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:   # an integer beyond float range (JSON allows it)
+        return False
 
 
 def check_output_folder(field: str, path):

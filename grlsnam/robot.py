@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import GrlsnamInputError
+from .errors import GrlsnamInputError, is_number
 
 # the state of one ring: configuration q, then its momenta p (one array each)
 STATE_FIELDS = ("center", "theta", "scale", "psi", "p_center", "p_theta", "p_scale", "p_psi")
@@ -74,8 +74,7 @@ class RingParams:
             v = getattr(self, f.name)
             lo, hi, lo_open = RING_PARAM_RANGES[f.name]
             integer = f.type in (int, "int")
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v) \
-                    or (integer and int(v) != v):
+            if not is_number(v) or (integer and int(v) != v):
                 raise GrlsnamInputError(f"robot.{f.name}", v, "must be a finite " + ("integer" if integer else "number"))
             if v < lo or v > hi or (lo_open and v == lo):
                 raise GrlsnamInputError(f"robot.{f.name}", v, f"must be in {'(' if lo_open else '['}{lo:g}, {hi:g}]")

@@ -48,6 +48,10 @@ def test_dungeon_convert(tmp_path):
     (["bench", "kernels", "--repeats", "0"], "--repeats"),
     (["navigate", "--generator", "gates", "--seed", "1", "--device", "gpu"], "--device"),
     (["eval", "--suite", "ablation", "--device", "cpu:1"], "--device"),
+    (["eval", "--suite", str(DATA / "dungeon")], "is a folder"),
+    (["bench", "eval", "--scenes", "0"], "--scenes"),   # ran 2 scenes a method anyway
+    (["bench", "eval", "--scenes", "3"], "--scenes"),   # became 2 of 2 splits: 2 scenes, silently
+    (["navigate", "--generator", "gates", "--seed", "1", "--resolution", "0.1"], "--resolution"),   # was ignored
 ])
 def test_bad_input_one_line_exit_2_nothing_written(tmp_path, args, field):
     out = tmp_path / ("out.png" if args[0] in ("field", "scene") and args[1:2] != ["dungeon"] else "out.file")
@@ -92,6 +96,13 @@ def test_bad_scene_file_exit_2(tmp_path):
     r = run("scene", "show", str(bad), "--out", str(tmp_path / "x.png"))
     assert r.returncode == 2 and "obstacles[0].radius" in r.stderr
     assert not (tmp_path / "x.png").exists()
+    # one bad file among several: the error says which
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps({"format": "grlsnam-scene/1", "name": "g", "bounds": [0, 0, 5, 3], "start": [0.6, 1.5],
+                                "goal": [4.4, 1.5], "obstacles": []}))
+    r = run("eval", "--scenes", str(good), str(bad), "--methods", "cbf", "--out", str(tmp_path / "e"))
+    assert r.returncode == 2 and f"--scenes[1] {bad}: obstacles[0].radius: must be > 0" in r.stderr, r.stderr
+    assert not (tmp_path / "e").exists()
 
 
 def test_demo_writes_pictures(tmp_path):
@@ -137,7 +148,10 @@ def test_oversized_world_is_input_error_not_episode_error(tmp_path):
     scene.write_text(json.dumps({"format": "grlsnam-scene/1", "name": "wide", "bounds": [0, 0, 1e5, 1e5],
                                  "start": [1, 1], "goal": [5, 5], "obstacles": []}))
     for args in (["eval", "--scenes", str(scene), "--out", str(tmp_path / "e")],
-                 ["scene", "show", str(scene), "--path", "--out", str(tmp_path / "w.png")]):
+                 ["scene", "show", str(scene), "--path", "--out", str(tmp_path / "w.png")],
+                 # the navigator and the local baselines rasterise their walls: was a MemoryError
+                 ["navigate", "--scene", str(scene), "--out", str(tmp_path / "e")],
+                 ["navigate", "--scene", str(scene), "--method", "cbf", "--out", str(tmp_path / "e")]):
         r = run(*args)
         assert r.returncode == 2 and "bounds" in r.stderr and "cells" in r.stderr, r.stderr
         assert len(r.stderr.strip().splitlines()) == 1
@@ -178,3 +192,32 @@ def test_tool_help_is_the_whole_first_paragraph():
     offenders = [str(p.relative_to(root)) for d in ("eval", "training", "grlsnam") for p in (root / d).rglob("*.py")
                  if "__doc__.splitlines()[0]" in p.read_text()]
     assert offenders == []
+    # and that paragraph is a whole sentence (two ended "..., then" and "...*.json``):")
+    import importlib
+
+    tools = [".".join(p.relative_to(root).with_suffix("").parts) for d in ("eval", "training")
+             for p in (root / d).rglob("*.py") if "doc_summary(__doc__)" in p.read_text()]
+    assert len(tools) >= 8
+    unfinished = [t for t in tools if not doc_summary(importlib.import_module(t).__doc__).endswith(".")]
+    assert unfinished == []
+
+
+def test_tools_refuse_bad_input_in_one_line(tmp_path, capsys):
+    """python -m eval.navigator_check, training.dataset and training.rl.curves: bad input is one line
+    naming the flag, exit 2, nothing written (the first two gave tracebacks; curves drew an empty
+    figure from any JSON file)."""
+    from eval import navigator_check
+    from training import dataset
+    from training.rl import curves
+
+    not_a_record = tmp_path / "scene.json"
+    not_a_record.write_text(json.dumps({"name": "a scene, not a run record"}))
+    png = tmp_path / "c.png"
+    for tool, argv, field in ((navigator_check, ["--n", "0", "--out", str(tmp_path / "n.json")], "--n"),
+                              (navigator_check, ["--family", "nope", "--out", str(tmp_path / "n.json")], "family"),
+                              (dataset, [str(tmp_path / "missing")], "manifest.json"),
+                              (curves, ["--records", str(not_a_record), "--out", str(png)], "not a deep-RL run record")):
+        assert tool.main(argv) == 2
+        err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+        assert len(err) == 1 and field in err[0], err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.json"]

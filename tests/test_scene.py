@@ -38,6 +38,9 @@ def test_roundtrip(tmp_path):
     (_with(format="grlsnam-scene/9"), "format"),
     (_with(bounds=[0, 0, "4", 2]), "bounds[2]"),
     (_with(start=[float("nan"), 1.0]), "start[0]"),
+    (_with(start=[10**400, 1.0]), "start[0]"),   # a JSON integer beyond float range (was an OverflowError)
+    (_with(obstacles=[{"center": [2.0, 0.2], "radius": 10**400}]), "obstacles[0].radius"),
+    (_with(robot={"n_ctrl": 10**400}), "robot.n_ctrl"),
     (_with(obstacles=[{"center": [2.0, 0.2], "radius": 0.0}]), "obstacles[0].radius"),
     (_with(obstacles=[{"center": [2.0, 0.2]}]), "obstacles[0].radius"),
     (_with(start=[2.0, 0.3]), "start"),

@@ -126,6 +126,7 @@ def test_ppo_learns_to_approach_the_goal_on_held_out_scenes():
     the final distance to the goal on held-out rooms from where the untrained policy stands (it
     does not move: stuck) to under half of it."""
     from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import Logger
 
     from grlsnam.baselines.deep_rl import rollout_policy
     from grlsnam.baselines.local import LocalConfig
@@ -148,6 +149,7 @@ def test_ppo_learns_to_approach_the_goal_on_held_out_scenes():
         return np.mean([np.linalg.norm(np.array(r["trajectory"][-1]) - s.goal) for r, s in zip(recs, held)])
 
     before = final_distance()
+    model.set_logger(Logger(None, []))   # no log: SB3's default writes an empty SB3-<date> folder into /tmp
     model.learn(4096)
     assert final_distance() < 0.5 * before
 
@@ -176,7 +178,9 @@ def test_ctrl_c_checkpoints_and_resume_continues(tmp_path):
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
-    assert "--resume" in err
+    # the printed command is the one run, --config and all, plus --resume (it used to drop the config)
+    said = [line for line in err.splitlines() if "continue with:" in line]
+    assert len(said) == 1 and said[0].endswith("continue with: grlsnam " + " ".join(cmd[3:]) + " --resume"), err
     state = json.loads((out / "state.json").read_text())
     done = state["timesteps"]
     assert 0 < done < 100_000 and (out / state["files"]["model"]).is_file()

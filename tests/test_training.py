@@ -166,6 +166,42 @@ def test_training_runs_and_resume_is_bit_for_bit(tmp_path):
         train(CONFIG, tmp_path / "split", resume=True, progress=False)
 
 
+def test_ctrl_c_names_the_saved_step_and_the_command_that_continues(tmp_path, monkeypatch, capsys):
+    """Ctrl-C in grlsnam train: exit 130 and one line with the last saved step and the command
+    that continues; a fresh run first clears an earlier run's policy and train state from its
+    folder, and --resume without a checkpoint says that it starts over."""
+    import training.train as tt
+    from grlsnam.cli import main
+
+    out = tmp_path / "t"
+    train(CONFIG, out, progress=False)   # an earlier, finished run in the same folder (its datasets are reused)
+    cfg = tmp_path / "c.json"
+    cfg.write_text(json.dumps(CONFIG))
+    real = tt.draw_batch
+
+    def run(stop_at, *extra):
+        def draw(*args):
+            if args[4] == stop_at:   # (samples, by_T, batch_size, seed, step)
+                raise KeyboardInterrupt
+            return real(*args)
+
+        monkeypatch.setattr(tt, "draw_batch", draw)
+        argv = ["train", "--config", str(cfg), "--out", str(out), "--quiet", *extra]
+        monkeypatch.setattr(sys, "argv", ["grlsnam", *argv])
+        assert main(argv) == 130
+        return [line for line in capsys.readouterr().err.splitlines() if line.startswith("grlsnam:")]
+
+    said = run(0)
+    assert said == [f"grlsnam: interrupted: no step of 4 is saved yet; continue with: grlsnam train --config {cfg} "
+                    f"--out {out} --quiet --resume"]
+    assert not (out / "checkpoint.pt").exists() and not (out / "meta_policy.pt").exists(), "the earlier run's state"
+    said = run(3, "--resume")
+    assert said[0] == f"grlsnam: no {out / 'checkpoint.pt'} to resume from: training starts at step 0"
+    assert said[1].startswith("grlsnam: interrupted: steps 1-2 of 4 are saved in ")
+    assert said[1].endswith(f"continue with: grlsnam train --config {cfg} --out {out} --quiet --resume")
+    assert torch.load(out / "checkpoint.pt", weights_only=True)["step"] == 2
+
+
 def test_snapshots_are_a_curve_that_changes_nothing(tmp_path):
     """snapshot_every keeps step-0 and every N-th network (a learning curve) and leaves the trained
     network bit for bit as without it."""

@@ -24,6 +24,7 @@ import functools
 import hashlib
 import json
 import os
+import pickle
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
@@ -323,9 +324,13 @@ def load(out_dir) -> dict:
         raise GrlsnamInputError("dataset", str(out), f"cannot read manifest.json ({type(exc).__name__})") from None
     if manifest.get("format") != FORMAT:
         raise GrlsnamInputError("dataset.format", manifest.get("format"), f"expected {FORMAT!r}")
-    payload = _to_numpy(torch.load(out / "samples.pt", weights_only=True))
-    rasters = [(np.asarray(r[0]), np.asarray(r[1]), float(r[2])) for r in payload["rasters"]]
-    return {"manifest": manifest, "samples": payload["samples"], "rasters": rasters}
+    try:
+        payload = _to_numpy(torch.load(out / "samples.pt", weights_only=True))
+        samples, rasters = payload["samples"], payload["rasters"]
+    except (OSError, RuntimeError, EOFError, pickle.UnpicklingError, KeyError, TypeError) as exc:
+        raise GrlsnamInputError("dataset", str(out), f"cannot read samples.pt ({type(exc).__name__})") from None
+    rasters = [(np.asarray(r[0]), np.asarray(r[1]), float(r[2])) for r in rasters]
+    return {"manifest": manifest, "samples": samples, "rasters": rasters}
 
 
 def summary(data: dict) -> dict:
@@ -402,13 +407,25 @@ def policy_fit(data: dict, checkpoint) -> dict:
     return res
 
 
-if __name__ == "__main__":  # python -m training.dataset DIR [--policy CKPT]: summarise a built dataset
+def main(argv=None) -> int:
+    """python -m training.dataset DIR [--policy CKPT]: summarise a built dataset."""
     import argparse
+    import sys
 
-    ap = argparse.ArgumentParser(description="summarise a dataset built by grlsnam train")
+    ap = argparse.ArgumentParser(description="Summarise a dataset built by grlsnam train: its windows, the teacher's "
+                                             "coefficients by noise level and its scores against the constant policy.")
     ap.add_argument("folder", help="a dataset folder, e.g. results/train/dataset")
     ap.add_argument("--policy", help="a meta-policy checkpoint to compare with the teacher on these windows")
-    a = ap.parse_args()
-    data = load(a.folder)
-    out = summary(data) | ({"policy_fit": policy_fit(data, a.policy)} if a.policy else {})
+    a = ap.parse_args(argv)
+    try:
+        data = load(a.folder)
+        out = summary(data) | ({"policy_fit": policy_fit(data, a.policy)} if a.policy else {})
+    except GrlsnamInputError as exc:
+        print(f"training.dataset: error: {exc}", file=sys.stderr)
+        return 2
     print(json.dumps(out, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -29,9 +29,13 @@ MAX_GRID_CELLS = 20_000_000  # rasters (world grids, maps): about 160 MB per flo
 def _number(value, fieldname: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise GrlsnamInputError(fieldname, value, "must be a number")
-    if not math.isfinite(value):
+    try:
+        x = float(value)
+    except OverflowError:   # a JSON integer beyond float range
+        x = math.inf
+    if not math.isfinite(x):
         raise GrlsnamInputError(fieldname, value, "must be finite")
-    return float(value)
+    return x
 
 
 def _point(value, fieldname: str) -> np.ndarray:

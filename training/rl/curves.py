@@ -1,5 +1,6 @@
 """The held-back success curves of deep-RL training runs in one figure, from their records
-(``best.json`` of a run, or the shipped ``grlsnam/checkpoints/rl/*.json``):
+(``best.json`` of a run, or the shipped ``grlsnam/checkpoints/rl/*.json``); by default the shipped
+records, drawn into the docs' figure.
 
     python -m training.rl.curves [--records F.json ...] [--out docs/img/rl_learning_curves.png]
 """
@@ -12,7 +13,7 @@ from pathlib import Path
 
 from grlsnam import jsonio
 from grlsnam.baselines.deep_rl import ALGOS, CHECKPOINT_DIR, CONTROLS
-from grlsnam.errors import GrlsnamInputError
+from grlsnam.errors import GrlsnamInputError, check_output_file, is_number
 
 
 def plot(records: list[dict], out: Path) -> Path:
@@ -42,6 +43,18 @@ def plot(records: list[dict], out: Path) -> Path:
     return out
 
 
+def check_record(rec, path) -> dict:
+    """A deep-RL run record: its algorithm, control and a curve of (timesteps, success_rate) points."""
+    ok = (isinstance(rec, dict) and rec.get("algo") in ALGOS and rec.get("control") in CONTROLS
+          and isinstance(rec.get("curve"), list) and rec["curve"]
+          and all(isinstance(r, dict) and is_number(r.get("timesteps")) and is_number(r.get("success_rate"))
+                  for r in rec["curve"]))
+    if not ok:
+        raise GrlsnamInputError("--records", str(path), "is not a deep-RL run record (algo, control and a curve of "
+                                                       "timesteps and success_rate)")
+    return rec
+
+
 def main(argv=None) -> int:
     from grlsnam.cli import doc_summary
     ap = argparse.ArgumentParser(description=doc_summary(__doc__))
@@ -50,7 +63,8 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     paths = a.records or [CHECKPOINT_DIR / f"{al}-{c}.json" for al in ALGOS for c in CONTROLS]
     try:
-        recs = [jsonio.read(p, "--records") for p in paths]
+        recs = [check_record(jsonio.read(p, "--records"), p) for p in paths]
+        check_output_file("--out", a.out)
     except GrlsnamInputError as exc:
         print(f"training.rl.curves: error: {exc}", file=sys.stderr)
         return 2

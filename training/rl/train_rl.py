@@ -30,6 +30,7 @@ from tqdm import tqdm
 from grlsnam import __version__, jsonio
 from grlsnam.baselines.deep_rl import ALGOS, ENV_FIELDS, algo_class, rollout_policy
 from grlsnam.baselines.local import LocalConfig
+from grlsnam.cli import resume_command
 from grlsnam.envs import CONTROLS, EnvConfig, ScenePool
 from grlsnam.envs.vec_env import StageNavVecEnv
 from grlsnam.errors import GrlsnamInputError, check_output_folder, is_int, is_number
@@ -342,8 +343,9 @@ def train_rl(algo: str, control: str, config: dict, out_dir, resume: bool = Fals
     except KeyboardInterrupt:
         run.checkpoint(model)
         run.bar.close()
-        print(f"interrupted at {model.num_timesteps} env-steps; continue with: grlsnam train-rl --algo {algo} "
-              f"--control {control} --out {out} --resume", file=sys.stderr)
+        again = resume_command(command) if command else (f"grlsnam train-rl --algo {algo} --control {control} "
+                                                         f"--out {out} --timesteps {cfg['total_timesteps']} --resume")
+        print(f"interrupted at {model.num_timesteps} env-steps; continue with: {again}", file=sys.stderr)
         raise
     if run.rows[-1]["timesteps"] < model.num_timesteps:
         run.evaluate(model)
