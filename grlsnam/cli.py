@@ -176,6 +176,13 @@ def cmd_navigate(args) -> int:
     _check_number("--episode-seed", args.seed, 0, 2**31 - 1, integer=True)
     _check_number("--t-max", args.t_max, 1, 10**6, integer=True)
     out = check_output_folder("--out", args.out)  # before the episode, not after it
+    if args.method != "grlsnam":   # the navigator's own options would be silently ignored by a baseline
+        given = [flag for flag, on in (("--meta-policy", args.meta_policy is not None), ("--no-adapt", args.no_adapt),
+                                       ("--no-port", args.no_port), ("--rigid", args.rigid),
+                                       ("--fixed-sensor", args.fixed_sensor), ("--no-waypoints", args.no_waypoints),
+                                       ("--goal-per-sample", args.goal_per_sample)) if on]
+        if given:
+            raise GrlsnamInputError(given[0], args.method, "is an option of --method grlsnam, not of this method")
     scene = _scene_from_args(args)
     scene.grid_shape()   # every method rasterises the world at 0.05 m (walls, plans, coverage): refused before allocating
     meta = _meta_policy(args.meta_policy)
@@ -260,15 +267,20 @@ def cmd_train(args) -> int:
 
 
 def cmd_train_rl(args) -> int:
-    from training.rl.train_rl import default_config, load_config, train_rl
+    from training.rl.train_rl import RunInterrupted, default_config, load_config, train_rl
 
     cfg = load_config(args.config or default_config(args.algo))
     if args.timesteps is not None:
         _check_number("--timesteps", args.timesteps, 1, 10**9, integer=True)
         cfg["total_timesteps"] = args.timesteps
     out = args.out or f"results/rl/{args.algo}-{args.control}"
-    summary = train_rl(args.algo, args.control, cfg, out, resume=args.resume, progress=not args.quiet,
-                       command=invocation())
+    try:
+        summary = train_rl(args.algo, args.control, cfg, out, resume=args.resume, progress=not args.quiet,
+                           command=invocation())
+    except RunInterrupted as stop:
+        print(f"grlsnam: interrupted at {stop.timesteps} env-steps (checkpointed in {stop.out}); "
+              f"continue with: {resume_command(invocation())}", file=sys.stderr)
+        return 130
     print(json.dumps(summary, indent=1))
     print(f"wrote {Path(out) / 'best.zip'} (use: grlsnam navigate --method {args.algo}-{args.control} "
           f"--rl-checkpoint {Path(out) / 'best.zip'} ...)")
@@ -276,7 +288,7 @@ def cmd_train_rl(args) -> int:
 
 
 def cmd_sweep_rl(args) -> int:
-    from training.rl.sweep import sweep
+    from training.rl.sweep import SweepInterrupted, sweep
     from training.rl.train_rl import default_config, load_config
 
     _check_number("--workers", args.workers, 1, 1024, integer=True)
@@ -289,8 +301,13 @@ def cmd_sweep_rl(args) -> int:
     check_backend(args.backend, args.address)
     # each algorithm with its own default config unless one is given
     configs = {a: load_config(args.config or default_config(a)) for a in args.algos}
-    rows = sweep(args.algos, args.controls, args.seeds, configs, args.out, backend=args.backend, workers=args.workers,
-                 address=args.address, timesteps=args.timesteps)
+    try:
+        rows = sweep(args.algos, args.controls, args.seeds, configs, args.out, backend=args.backend,
+                     workers=args.workers, address=args.address, timesteps=args.timesteps)
+    except SweepInterrupted as stop:   # every run resumes from its checkpoint: the same command continues
+        print(f"grlsnam: interrupted: {stop.finished} of {stop.total} runs finished, the running ones saved a "
+              f"checkpoint; continue with: {invocation()}", file=sys.stderr)
+        return 130
     print(f"wrote {Path(args.out) / 'sweep.md'} ({len(rows)} runs)")
     return 0
 
@@ -403,18 +420,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", default="grlsnam",
                    choices=list(METHODS),
                    help="navigator or baseline (default: %(default)s)")
-    p.add_argument("--meta-policy", default="constant",
-                   help="'constant' (E.2, the default), 'learned' (the shipped checkpoint) or a checkpoint file")
+    p.add_argument("--meta-policy",
+                   help="grlsnam only: 'constant' (E.2, the default), 'learned' (the shipped checkpoint) or a "
+                        "checkpoint file")
     p.add_argument("--episode-seed", dest="seed", type=int, default=0, help="seed of the sensing noise")
     p.add_argument("--rl-checkpoint", help="a deep-RL method's policy zip (default: the shipped grlsnam/checkpoints/rl/METHOD.zip)")
     p.add_argument("--t-max", type=int, default=None,
                    help="episode length limit in steps of tau = 0.03 s (default: the navigator allows max(2000, 3 x straight distance / (v_min tau)) steps)")
     p.add_argument("--animate", action="store_true", help="also write rollout.gif")
-    p.add_argument("--no-adapt", action="store_true", help="ablation: online adaptation off")
-    p.add_argument("--no-port", action="store_true", help="ablation: port correction off")
-    p.add_argument("--rigid", action="store_true", help="ablation: rigid ring (no deformation)")
-    p.add_argument("--fixed-sensor", action="store_true", help="ablation: sensor adaptation off")
-    p.add_argument("--no-waypoints", action="store_true", help="ablation: the stage exit itself is the goal (no waypoints)")
+    p.add_argument("--no-adapt", action="store_true", help="grlsnam ablation: online adaptation off")
+    p.add_argument("--no-port", action="store_true", help="grlsnam ablation: port correction off")
+    p.add_argument("--rigid", action="store_true", help="grlsnam ablation: rigid ring (no deformation)")
+    p.add_argument("--fixed-sensor", action="store_true", help="grlsnam ablation: sensor adaptation off")
+    p.add_argument("--no-waypoints", action="store_true", help="grlsnam ablation: the stage exit itself is the goal (no waypoints)")
     p.add_argument("--goal-per-sample", action="store_true",
                    help="the goal force on every ring sample (Algorithm 1 line 9) instead of on the centre")
     p.add_argument("--noise-position", type=float, default=0.0,
@@ -451,8 +469,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="worker processes (with --backend ray: the local Ray instance's CPUs), >= 1 (default: %(default)s)")
     p.add_argument("--backend", choices=["pool", "ray"], default="pool",
                    help="pool: a process pool on this machine (default); ray: Ray tasks (pip install 'grlsnam[distributed]')")
-    p.add_argument("--address", help="with --backend ray: the Ray cluster to join (e.g. ray://head:10001 or HOST:6379); "
-                                     "default: start a local instance")
+    p.add_argument("--address", help="with --backend ray: the Ray cluster to join: HOST:6379 (its head), auto, or "
+                                     "ray://HOST:10001 (needs ray[client]); default: start a local instance")
     p.add_argument("--resume", action="store_true",
                    help="reuse the episodes in episodes.jsonl of this very work (same scene, method config and seed: "
                         "the key's digest); run the rest, and errors, again")
@@ -492,7 +510,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--timesteps", type=int, help="env-steps per run, overriding the configs' total_timesteps")
     p.add_argument("--out", required=True, help="output folder: one subfolder per run, sweep.json, sweep.md")
     p.add_argument("--backend", choices=["pool", "ray"], default="pool", help="pool (default) or ray")
-    p.add_argument("--address", help="with --backend ray: the Ray cluster to join (default: a local instance)")
+    p.add_argument("--address", help="with --backend ray: the Ray cluster to join: HOST:6379 (its head), auto, or "
+                                     "ray://HOST:10001 (needs ray[client]); default: start a local instance")
     p.add_argument("--workers", type=int, default=2, help="runs side by side (local Ray: its CPUs), >= 1 (default: %(default)s)")
     p.set_defaults(func=cmd_sweep_rl)
 

@@ -7,16 +7,19 @@ from __future__ import annotations
 from .errors import GrlsnamInputError
 
 
-def pool_worker_init(parent: int):
+def pool_worker_init(parent: int, on_sigterm=None):
     """Initializer of every process pool's workers (evaluation, Table 5, deep-RL sweeps): Ctrl-C is
     the parent's to handle (no tracebacks from every worker), and a worker whose parent died
-    (SIGKILL) exits instead of computing on as an orphan."""
+    (SIGKILL) exits instead of computing on as an orphan. ``on_sigterm``: the worker's SIGTERM
+    handler, the parent's way of stopping a task that must save its work first."""
     import os
     import signal
     import threading
     import time
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if on_sigterm is not None:
+        signal.signal(signal.SIGTERM, on_sigterm)
 
     def watch():
         while True:
@@ -45,18 +48,51 @@ def ray_session(address: str | None, cpus: int):
         return ray, False
     kw = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
     if address:
-        ray.init(address=address, **kw)
+        try:
+            ray.init(address=address, **kw)
+        except (ConnectionError, ValueError, RuntimeError, TimeoutError) as exc:
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise GrlsnamInputError("--address", address, f"Ray could not join that cluster: {first}") from None
     else:
         ray.init(num_cpus=cpus, **kw)
     return ray, True
 
 
+ADDRESS_FORMS = "auto, HOST:PORT (the head's GCS port, e.g. head:6379) or ray://HOST:PORT (Ray Client)"
+
+
+def check_address(address: str, probe_s: float = 5.0) -> None:
+    """A Ray address to join, checked before any work: one of ADDRESS_FORMS, Ray Client's package
+    for ``ray://``, and something answering at HOST:PORT within ``probe_s`` (Ray itself retries
+    an unreachable head for minutes)."""
+    import importlib.util
+    import socket
+
+    if address == "auto":   # Ray finds the cluster this machine belongs to
+        return
+    client = address.startswith("ray://")
+    host, sep, port = address[len("ray://"):].rpartition(":") if client else address.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise GrlsnamInputError("--address", address, f"must be {ADDRESS_FORMS}")
+    if client and importlib.util.find_spec("grpc") is None:
+        raise GrlsnamInputError("--address", address, "ray:// needs Ray Client: pip install 'ray[client]' (or give "
+                                                      "the head's HOST:6379)")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=probe_s).close()   # [::1]: IPv6
+    except OSError as exc:
+        raise GrlsnamInputError("--address", address, f"nothing answers at {host}:{port} "
+                                                      f"({type(exc).__name__}: {exc})") from None
+
+
 def check_backend(backend: str, address: str | None = None) -> None:
-    """Before any work: ``--address`` only with Ray, and Ray installed when it is asked for."""
-    if address and backend != "ray":
+    """Before any work: ``--address`` only with Ray, Ray installed when it is asked for, and an
+    address that can be joined (:func:`check_address`)."""
+    if address is not None and backend != "ray":
         raise GrlsnamInputError("--address", address, "needs --backend ray")
     if backend == "ray":
         ray_module()
+        if address is not None:
+            check_address(address)
 
 
 def ray_tasks(fn, calls: list[tuple], on_done, cpus: int, address: str | None = None) -> None:

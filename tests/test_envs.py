@@ -255,3 +255,30 @@ def test_bad_config_is_one_clear_error():
         EnvConfig(action_repeat=0)
     with pytest.raises(GrlsnamInputError, match="reward.collision"):
         EnvConfig(reward=replace(EnvConfig().reward, collision=-1.0))
+
+
+@pytest.mark.parametrize("control", ["kin", "dyn", "coeff"])
+def test_an_action_outside_the_box_counts_as_its_clipped_value(control, train_scenes):
+    """A far-out action moves the robot and is rewarded exactly as its value clipped to [-1, 1]
+    when both command the same motion (the smoothness term used the raw action: -249.7 against
+    0.16 for the same motion)."""
+    def first_step(action):
+        env = StageNavEnv(train_scenes, control=control)
+        env.reset(seed=3)
+        return env.step(np.asarray(action, dtype=np.float32))
+
+    dim = StageNavEnv(train_scenes, control=control).action_space.shape[0]
+    outside = np.linspace(-1.0, 1.0, dim) * 50.0   # along a diagonal of the box: the same direction when clipped
+    inside = np.clip(outside, -1.0, 1.0)
+    a, b = first_step(inside), first_step(outside)
+    np.testing.assert_array_equal(a[0], b[0])
+    assert a[1] == b[1] and a[2:4] == b[2:4]
+
+
+def test_misuse_of_step_is_a_clear_error(train_scenes):
+    env = StageNavEnv(train_scenes, control="kin")
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(2, dtype=np.float32))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="1 x 2 values expected"):
+        env.step(np.zeros(3, dtype=np.float32))

@@ -103,6 +103,36 @@ def test_without_ray_the_backend_is_a_one_line_error(monkeypatch, tmp_path, caps
     assert main(["eval", "--suite", "default", "--address", "x:1", "--out", str(tmp_path / "o")]) == 2
 
 
+def test_an_address_that_cannot_be_joined_is_refused_before_anything_is_written(tmp_path, capsys, monkeypatch):
+    """--address: a malformed one, ray:// without Ray Client, or nothing listening there is one line,
+    exit 2, no output (they gave tracebacks, or Ray retried the head for minutes, after an empty
+    episodes.jsonl was written); a listening HOST:PORT passes the check."""
+    import importlib.util
+    import socket
+
+    from grlsnam.cli import main
+
+    real_find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "grpc" else real_find_spec(name, *a))
+    closed = socket.socket()
+    closed.bind(("127.0.0.1", 0))
+    free = closed.getsockname()[1]
+    closed.close()   # a port nothing listens on
+    for address, said in (("garbage", "must be auto, HOST:PORT"), ("", "must be auto"), ("head:port", "must be auto"),
+                          ("ray://head:10001", "ray[client]"), (f"127.0.0.1:{free}", "nothing answers at")):
+        rc = main(["eval", "--suite", "ablation", "--backend", "ray", "--address", address, "--out", str(tmp_path / "o")])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2 and len(err) == 1 and "--address" in err[0] and said in err[0], (address, err)
+        assert not (tmp_path / "o").exists()
+    from grlsnam.distributed import check_address
+
+    with socket.socket() as listening:
+        listening.bind(("127.0.0.1", 0))
+        listening.listen()
+        check_address(f"127.0.0.1:{listening.getsockname()[1]}")
+        check_address("auto")
+
+
 def test_rl_sweep_runs_each_combination_in_its_folder(tmp_path, local_ray):
     from tests.test_train_rl import tiny
     from training.rl.sweep import sweep

@@ -119,6 +119,20 @@ def test_cli_bad_input_exits_2(tmp_path, capsys):
     junk.write_bytes(b"not a zip")
     with pytest.raises(GrlsnamInputError, match="not a PPO policy"):
         load_policy("ppo-kin", junk)
+    # another algorithm's policy: its record says so; without the record, its policy class does
+    # (SAC loaded a PPO zip and failed mid-episode; TRPO ran a PPO policy under its own name)
+    import shutil
+
+    from grlsnam.baselines.deep_rl import CHECKPOINT_DIR
+
+    for method, other, said in (("sac-kin", "ppo-kin", "trained with PPO, not SAC"),
+                                ("trpo-kin", "ppo-kin", "trained with PPO, not TRPO"),
+                                ("ppo-kin", "sac-kin", "trained with SAC, not PPO")):
+        with pytest.raises(GrlsnamInputError, match=said):
+            load_policy(method, CHECKPOINT_DIR / f"{other}.zip")
+    shutil.copy(CHECKPOINT_DIR / "ppo-kin.zip", tmp_path / "bare.zip")
+    with pytest.raises(GrlsnamInputError, match="not a SAC policy"):
+        load_policy("sac-kin", tmp_path / "bare.zip")
 
 
 def test_ppo_learns_to_approach_the_goal_on_held_out_scenes():
@@ -190,3 +204,39 @@ def test_ctrl_c_checkpoints_and_resume_continues(tmp_path):
     assert again.returncode == 0, again.stderr
     final = json.loads((out / "state.json").read_text())
     assert final["timesteps"] >= done + 256 and final["rows"][: len(state["rows"])] == state["rows"]
+
+
+def test_ctrl_c_stops_a_pool_sweep_and_each_running_run_checkpoints(tmp_path):
+    """SIGINT to sweep-rl on the process pool: exit 130 with the command that continues, and every
+    run that was training has saved a checkpoint of its own (its workers ignore SIGINT; before,
+    the pool waited for each run to finish its 100k steps)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cfg = tiny("ppo", 100_000)
+    cfg["checkpoint_every"] = 10**6   # the only checkpoint mid-run is the one the interrupt writes
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps(cfg))
+    out = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "grlsnam", "sweep-rl", "--algos", "ppo", "--controls", "kin", "--seeds", "0", "1",
+           "--config", str(path), "--out", str(out), "--workers", "2"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    runs = [out / "ppo-kin-s0", out / "ppo-kin-s1"]
+    t0 = time.time()
+    while time.time() - t0 < 240 and not all((r / "learning_curve.csv").exists() for r in runs):
+        time.sleep(0.2)
+    time.sleep(2.0)   # both are training
+    proc.send_signal(signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=150)   # a hang guard, not a timing assertion
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    said = [line for line in err.splitlines() if line.startswith("grlsnam:")]
+    assert len(said) == 1 and said[0].endswith("continue with: grlsnam " + " ".join(cmd[3:])), err
+    for r in runs:
+        state = json.loads((r / "state.json").read_text())
+        assert 0 < state["timesteps"] < 100_000 and (r / state["files"]["model"]).is_file(), r

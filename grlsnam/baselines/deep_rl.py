@@ -82,7 +82,7 @@ def load_policy(name: str, checkpoint=None):
     path = checkpoint_path(name, checkpoint)
     rec_path = path.with_suffix(".json")
     stamp = lambda p: (p.stat().st_mtime_ns, p.stat().st_size) if p.is_file() else None  # noqa: E731
-    key = (str(path.resolve()), stamp(path), stamp(rec_path))
+    key = (name, str(path.resolve()), stamp(path), stamp(rec_path))   # the checks depend on the method too
     if key not in _CACHE:
         algo, control = split_method(name)
         rec = policy_record(path)
@@ -90,10 +90,17 @@ def load_policy(name: str, checkpoint=None):
         if settings.get("control", control) != control:
             raise GrlsnamInputError("checkpoint", str(path), f"was trained with control {settings['control']!r}, "
                                                              f"not {control!r}")
+        if rec.get("algo", algo) != algo:
+            raise GrlsnamInputError("checkpoint", str(path), f"was trained with {str(rec['algo']).upper()}, "
+                                                             f"not {algo.upper()}")
+        cls = algo_class(algo)
         try:
-            model = algo_class(algo).load(str(path), device="cpu")
-        except (ValueError, KeyError, OSError, RuntimeError) as exc:
+            model = cls.load(str(path), device="cpu")
+        except (ValueError, KeyError, OSError, RuntimeError, TypeError, AttributeError) as exc:
             raise GrlsnamInputError("checkpoint", str(path), f"not a {algo.upper()} policy zip ({type(exc).__name__})") from None
+        if not isinstance(model.policy, cls.policy_aliases["MlpPolicy"]):   # a zip without its record: SB3 loads any
+            raise GrlsnamInputError("checkpoint", str(path), f"holds a {type(model.policy).__name__}, not a "
+                                                             f"{algo.upper()} policy")
         from ..envs.bodies import BODIES
 
         want = BODIES[control].action_dim

@@ -4,8 +4,9 @@ every T_y steps), the same online stage manager and waypoints, the same terminat
 success, collision with the *true* map, timeout, stuck, numerical) and the same episode record.
 
 One action holds for ``action_repeat`` physics steps (T_f = 5 by default, the frame policy's
-period). An episode that ends inside a decision stops there; the caller resets it. A non-finite
-action never reaches the physics: it ends its episode as ``numerical``.
+period). An episode that ends inside a decision stops there; the caller resets it. The
+smoothness term sees the action clipped to its box [-1, 1] (the physics bounds a larger command
+itself). A non-finite action never reaches the physics: it ends its episode as ``numerical``.
 
 Reward per decision (the same for every algorithm; weights in :class:`RewardWeights`):
   r = w_progress * (d_goal before - after) / (v_max tau k)     goal progress, ~1 at full speed
@@ -202,7 +203,13 @@ class StageNavCore:
     # ------------------------------------------------------------------ one decision
     def step(self, actions):
         cfg, loc, B = self.cfg, self.cfg.local, self.B
-        actions = np.asarray(actions, dtype=np.float64).reshape(B, self.action_dim)
+        actions = np.asarray(actions, dtype=np.float64)
+        if actions.size != B * self.action_dim:
+            raise ValueError(f"actions: {B} x {self.action_dim} values expected (one action per episode), "
+                             f"got shape {actions.shape}")
+        if any(s is None for s in self.scenes):
+            raise RuntimeError("StageNav: reset an episode before stepping it")
+        actions = actions.reshape(B, self.action_dim)
         started = self.live.copy()   # ended slots stay frozen (zero reward, no record) until reset
         live = started.copy()
         goals = np.array([s.goal for s in self.scenes])
@@ -251,9 +258,12 @@ class StageNavCore:
                 live[b] = False
             if not live.any():
                 break
-        smooth = np.sum((actions - self.prev_action) ** 2, axis=1)
+        # the smoothness of the action within its box: the physics bounds a command outside it itself
+        # (kin and dyn saturate its magnitude, coeff clips it), so its excess moves nothing
+        boxed = np.clip(actions, -1.0, 1.0)
+        smooth = np.sum((boxed - self.prev_action) ** 2, axis=1)
         reward -= cfg.reward.smooth * np.where(finite & started, smooth, 0.0)
-        self.prev_action = np.where((finite & started)[:, None], actions, self.prev_action)
+        self.prev_action = np.where((finite & started)[:, None], boxed, self.prev_action)
         for b, reason in enumerate(termination):
             if reason is None:
                 continue

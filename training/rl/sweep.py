@@ -3,13 +3,15 @@ its own folder ``OUT/{algo}-{control}-s{seed}`` (a ``grlsnam train-rl`` run), si
 process pool or as Ray tasks (``--backend ray``, a local instance or ``--address`` of a cluster
 whose nodes share OUT). Every run is started with resume on, so a run that was cut off (or whose
 Ray worker died: one retry) continues from its last checkpoint. ``OUT/sweep.json`` and
-``OUT/sweep.md`` collect the runs' records as they finish.
+``OUT/sweep.md`` collect the records of this call's runs as they finish. Ctrl-C: no queued run
+starts and each running one checkpoints (:class:`SweepInterrupted`); the same call continues.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import signal
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -20,16 +22,55 @@ from grlsnam.errors import check_output_folder
 from .train_rl import check_algo_kwargs, validate_config
 
 
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a sweep: ``finished`` of ``total`` runs ended; the running ones checkpointed."""
+
+    def __init__(self, finished: int, total: int):
+        super().__init__(finished, total)
+        self.finished, self.total = finished, total
+
+
+_RUNNING = False   # in a pool worker: a run is under way (SIGTERM then checkpoints it, see _stop_on_sigterm)
+
+
 def run_one(algo: str, control: str, seed: int, config: dict, out: str) -> dict:
     """One training run (resumes its folder if it holds a checkpoint of this very run)."""
     from .train_rl import train_rl
 
+    global _RUNNING
     cfg = {**config, "seed": int(seed)}
     t0 = time.perf_counter()
-    summary = train_rl(algo, control, cfg, out, resume=True, progress=False,
-                       command=f"grlsnam sweep-rl (run {algo}-{control}, seed {seed}, folder {out})")
+    _RUNNING = True
+    try:
+        summary = train_rl(algo, control, cfg, out, resume=True, progress=False,
+                           command=f"grlsnam sweep-rl (run {algo}-{control}, seed {seed}, folder {out})")
+    finally:
+        _RUNNING = False
     return {"algo": algo, "control": control, "seed": int(seed), "folder": str(out), **summary,
             "sweep_wall_s": round(time.perf_counter() - t0, 1)}
+
+
+def _stop_on_sigterm(signum, frame):
+    """A pool worker's SIGTERM: the running run stops as under Ctrl-C (train_rl checkpoints it); an
+    idle worker just exits."""
+    if _RUNNING:
+        raise KeyboardInterrupt
+    os._exit(0)
+
+
+def _stop_runs(pool: ProcessPoolExecutor, grace_s: float = 120.0):
+    """Ctrl-C: no queued run starts, each running one checkpoints and stops (SIGTERM), and the
+    workers are gone before the sweep returns (killed if a checkpoint takes over ``grace_s``)."""
+    procs = list(getattr(pool, "_processes", {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            os.kill(p.pid, signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    for p in procs:
+        p.join(timeout=max(0.0, deadline - time.monotonic()))
+        if p.is_alive():
+            p.kill()
 
 
 def _lines(rows: list[dict]) -> list[str]:
@@ -69,22 +110,30 @@ def sweep(algos, controls, seeds, configs: dict, out_dir, backend: str = "pool",
               flush=True)
 
     folder = {spec: str(out / f"{spec[0]}-{spec[1]}-s{spec[2]}") for spec in runs}
-    if backend == "ray":
-        ray_tasks(run_one, [(*spec, configs[spec[0]], folder[spec]) for spec in runs],
-                  lambda i, result, exc: done(runs[i], result, exc), workers, address)
-    elif workers <= 1:
-        for spec in runs:
-            try:
-                done(spec, run_one(*spec, configs[spec[0]], folder[spec]))
-            except Exception as exc:  # noqa: BLE001 - recorded, the sweep goes on (as in the pool and on Ray)
-                done(spec, exc=exc)
-    else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                                 initializer=pool_worker_init, initargs=(os.getpid(),)) as pool:
-            futs = {pool.submit(run_one, *spec, configs[spec[0]], folder[spec]): spec for spec in runs}
-            for f in as_completed(futs):
+    try:
+        if backend == "ray":
+            ray_tasks(run_one, [(*spec, configs[spec[0]], folder[spec]) for spec in runs],
+                      lambda i, result, exc: done(runs[i], result, exc), workers, address)
+        elif workers <= 1:
+            for spec in runs:
                 try:
-                    done(futs[f], f.result())
-                except Exception as exc:  # noqa: BLE001
-                    done(futs[f], exc=exc)
+                    done(spec, run_one(*spec, configs[spec[0]], folder[spec]))
+                except Exception as exc:  # noqa: BLE001 - recorded, the sweep goes on (as in the pool and on Ray)
+                    done(spec, exc=exc)
+        else:
+            pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                       initializer=pool_worker_init, initargs=(os.getpid(), _stop_on_sigterm))
+            try:
+                futs = {pool.submit(run_one, *spec, configs[spec[0]], folder[spec]): spec for spec in runs}
+                for f in as_completed(futs):
+                    try:
+                        done(futs[f], f.result())
+                    except Exception as exc:  # noqa: BLE001
+                        done(futs[f], exc=exc)
+            except BaseException:
+                _stop_runs(pool)
+                raise
+            pool.shutdown(wait=True)
+    except KeyboardInterrupt:
+        raise SweepInterrupted(len(rows), len(runs)) from None
     return rows

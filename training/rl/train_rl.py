@@ -19,7 +19,6 @@ import csv
 import json
 import os
 import shutil
-import sys
 import time
 from pathlib import Path
 
@@ -30,7 +29,6 @@ from tqdm import tqdm
 from grlsnam import __version__, jsonio
 from grlsnam.baselines.deep_rl import ALGOS, ENV_FIELDS, algo_class, rollout_policy
 from grlsnam.baselines.local import LocalConfig
-from grlsnam.cli import resume_command
 from grlsnam.envs import CONTROLS, EnvConfig, ScenePool
 from grlsnam.envs.vec_env import StageNavVecEnv
 from grlsnam.errors import GrlsnamInputError, check_output_folder, is_int, is_number
@@ -278,6 +276,14 @@ class RLRun:
         self.next_ckpt = (done // self.cfg["checkpoint_every"] + 1) * self.cfg["checkpoint_every"]
 
 
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`train_rl`: a checkpoint of the first ``timesteps`` env-steps is in ``out``."""
+
+    def __init__(self, timesteps: int, out: Path):
+        super().__init__(timesteps, out)
+        self.timesteps, self.out = timesteps, out
+
+
 STALE = ("learning_curve.csv", "best.zip", "best.json", "state.json", "learning_curve.png")
 
 
@@ -343,10 +349,7 @@ def train_rl(algo: str, control: str, config: dict, out_dir, resume: bool = Fals
     except KeyboardInterrupt:
         run.checkpoint(model)
         run.bar.close()
-        again = resume_command(command) if command else (f"grlsnam train-rl --algo {algo} --control {control} "
-                                                         f"--out {out} --timesteps {cfg['total_timesteps']} --resume")
-        print(f"interrupted at {model.num_timesteps} env-steps; continue with: {again}", file=sys.stderr)
-        raise
+        raise RunInterrupted(int(model.num_timesteps), out) from None
     if run.rows[-1]["timesteps"] < model.num_timesteps:
         run.evaluate(model)
     run.checkpoint(model)
