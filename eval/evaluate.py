@@ -7,9 +7,9 @@ import json
 import sys
 from pathlib import Path
 
-from grlsnam.cli import invocation, resume_command
 from grlsnam.distributed import check_backend
 from grlsnam.errors import GrlsnamInputError, check_output_folder
+from grlsnam.invocation import invocation, resume_command
 
 from . import figures
 from .report import write_tables
@@ -84,7 +84,7 @@ def main_eval(args) -> int:
         raise GrlsnamInputError("--workers", args.workers, "must be >= 1")
     check_output_folder("--out", out)
     check_backend(args.backend, args.address)   # Ray not installed: one line and exit 2, before any work
-    command = invocation()
+    command = invocation(args)
     try:
         rows = run_eval(suite, out, workers=args.workers, resume=args.resume, progress=not args.json, command=command,
                         backend=args.backend, address=args.address)

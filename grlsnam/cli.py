@@ -26,6 +26,7 @@ from pathlib import Path
 
 from . import jsonio
 from .errors import GrlsnamInputError, check_output_file, check_output_folder, is_number
+from .invocation import invocation, resume_command
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pdf", ".svg")
 
@@ -34,16 +35,6 @@ def doc_summary(doc: str) -> str:
     """The first paragraph of a module docstring as one line: a ``python -m`` tool's ``--help``
     description (its first line alone stops mid-sentence when the sentence wraps)."""
     return " ".join((doc or "").strip().split("\n\n")[0].split())
-
-
-def invocation() -> str:
-    """This run's command line, as records and the continue line after a Ctrl-C give it."""
-    return "grlsnam " + " ".join(sys.argv[1:])
-
-
-def resume_command(command: str) -> str:
-    """The command that continues an interrupted run: the same one with ``--resume``."""
-    return command if "--resume" in command.split() else command + " --resume"
 
 
 def _check_number(field: str, value, lo=None, hi=None, integer=False):
@@ -182,7 +173,8 @@ def cmd_navigate(args) -> int:
                                        ("--fixed-sensor", args.fixed_sensor), ("--no-waypoints", args.no_waypoints),
                                        ("--goal-per-sample", args.goal_per_sample)) if on]
         if given:
-            raise GrlsnamInputError(given[0], args.method, "is an option of --method grlsnam, not of this method")
+            raise GrlsnamInputError(given[0], args.meta_policy if given[0] == "--meta-policy" else True,
+                                    f"is an option of --method grlsnam, not of --method {args.method}")
     scene = _scene_from_args(args)
     scene.grid_shape()   # every method rasterises the world at 0.05 m (walls, plans, coverage): refused before allocating
     meta = _meta_policy(args.meta_policy)
@@ -259,7 +251,7 @@ def cmd_train(args) -> int:
     except TrainInterrupted as stop:
         saved = (f"steps 1-{stop.saved} of {stop.total} are saved in {stop.checkpoint} (and its policy in "
                  f"{Path(out) / 'meta_policy.pt'})" if stop.saved else f"no step of {stop.total} is saved yet")
-        print(f"grlsnam: interrupted: {saved}; continue with: {resume_command(invocation())}", file=sys.stderr)
+        print(f"grlsnam: interrupted: {saved}; continue with: {resume_command(invocation(args))}", file=sys.stderr)
         return 130
     print(json.dumps(summary, indent=1))
     print(f"wrote {Path(out) / 'meta_policy.pt'} (use: grlsnam navigate --meta-policy {Path(out) / 'meta_policy.pt'})")
@@ -276,10 +268,10 @@ def cmd_train_rl(args) -> int:
     out = args.out or f"results/rl/{args.algo}-{args.control}"
     try:
         summary = train_rl(args.algo, args.control, cfg, out, resume=args.resume, progress=not args.quiet,
-                           command=invocation())
+                           command=invocation(args))
     except RunInterrupted as stop:
         print(f"grlsnam: interrupted at {stop.timesteps} env-steps (checkpointed in {stop.out}); "
-              f"continue with: {resume_command(invocation())}", file=sys.stderr)
+              f"continue with: {resume_command(invocation(args))}", file=sys.stderr)
         return 130
     print(json.dumps(summary, indent=1))
     print(f"wrote {Path(out) / 'best.zip'} (use: grlsnam navigate --method {args.algo}-{args.control} "
@@ -305,8 +297,10 @@ def cmd_sweep_rl(args) -> int:
         rows = sweep(args.algos, args.controls, args.seeds, configs, args.out, backend=args.backend,
                      workers=args.workers, address=args.address, timesteps=args.timesteps)
     except SweepInterrupted as stop:   # every run resumes from its checkpoint: the same command continues
-        print(f"grlsnam: interrupted: {stop.finished} of {stop.total} runs finished, the running ones saved a "
-              f"checkpoint; continue with: {invocation()}", file=sys.stderr)
+        saved = ("the running ones were stopped at their last periodic checkpoint" if args.backend == "ray" else
+                 "the running ones saved a checkpoint")
+        print(f"grlsnam: interrupted: {stop.finished} of {stop.total} runs ended, {saved}; continue with: "
+              f"{invocation(args)}", file=sys.stderr)
         return 130
     print(f"wrote {Path(args.out) / 'sweep.md'} ({len(rows)} runs)")
     return 0
@@ -434,7 +428,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fixed-sensor", action="store_true", help="grlsnam ablation: sensor adaptation off")
     p.add_argument("--no-waypoints", action="store_true", help="grlsnam ablation: the stage exit itself is the goal (no waypoints)")
     p.add_argument("--goal-per-sample", action="store_true",
-                   help="the goal force on every ring sample (Algorithm 1 line 9) instead of on the centre")
+                   help="grlsnam: the goal force on every ring sample (Algorithm 1 line 9) instead of on the centre")
     p.add_argument("--noise-position", type=float, default=0.0,
                    help="sensing noise: std (m) of a sensed obstacle's centre, >= 0 (default: 0)")
     p.add_argument("--noise-radius", type=float, default=0.0,
@@ -569,6 +563,7 @@ def _add_device(p):
 def main(argv=None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)   # the command line, for records and continue lines
     if getattr(args, "steps", 1) is not None and getattr(args, "steps", 1) < 1:
         print(f"grlsnam: error: --steps: must be >= 1 (got {args.steps})", file=sys.stderr)
         return 2

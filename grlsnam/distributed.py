@@ -74,6 +74,8 @@ def check_address(address: str, probe_s: float = 5.0) -> None:
     host, sep, port = address[len("ray://"):].rpartition(":") if client else address.rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
         raise GrlsnamInputError("--address", address, f"must be {ADDRESS_FORMS}")
+    if ":" in host and not (host.startswith("[") and host.endswith("]")):
+        raise GrlsnamInputError("--address", address, "an IPv6 host goes in brackets: [::1]:6379")
     if client and importlib.util.find_spec("grpc") is None:
         raise GrlsnamInputError("--address", address, "ray:// needs Ray Client: pip install 'ray[client]' (or give "
                                                       "the head's HOST:6379)")

@@ -119,6 +119,7 @@ def test_an_address_that_cannot_be_joined_is_refused_before_anything_is_written(
     free = closed.getsockname()[1]
     closed.close()   # a port nothing listens on
     for address, said in (("garbage", "must be auto, HOST:PORT"), ("", "must be auto"), ("head:port", "must be auto"),
+                          ("::1:6379", "in brackets"),
                           ("ray://head:10001", "ray[client]"), (f"127.0.0.1:{free}", "nothing answers at")):
         rc = main(["eval", "--suite", "ablation", "--backend", "ray", "--address", address, "--out", str(tmp_path / "o")])
         err = capsys.readouterr().err.strip().splitlines()

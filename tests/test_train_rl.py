@@ -133,6 +133,12 @@ def test_cli_bad_input_exits_2(tmp_path, capsys):
     shutil.copy(CHECKPOINT_DIR / "ppo-kin.zip", tmp_path / "bare.zip")
     with pytest.raises(GrlsnamInputError, match="not a SAC policy"):
         load_policy("sac-kin", tmp_path / "bare.zip")
+    with pytest.raises(GrlsnamInputError, match="not a TRPO policy"):   # the same policy class as PPO's
+        load_policy("trpo-kin", tmp_path / "bare.zip")
+    shutil.copy(CHECKPOINT_DIR / "trpo-kin.zip", tmp_path / "bare.zip")
+    with pytest.raises(GrlsnamInputError, match="not a PPO policy"):
+        load_policy("ppo-kin", tmp_path / "bare.zip")
+    load_policy("trpo-kin", tmp_path / "bare.zip")   # its own algorithm loads
 
 
 def test_ppo_learns_to_approach_the_goal_on_held_out_scenes():
@@ -207,9 +213,10 @@ def test_ctrl_c_checkpoints_and_resume_continues(tmp_path):
 
 
 def test_ctrl_c_stops_a_pool_sweep_and_each_running_run_checkpoints(tmp_path):
-    """SIGINT to sweep-rl on the process pool: exit 130 with the command that continues, and every
-    run that was training has saved a checkpoint of its own (its workers ignore SIGINT; before,
-    the pool waited for each run to finish its 100k steps)."""
+    """SIGINT to sweep-rl on the process pool: exit 130 with the command that continues, every run
+    that was training has saved a checkpoint of its own, and the run still queued never starts
+    (its workers ignore SIGINT: the pool waited for each run to finish its 100k steps, then started
+    the queued one)."""
     import signal
     import subprocess
     import sys
@@ -220,7 +227,7 @@ def test_ctrl_c_stops_a_pool_sweep_and_each_running_run_checkpoints(tmp_path):
     path = tmp_path / "c.json"
     path.write_text(json.dumps(cfg))
     out = tmp_path / "sweep"
-    cmd = [sys.executable, "-m", "grlsnam", "sweep-rl", "--algos", "ppo", "--controls", "kin", "--seeds", "0", "1",
+    cmd = [sys.executable, "-m", "grlsnam", "sweep-rl", "--algos", "ppo", "--controls", "kin", "--seeds", "0", "1", "2",
            "--config", str(path), "--out", str(out), "--workers", "2"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
@@ -240,3 +247,4 @@ def test_ctrl_c_stops_a_pool_sweep_and_each_running_run_checkpoints(tmp_path):
     for r in runs:
         state = json.loads((r / "state.json").read_text())
         assert 0 < state["timesteps"] < 100_000 and (r / state["files"]["model"]).is_file(), r
+    assert not (out / "ppo-kin-s2").exists(), "the queued run started after the interrupt"

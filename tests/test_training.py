@@ -167,14 +167,15 @@ def test_training_runs_and_resume_is_bit_for_bit(tmp_path):
 
 
 def test_ctrl_c_names_the_saved_step_and_the_command_that_continues(tmp_path, monkeypatch, capsys):
-    """Ctrl-C in grlsnam train: exit 130 and one line with the last saved step and the command
-    that continues; a fresh run first clears an earlier run's policy and train state from its
-    folder, and --resume without a checkpoint says that it starts over."""
+    """Ctrl-C in grlsnam train: exit 130 and one line with the last saved step and the command that
+    continues, at any point of the run (the dataset phase included); --resume without a checkpoint
+    says that it starts over."""
     import training.train as tt
     from grlsnam.cli import main
 
     out = tmp_path / "t"
-    train(CONFIG, out, progress=False)   # an earlier, finished run in the same folder (its datasets are reused)
+    train(CONFIG, out, progress=False)   # builds the datasets the runs below reuse
+    (out / "checkpoint.pt").unlink()
     cfg = tmp_path / "c.json"
     cfg.write_text(json.dumps(CONFIG))
     real = tt.draw_batch
@@ -186,20 +187,19 @@ def test_ctrl_c_names_the_saved_step_and_the_command_that_continues(tmp_path, mo
             return real(*args)
 
         monkeypatch.setattr(tt, "draw_batch", draw)
-        argv = ["train", "--config", str(cfg), "--out", str(out), "--quiet", *extra]
-        monkeypatch.setattr(sys, "argv", ["grlsnam", *argv])
-        assert main(argv) == 130
+        assert main(["train", "--config", str(cfg), "--out", str(out), "--quiet", *extra]) == 130
         return [line for line in capsys.readouterr().err.splitlines() if line.startswith("grlsnam:")]
 
-    said = run(0)
-    assert said == [f"grlsnam: interrupted: no step of 4 is saved yet; continue with: grlsnam train --config {cfg} "
-                    f"--out {out} --quiet --resume"]
-    assert not (out / "checkpoint.pt").exists() and not (out / "meta_policy.pt").exists(), "the earlier run's state"
+    again = f"continue with: grlsnam train --config {cfg} --out {out} --quiet --resume"
+    assert run(0) == [f"grlsnam: interrupted: no step of 4 is saved yet; {again}"]
     said = run(3, "--resume")
     assert said[0] == f"grlsnam: no {out / 'checkpoint.pt'} to resume from: training starts at step 0"
-    assert said[1].startswith("grlsnam: interrupted: steps 1-2 of 4 are saved in ")
-    assert said[1].endswith(f"continue with: grlsnam train --config {cfg} --out {out} --quiet --resume")
+    assert said[1].startswith("grlsnam: interrupted: steps 1-2 of 4 are saved in ") and said[1].endswith(again)
     assert torch.load(out / "checkpoint.pt", weights_only=True)["step"] == 2
+    # before the checkpoint is read (the datasets are checked first): what it holds
+    monkeypatch.setattr(tt.ds, "load_or_build", lambda *a: (_ for _ in ()).throw(KeyboardInterrupt))
+    said = run(None, "--resume")
+    assert len(said) == 1 and said[0].startswith("grlsnam: interrupted: steps 1-2 of 4") and said[0].endswith(again)
 
 
 def test_snapshots_are_a_curve_that_changes_nothing(tmp_path):

@@ -17,6 +17,7 @@ import csv
 import json
 import os
 import platform
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -243,11 +244,19 @@ def plot_loss_curve(log_path: Path, out_png: Path) -> Path:
 
 
 class TrainInterrupted(KeyboardInterrupt):
-    """Ctrl-C during :func:`train`: the first ``saved`` of ``total`` steps are in ``checkpoint`` (0: none yet)."""
+    """Ctrl-C during :func:`train`: the first ``saved`` of ``total`` steps are in ``checkpoint`` (0: none)."""
 
     def __init__(self, saved: int, total: int, checkpoint: Path):
         super().__init__(saved, total, checkpoint)
         self.saved, self.total, self.checkpoint = saved, total, checkpoint
+
+
+def saved_step(ckpt: Path) -> int:
+    """The step a train state holds (0: none, or unreadable)."""
+    try:
+        return int(torch.load(ckpt, weights_only=True)["step"])
+    except Exception:  # noqa: BLE001 - missing or damaged: nothing to continue from
+        return 0
 
 
 def train(config: dict, out_dir, resume: bool = False, progress: bool = True) -> dict:
@@ -256,17 +265,21 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
     :class:`TrainInterrupted`, naming the last saved step."""
     validate_config(config)
     out = Path(out_dir)
+    saved = {"step": None if resume else 0}   # None: the checkpoint to resume is not read yet
+    try:
+        return _train(config, out, resume, progress, saved)
+    except KeyboardInterrupt:
+        ckpt = out / "checkpoint.pt"
+        step = saved_step(ckpt) if saved["step"] is None else saved["step"]
+        raise TrainInterrupted(step, config["steps"], ckpt) from None
+
+
+def _train(config: dict, out: Path, resume: bool, progress: bool, saved: dict) -> dict:
     out.mkdir(parents=True, exist_ok=True)
-    if not resume:   # a fresh run: an earlier run's policy and train state in this folder must not pass for its own
-        for stale in ("checkpoint.pt", "meta_policy.pt", "loss_curve.png"):
-            (out / stale).unlink(missing_ok=True)
     torch.manual_seed(config["seed"])
     t_data = time.perf_counter()
-    try:
-        data = ds.load_or_build(out / "dataset", ds.dataset_config(config["dataset"]), progress)
-        vdata = ds.load_or_build(out / "validation", ds.dataset_config(config["validation"], "validation"), progress)
-    except KeyboardInterrupt:   # a dataset is saved whole or not at all
-        raise TrainInterrupted(0, config["steps"], out / "checkpoint.pt") from None
+    data = ds.load_or_build(out / "dataset", ds.dataset_config(config["dataset"]), progress)
+    vdata = ds.load_or_build(out / "validation", ds.dataset_config(config["validation"], "validation"), progress)
     data_s = time.perf_counter() - t_data
     samples, vsamples = data["samples"], vdata["samples"]
     if not samples:
@@ -294,6 +307,7 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
         # from the train state again, so the two always describe the same step
         save_checkpoint(out / "meta_policy.pt", copy.deepcopy(net).float(),
                         {"step": start, "seed": config["seed"], "resumed": True})
+    saved["step"] = start
     by_T = _batches_by_T(samples)
     log_path = out / "train_log.csv"
     kept = []
@@ -324,54 +338,50 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
     def snapshot(step: int):
         save_checkpoint(out / "snapshots" / f"step-{step}.pt", copy.deepcopy(net).float(), {"step": step, "seed": config["seed"]})
 
-    if snap_every and start == 0:
+    if snap_every and start == 0:   # a fresh curve: an earlier run's snapshots must not mix into it
+        shutil.rmtree(out / "snapshots", ignore_errors=True)
         snapshot(0)
-    saved = start
-    try:
-        for step in bar:
-            batch, rng = draw_batch(samples, by_T, config["batch_size"], config["seed"], step)
-            loss, parts = batch_loss(net, batch, data["rasters"], config["weights"], model, config["multi_starts"], rng)
-            opt.zero_grad()
-            loss.backward()
-            finite = torch.isfinite(loss) and all(p.grad is None or bool(torch.isfinite(p.grad).all()) for p in net.parameters())
-            if finite:
-                torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
-                opt.step()
-            else:  # a rollout that blew up moves nothing (the step is logged with its non-finite loss)
-                skipped += 1
-            row = {"step": step, **parts, "val_loss": ""}
-            if vsamples and ((step + 1) % config["validate_every"] == 0 or step + 1 == config["steps"] or step == 0):
-                row["val_loss"] = validate(net, vsamples, vdata["rasters"], config, model)
-            writer.writerow(row)
-            fh.flush()
-            if tb is not None:
-                for k, v in row.items():
-                    if k != "step" and v != "":
-                        tb.add_scalar(f"train/{k}", float(v), step)
-            bar.set_postfix(loss=f"{parts['loss']:.4f}")
-            last = row
-            if snap_every and ((step + 1) % snap_every == 0 or step + 1 == config["steps"]):
-                snapshot(step + 1)
-            if (step + 1) % config["checkpoint_every"] == 0 or step + 1 == config["steps"]:
-                # the shipped policy first (a float32 copy: converting the live float64 net would lose
-                # bits), then the train state; a kill in between leaves meta_policy.pt one checkpoint
-                # ahead, and --resume derives it from the train state again
-                save_checkpoint(out / "meta_policy.pt", copy.deepcopy(net).float(),
-                                {"step": step + 1, "seed": config["seed"], "train_wall_s": time.perf_counter() - t0,
-                                 "skipped_steps": skipped, "dataset_wall_s": data_s} | record)
-                payload = {"format": "grlsnam-train-state/2", "version": __version__, "step": step + 1,
-                           "train_config": json.loads(json.dumps(config)), "state_dict": net.state_dict(),
-                           "optimizer": opt.state_dict(), "torch_rng": torch.get_rng_state()}
-                tmp = ckpt.with_name(ckpt.name + ".tmp")
-                torch.save(payload, tmp)
-                os.replace(tmp, ckpt)
-                saved = step + 1
-    except KeyboardInterrupt:
-        raise TrainInterrupted(saved, config["steps"], ckpt) from None
-    finally:
-        fh.close()
+    for step in bar:
+        batch, rng = draw_batch(samples, by_T, config["batch_size"], config["seed"], step)
+        loss, parts = batch_loss(net, batch, data["rasters"], config["weights"], model, config["multi_starts"], rng)
+        opt.zero_grad()
+        loss.backward()
+        finite = torch.isfinite(loss) and all(p.grad is None or bool(torch.isfinite(p.grad).all()) for p in net.parameters())
+        if finite:
+            torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
+            opt.step()
+        else:  # a rollout that blew up moves nothing (the step is logged with its non-finite loss)
+            skipped += 1
+        row = {"step": step, **parts, "val_loss": ""}
+        if vsamples and ((step + 1) % config["validate_every"] == 0 or step + 1 == config["steps"] or step == 0):
+            row["val_loss"] = validate(net, vsamples, vdata["rasters"], config, model)
+        writer.writerow(row)
+        fh.flush()
         if tb is not None:
-            tb.close()
+            for k, v in row.items():
+                if k != "step" and v != "":
+                    tb.add_scalar(f"train/{k}", float(v), step)
+        bar.set_postfix(loss=f"{parts['loss']:.4f}")
+        last = row
+        if snap_every and ((step + 1) % snap_every == 0 or step + 1 == config["steps"]):
+            snapshot(step + 1)
+        if (step + 1) % config["checkpoint_every"] == 0 or step + 1 == config["steps"]:
+            # the shipped policy first (a float32 copy: converting the live float64 net would lose
+            # bits), then the train state; a kill in between leaves meta_policy.pt one checkpoint
+            # ahead, and --resume derives it from the train state again
+            save_checkpoint(out / "meta_policy.pt", copy.deepcopy(net).float(),
+                            {"step": step + 1, "seed": config["seed"], "train_wall_s": time.perf_counter() - t0,
+                             "skipped_steps": skipped, "dataset_wall_s": data_s} | record)
+            payload = {"format": "grlsnam-train-state/2", "version": __version__, "step": step + 1,
+                       "train_config": json.loads(json.dumps(config)), "state_dict": net.state_dict(),
+                       "optimizer": opt.state_dict(), "torch_rng": torch.get_rng_state()}
+            tmp = ckpt.with_name(ckpt.name + ".tmp")
+            torch.save(payload, tmp)
+            os.replace(tmp, ckpt)
+            saved["step"] = step + 1
+    fh.close()
+    if tb is not None:
+        tb.close()
     plot_loss_curve(log_path, out / "loss_curve.png")
     return {"steps": config["steps"], "skipped_steps": skipped, "last": last, "wall_s": time.perf_counter() - t0,
             "dataset_wall_s": data_s,

@@ -75,6 +75,8 @@ def training_summary(rec: dict) -> dict:
 
 
 _CACHE: dict = {}
+# an attribute only the other on-policy algorithm saves (PPO and TRPO share ActorCriticPolicy)
+FOREIGN_ATTRIBUTE = {"ppo": "cg_max_steps", "trpo": "clip_range"}
 
 
 def load_policy(name: str, checkpoint=None):
@@ -98,9 +100,11 @@ def load_policy(name: str, checkpoint=None):
             model = cls.load(str(path), device="cpu")
         except (ValueError, KeyError, OSError, RuntimeError, TypeError, AttributeError) as exc:
             raise GrlsnamInputError("checkpoint", str(path), f"not a {algo.upper()} policy zip ({type(exc).__name__})") from None
-        if not isinstance(model.policy, cls.policy_aliases["MlpPolicy"]):   # a zip without its record: SB3 loads any
-            raise GrlsnamInputError("checkpoint", str(path), f"holds a {type(model.policy).__name__}, not a "
-                                                             f"{algo.upper()} policy")
+        # a zip without its record: SB3 loads another algorithm's too (its saved attributes come along)
+        foreign = FOREIGN_ATTRIBUTE.get(algo)
+        if not isinstance(model.policy, cls.policy_aliases["MlpPolicy"]) or (foreign and hasattr(model, foreign)):
+            raise GrlsnamInputError("checkpoint", str(path), f"holds another algorithm's {type(model.policy).__name__}, "
+                                                             f"not a {algo.upper()} policy")
         from ..envs.bodies import BODIES
 
         want = BODIES[control].action_dim

@@ -258,8 +258,8 @@ class StageNavCore:
                 live[b] = False
             if not live.any():
                 break
-        # the smoothness of the action within its box: the physics bounds a command outside it itself
-        # (kin and dyn saturate its magnitude, coeff clips it), so its excess moves nothing
+        # the smoothness of the action within its box (the policy's range); the physics bounds a
+        # command outside it in its own way (kin and dyn by its magnitude, coeff per component)
         boxed = np.clip(actions, -1.0, 1.0)
         smooth = np.sum((boxed - self.prev_action) ** 2, axis=1)
         reward -= cfg.reward.smooth * np.where(finite & started, smooth, 0.0)

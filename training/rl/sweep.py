@@ -4,7 +4,8 @@ process pool or as Ray tasks (``--backend ray``, a local instance or ``--address
 whose nodes share OUT). Every run is started with resume on, so a run that was cut off (or whose
 Ray worker died: one retry) continues from its last checkpoint. ``OUT/sweep.json`` and
 ``OUT/sweep.md`` collect the records of this call's runs as they finish. Ctrl-C: no queued run
-starts and each running one checkpoints (:class:`SweepInterrupted`); the same call continues.
+starts and, on the process pool, each running one checkpoints (:class:`SweepInterrupted`; Ray
+cancels its tasks, whose runs go back to their last periodic checkpoint); the same call continues.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import signal
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -30,7 +32,8 @@ class SweepInterrupted(KeyboardInterrupt):
         self.finished, self.total = finished, total
 
 
-_RUNNING = False   # in a pool worker: a run is under way (SIGTERM then checkpoints it, see _stop_on_sigterm)
+_RUNNING = False    # in a pool worker: a run is under way (SIGTERM then checkpoints it, see _stop_on_sigterm)
+_STOPPING = False   # in a pool worker: the sweep was interrupted; a run taken from the queue now does not start
 
 
 def run_one(algo: str, control: str, seed: int, config: dict, out: str) -> dict:
@@ -38,6 +41,8 @@ def run_one(algo: str, control: str, seed: int, config: dict, out: str) -> dict:
     from .train_rl import train_rl
 
     global _RUNNING
+    if _STOPPING:   # queued before the interrupt: the pool hands it over anyway
+        raise KeyboardInterrupt
     cfg = {**config, "seed": int(seed)}
     t0 = time.perf_counter()
     _RUNNING = True
@@ -51,26 +56,36 @@ def run_one(algo: str, control: str, seed: int, config: dict, out: str) -> dict:
 
 
 def _stop_on_sigterm(signum, frame):
-    """A pool worker's SIGTERM: the running run stops as under Ctrl-C (train_rl checkpoints it); an
-    idle worker just exits."""
+    """A pool worker's SIGTERM, once: the running run stops as under Ctrl-C (train_rl checkpoints
+    it) and no later run starts; a second SIGTERM cannot cut the checkpoint short (only SIGKILL,
+    after the parent's grace period, can). An idle worker exits when the pool tells it to."""
+    global _STOPPING
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    _STOPPING = True
     if _RUNNING:
         raise KeyboardInterrupt
-    os._exit(0)
 
 
 def _stop_runs(pool: ProcessPoolExecutor, grace_s: float = 120.0):
     """Ctrl-C: no queued run starts, each running one checkpoints and stops (SIGTERM), and the
-    workers are gone before the sweep returns (killed if a checkpoint takes over ``grace_s``)."""
+    workers are gone before the sweep returns (killed if a checkpoint takes over ``grace_s``).
+    A second Ctrl-C meanwhile is ignored: it would cut the checkpoints short."""
     procs = list(getattr(pool, "_processes", {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        if p.is_alive():
-            os.kill(p.pid, signal.SIGTERM)
-    deadline = time.monotonic() + grace_s
-    for p in procs:
-        p.join(timeout=max(0.0, deadline - time.monotonic()))
-        if p.is_alive():
-            p.kill()
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        pool.shutdown(wait=False, cancel_futures=True)
+        alive = [p for p in procs if p.is_alive()]
+        print(f"sweep-rl: stopping: the running runs save a checkpoint ({len(alive)} workers)", file=sys.stderr,
+              flush=True)
+        for p in alive:
+            p.terminate()   # SIGTERM; a process already gone is no error
+        deadline = time.monotonic() + grace_s
+        for p in procs:
+            p.join(timeout=max(0.0, deadline - time.monotonic()))
+            if p.is_alive():
+                p.kill()
+    finally:
+        signal.signal(signal.SIGINT, before)
 
 
 def _lines(rows: list[dict]) -> list[str]:

@@ -346,12 +346,12 @@ def train_rl(algo: str, control: str, config: dict, out_dir, resume: bool = Fals
             run.evaluate(model)
         if remaining > 0:
             model.learn(remaining, callback=RunCallback(run), reset_num_timesteps=state is None)
+        if run.rows[-1]["timesteps"] < model.num_timesteps:
+            run.evaluate(model)
     except KeyboardInterrupt:
         run.checkpoint(model)
         run.bar.close()
         raise RunInterrupted(int(model.num_timesteps), out) from None
-    if run.rows[-1]["timesteps"] < model.num_timesteps:
-        run.evaluate(model)
     run.checkpoint(model)
     run.publish_best()
     run.bar.close()

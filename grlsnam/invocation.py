@@ -1,0 +1,18 @@
+"""The command line a run was started with: what records keep, and what a Ctrl-C prints to continue."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+
+
+def invocation(args=None) -> str:
+    """``grlsnam ...`` as given (``args.argv``: the list ``grlsnam.cli.main`` parsed, else
+    ``sys.argv``), quoted so that it can be pasted back into a shell."""
+    argv = getattr(args, "argv", None)
+    return "grlsnam " + shlex.join(sys.argv[1:] if argv is None else argv)
+
+
+def resume_command(command: str) -> str:
+    """The command that continues an interrupted run: the same one with ``--resume``."""
+    return command if "--resume" in shlex.split(command) else command + " --resume"
