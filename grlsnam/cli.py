@@ -175,8 +175,9 @@ def cmd_navigate(args) -> int:
         if given:
             raise GrlsnamInputError(given[0], args.meta_policy if given[0] == "--meta-policy" else True,
                                     f"is an option of --method grlsnam, not of --method {args.method}")
-    scene = _scene_from_args(args)
-    scene.grid_shape()   # every method rasterises the world at 0.05 m (walls, plans, coverage): refused before allocating
+    from eval.suite import check_scene
+
+    scene = check_scene(_scene_from_args(args))   # its planning raster must fit: refused before anything is allocated
     meta = _meta_policy(args.meta_policy)
     noise = SensingNoise(args.noise_position, args.noise_radius, args.noise_miss, args.noise_false_positive)
     cfg = NavigatorConfig(t_max=args.t_max, adapt=not args.no_adapt, port=not args.no_port, deform=not args.rigid,

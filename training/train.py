@@ -253,9 +253,11 @@ class TrainInterrupted(KeyboardInterrupt):
 
 def saved_step(ckpt: Path) -> int:
     """The step a train state holds (0: none, or unreadable)."""
+    if not ckpt.exists():
+        return 0
     try:
-        return int(torch.load(ckpt, weights_only=True)["step"])
-    except Exception:  # noqa: BLE001 - missing or damaged: nothing to continue from
+        return int(_load_train_state(ckpt)["step"])
+    except (GrlsnamInputError, KeyError, TypeError, ValueError):   # damaged: nothing to continue from
         return 0
 
 

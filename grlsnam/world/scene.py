@@ -10,7 +10,6 @@ navigator (the grid covers exactly the bounds).
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +18,7 @@ import numpy as np
 from scipy import ndimage
 
 from .. import jsonio
-from ..errors import GrlsnamInputError
+from ..errors import GrlsnamInputError, is_number
 from ..robot import RingParams
 
 FORMAT = "grlsnam-scene/1"
@@ -29,13 +28,9 @@ MAX_GRID_CELLS = 20_000_000  # rasters (world grids, maps): about 160 MB per flo
 def _number(value, fieldname: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise GrlsnamInputError(fieldname, value, "must be a number")
-    try:
-        x = float(value)
-    except OverflowError:   # a JSON integer beyond float range
-        x = math.inf
-    if not math.isfinite(x):
+    if not is_number(value):   # NaN, infinities, and integers beyond float range
         raise GrlsnamInputError(fieldname, value, "must be finite")
-    return x
+    return float(value)
 
 
 def _point(value, fieldname: str) -> np.ndarray:
