@@ -14,6 +14,8 @@ import numpy as np
 from grlsnam.navigation import metrics as registry
 from grlsnam.navigation.metrics import mean_finite, summarize_group, table_metrics
 
+from .intervals import fmt_interval, measure, rate_cell
+
 # Paper Table 1 / Table 4 (success-only runs) and Table 6, as printed; for comparison only.
 PAPER_TABLE1 = {
     "potential-field": {"spl": 0.77, "detour": 1.42, "min_clearance": 0.18, "mapping_pct": 10.3},
@@ -142,6 +144,72 @@ def rl_lines(records: list[dict], methods: list, perturbation) -> list[str]:
     return L + [""]
 
 
+THROUGH_CONTACT = " (through contact)"   # the suites' name for a policy run under the paper's Table 6 rule
+
+
+def _through_contact(r: dict) -> bool:
+    return bool((r.get("config") or {}).get("through_contact", False))
+
+
+def table6_lines(records: list[dict], methods: list, perts: list) -> list[str]:
+    """Table 6 as the paper counts it first (contacts counted, the run goes on: a policy's
+    ``through_contact`` runs), the strict rule (the first contact ends the run) beside it, each rate
+    with its 95 % Wilson interval and each mean with its bootstrap interval."""
+    from .intervals import mean_cell
+
+    policies = list(dict.fromkeys(m.removesuffix(THROUGH_CONTACT) for m in methods))
+    L = ["## Table 6 — robustness", "",
+         "| policy | perturbation | success, paper's rule (%) | success, strict rule (%) | SPL (all), paper's rule | "
+         "min clearance (m), paper's rule | contact events / episode, paper's rule | sensed-map penetrations | "
+         "episodes (paper's / strict) |", "|---|---|---|---|---|---|---|---|---|"]
+    for pol in policies:
+        for p in perts:
+            rs = [r for r in records if r["method"].removesuffix(THROUGH_CONTACT) == pol
+                  and r.get("perturbation") == p and r.get("error") is None]
+            paper = [r for r in rs if _through_contact(r)]
+            strict = [r for r in rs if not _through_contact(r)]
+            if not rs:
+                continue
+            cell = lambda group, f, d=2: mean_cell([r.get(f) for r in group], d) if group else "—"
+            main = paper or strict
+            L.append(f"| {pol} | {p} | {rate_cell(sum(r['success'] for r in paper), len(paper), 1, True)} | "
+                     f"{rate_cell(sum(r['success'] for r in strict), len(strict), 1, True)} | "
+                     f"{cell(paper, 'spl') if paper else '—'} | "
+                     f"{cell([r for r in main if r['success']], 'min_clearance', 3)} | "
+                     f"{cell(paper, 'contact_events') if paper else '—'} | "
+                     f"{sum(r.get('sensed_penetrations', 0) for r in rs)} | {len(paper)} / {len(strict)} |")
+    L += ["", "**The paper's Table 6 (as printed):**", "", "| perturbation | success (%) | SPL | min clearance | collisions |",
+          "|---|---|---|---|---|"]
+    for row in PAPER_TABLE6:
+        L.append("| " + " | ".join(str(v) for v in row) + " |")
+    L += ["", "The paper's rule (its Table 6 way, a policy's `through contact` runs): a contact is counted and the run "
+          "goes on, so success is reaching the goal at all. The strict rule: the first contact with the true map ends "
+          "the episode. Intervals are 95 % (Wilson for rates, percentile bootstrap for means); SPL over every "
+          "episode (a failure counts 0), clearance over the successful ones. Sensed-map penetrations: steps that "
+          "began outside the sensed map and ended inside it, which the guarded step makes impossible (0).",
+          "", "Levels here: (σ, k) = sensing noise σ (position jitter σ m, radius error ±σ, miss "
+          "probability σ, 2σ false positives per query), a velocity perturbation of σ m/s per step, and "
+          "damping scaled by k.", ""]
+    return L
+
+
+def safety_lines(records: list[dict]) -> list[str]:
+    """What the conservative advancement held (the ring methods' records carry the counts)."""
+    rs = [r for r in records if r.get("error") is None and "sensed_penetrations" in r]
+    if not rs:
+        return []
+    pen = sum(r["sensed_penetrations"] for r in rs)
+    unsensed = sum(r.get("true_contacts_unsensed", 0) for r in rs)
+    contact = sum(1 for r in rs if r.get("collisions", 0) > 0)
+    return ["## Contacts: sensed and true map", "",
+            f"Over the {len(rs)} episodes of the ring methods: **{pen}** steps entered the sensed map (the guarded "
+            f"step makes it impossible: it must read 0); {contact} episodes touched the true map, in "
+            f"{unsensed} steps clear of the sensed map (an obstacle not yet sensed, or sensed in the wrong place); "
+            f"{sum(r.get('sensed_overlaps', 0) for r in rs)} steps began inside a sensed estimate that a map update "
+            f"had put on the ring; {sum(r.get('guarded_steps', 0) for r in rs)} steps were cut short "
+            "(docs/physics.md, \"Conservative advancement\").", ""]
+
+
 def summary_rows(records: list[dict]) -> list[dict]:
     methods = list(dict.fromkeys(r["method"] for r in records))
     splits = list(dict.fromkeys(r["split"] for r in records))
@@ -175,11 +243,11 @@ def _table(records, methods, perturbation, metrics, counts_after: str | None = N
         a = aggregate(records, None, name, perturbation)
         cells = [name]
         for m in metrics:
-            cells.append(_fmt(a[m.column], m.digits))
+            cells.append(fmt_interval(*measure(records, "all", name, perturbation, m.column), m.digits))
             if m.column == counts_after:
                 cells.append(f"{a['successes']} / {a['episodes']}")
         L.append("| " + " | ".join(cells) + " |")
-    return L
+    return L + ["", "Each mean with its 95 % percentile-bootstrap interval, each rate with its Wilson interval."]
 
 
 def write_tables(records: list[dict], out_dir, suite_name: str, command: str) -> list[dict]:
@@ -210,11 +278,13 @@ def write_tables(records: list[dict], out_dir, suite_name: str, command: str) ->
     L += ["## Success rate per split", "", "| method | " + " | ".join(splits) + (" | all |" if len(splits) > 1 else " |"),
           "|---|" + "---|" * (len(splits) + (1 if len(splits) > 1 else 0))]
     for m in methods:
-        cells = [_fmt(aggregate(records, s, m, nominal)["success_rate"]) for s in splits]
+        groups = [aggregate(records, s, m, nominal) for s in splits]
         if len(splits) > 1:
-            cells.append(_fmt(aggregate(records, None, m, nominal)["success_rate"]))
+            groups.append(aggregate(records, None, m, nominal))
+        cells = [f"{rate_cell(a['successes'], a['episodes'] - a['errors'])} (n = {a['episodes'] - a['errors']})"
+                 for a in groups]
         L.append(f"| {m} | " + " | ".join(cells) + " |")
-    L.append("")
+    L += ["", "Each rate with its 95 % Wilson interval and the episodes behind it.", ""]
 
     L += ["## Table 1 — navigation quality (successful runs, all splits)", ""]
     L += _table(records, methods, nominal, table_metrics("table1"), counts_after="success_rate")
@@ -257,26 +327,9 @@ def write_tables(records: list[dict], out_dir, suite_name: str, command: str) ->
     L.append("")
 
     if len(perts) > 1:
-        L += ["## Table 6 — robustness", "",
-              "| method | perturbation | success (%) | SPL | min clearance (m) | collisions / episode | contact events / episode | episodes |",
-              "|---|---|---|---|---|---|---|---|"]
-        for m in methods:
-            for p in perts:
-                a = aggregate(records, None, m, p)
-                if a["episodes"]:
-                    L.append(f"| {m} | {p} | {_fmt(100 * a['success_rate'] if a['success_rate'] is not None else None, 1)} | "
-                             f"{_fmt(a['spl_all'])} | {_fmt(a['min_clearance'], 3)} | {_fmt(a['collisions'])} | "
-                             f"{_fmt(a['contact_events'])} | {a['episodes']} |")
-        L += ["", "**The paper's Table 6 (as printed):**", "", "| perturbation | success (%) | SPL | min clearance | collisions |",
-              "|---|---|---|---|---|"]
-        for row in PAPER_TABLE6:
-            L.append("| " + " | ".join(str(v) for v in row) + " |")
-        L += ["", "Collisions / episode counts the steps in contact, contact events how many times a contact began. "
-              "A method run `through contact` (the paper's Table 6 way) counts its contacts and goes on, so its success "
-              "is reaching the goal at all; without it the first contact ends the episode.",
-              "", "Levels here: (σ, k) = sensing noise σ (position jitter σ m, radius error ±σ, miss "
-              "probability σ, 2σ false positives per query), a velocity perturbation of σ m/s per step, and "
-              "damping scaled by k.", ""]
+        L += table6_lines(records, methods, perts)
+
+    L += safety_lines(records)
 
     errs = [r for r in records if r.get("error")]
     if errs:

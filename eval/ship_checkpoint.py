@@ -4,7 +4,7 @@ in the record is typed by hand. The order: copy the training run's ``meta_policy
 three suites (they evaluate the shipped file), then run this tool.
 
     python -m eval.ship_checkpoint [--train results/train] [--learned results/learned]
-        [--learned-train results/learned-train] [--robustness results/robustness]
+        [--learned-train results/learned-train] [--robustness results/robustness] [--evaluation-only]
 
 It refuses (exit 2) unless the shipped file has the training run's bytes and every episode of the
 three suites was run on them (each record's key carries a digest of the checkpoint's bytes).
@@ -13,7 +13,9 @@ policy on its windows, the held-out loss, the ``learned`` / ``learned-train`` / 
 suites' success, SPL and clearance, and whether issue 11's acceptance rule makes the learned policy
 the default (both numbers must hold: learned >= constant in success on each split of ``learned``
 and strictly better there in SPL over all episodes or in minimum clearance; and >= 87 % at the
-robustness suite's severe level under the first-contact rule).
+robustness suite's severe level under the first-contact rule). ``--evaluation-only`` keeps the
+training fields and makes the suite fields anew, for when the navigator changed and the checkpoint
+did not.
 """
 
 from __future__ import annotations
@@ -119,24 +121,16 @@ def acceptance(learned_rows, robustness_rows) -> tuple[bool, list[str]]:
     return not short, short
 
 
-def build_record(train: Path, learned: Path, learned_train: Path, robustness: Path, shipped: Path = SHIPPED) -> dict:
-    for f in (train / "meta_policy.pt", train / "train_log.csv", shipped):
-        if not f.exists():
-            raise GrlsnamInputError("file", str(f), "not found")
-    if _sha256(train / "meta_policy.pt") != _sha256(shipped):
-        raise GrlsnamInputError("checkpoint", str(shipped), f"is not {train / 'meta_policy.pt'}: copy it there, "
-                                "rerun the learned, learned-train and robustness suites, then ship")
+def evaluation_part(learned: Path, learned_train: Path, robustness: Path) -> dict:
+    """The record's fields that the three suites give: episodes, success, SPL, clearance, the
+    robustness levels and the acceptance rule's verdict (each suite checked to be the shipped file's)."""
     episodes = {name: check_evaluated(folder, name) for name, folder in
                 (("learned", learned), ("learned-train", learned_train), ("robustness", robustness))}
-    _, extra = load_checkpoint(train / "meta_policy.pt")
-    with open(train / "train_log.csv", newline="") as fh:
-        log = list(csv.DictReader(fh))
-    held = {f"step_{int(r['step'])}": round(float(r["val_loss"]), 4) for r in log if r.get("val_loss") not in ("", None)}
     lr, lt, rb = _summary(learned), _summary(learned_train), _summary(robustness)
     holds, short = acceptance(lr, rb)
     split_pair = lambda key, fn: {s: {"constant": fn(_row(lr, s, "grlsnam"), key), "learned": fn(_row(lr, s, "grlsnam-learned"), key)}
                                   for s in ("test-id", "test-ood")}
-    scores = extra.get("teacher_on_windows", {})
+
     def level(name, method, contact=False):
         row = _row(rb, _only_split(rb), method + (" (through contact)" if contact else ""), name)
         return _count(row, "contact_events", "contact") if contact else _count(row)
@@ -150,22 +144,7 @@ def build_record(train: Path, learned: Path, learned_train: Path, robustness: Pa
         except GrlsnamInputError:
             pass
     return {
-        "checkpoint": SHIPPED.name,
-        "command": TRAIN_COMMAND,
-        "seed": extra.get("seed"),
-        "steps": extra.get("step"),
-        "skipped_steps": extra.get("skipped_steps"),
-        "wall_s": {"dataset_and_teacher": round(float(extra.get("dataset_wall_s", 0.0)), 1),
-                   "training": round(float(extra.get("train_wall_s", 0.0)), 1)},
-        "sha256": _sha256(shipped),
-        "machine": extra.get("machine"),
         "evaluated_episodes": episodes,
-        "dataset_windows": extra.get("dataset_windows"),
-        "validation_windows": extra.get("validation_windows"),
-        "teacher_on_training_windows": scores,
-        "teacher_on_validation_windows": jsonio.read(train / "validation" / "manifest.json",
-                                                     "validation manifest").get("scores_on_windows"),
-        "held_out_loss": held,
         "evaluation": {
             "command": f"grlsnam eval --suite learned --out {learned.as_posix()}",
             "success": split_pair(None, lambda r, _: _count(r)),
@@ -181,6 +160,52 @@ def build_record(train: Path, learned: Path, learned_train: Path, robustness: Pa
     }
 
 
+def build_record(train: Path, learned: Path, learned_train: Path, robustness: Path, shipped: Path = SHIPPED) -> dict:
+    for f in (train / "meta_policy.pt", train / "train_log.csv", shipped):
+        if not f.exists():
+            raise GrlsnamInputError("file", str(f), "not found")
+    if _sha256(train / "meta_policy.pt") != _sha256(shipped):
+        raise GrlsnamInputError("checkpoint", str(shipped), f"is not {train / 'meta_policy.pt'}: copy it there, "
+                                "rerun the learned, learned-train and robustness suites, then ship")
+    evaluated = evaluation_part(learned, learned_train, robustness)
+    _, extra = load_checkpoint(train / "meta_policy.pt")
+    with open(train / "train_log.csv", newline="") as fh:
+        log = list(csv.DictReader(fh))
+    held = {f"step_{int(r['step'])}": round(float(r["val_loss"]), 4) for r in log if r.get("val_loss") not in ("", None)}
+    return {
+        "checkpoint": SHIPPED.name,
+        "command": TRAIN_COMMAND,
+        "seed": extra.get("seed"),
+        "steps": extra.get("step"),
+        "skipped_steps": extra.get("skipped_steps"),
+        "wall_s": {"dataset_and_teacher": round(float(extra.get("dataset_wall_s", 0.0)), 1),
+                   "training": round(float(extra.get("train_wall_s", 0.0)), 1)},
+        "sha256": _sha256(shipped),
+        "machine": extra.get("machine"),
+        "evaluated_episodes": evaluated.pop("evaluated_episodes"),
+        "dataset_windows": extra.get("dataset_windows"),
+        "validation_windows": extra.get("validation_windows"),
+        "teacher_on_training_windows": extra.get("teacher_on_windows", {}),
+        "teacher_on_validation_windows": jsonio.read(train / "validation" / "manifest.json",
+                                                     "validation manifest").get("scores_on_windows"),
+        "held_out_loss": held,
+        **evaluated,
+    }
+
+
+def reevaluate(learned: Path, learned_train: Path, robustness: Path, dest: Path = SHIPPED) -> dict:
+    """``--evaluation-only``: the shipped record's suite fields made anew from the three suites (run
+    with today's code on the shipped file), its training fields kept as that training run wrote them
+    (its ``machine`` field dates it): the suites say how today's navigator runs the same network."""
+    record_path = dest.with_suffix(".json")
+    record = jsonio.read(record_path, "checkpoint record")
+    if record.get("sha256") != _sha256(dest):
+        raise GrlsnamInputError("checkpoint", str(dest), f"is not the file {record_path.name} records: ship it with --train")
+    record.update(evaluation_part(learned, learned_train, robustness))
+    jsonio.write(record_path, record, indent=1)
+    return record
+
+
 def ship(train: Path, learned: Path, learned_train: Path, robustness: Path, dest: Path = SHIPPED) -> dict:
     record = build_record(train, learned, learned_train, robustness, dest)
     load_checkpoint(dest)   # what is shipped loads
@@ -194,13 +219,20 @@ def main(argv=None) -> int:
     ap.add_argument("--learned", default="results/learned", help="grlsnam eval --suite learned output")
     ap.add_argument("--learned-train", default="results/learned-train", help="grlsnam eval --suite learned-train output")
     ap.add_argument("--robustness", default="results/robustness", help="grlsnam eval --suite robustness output")
+    ap.add_argument("--evaluation-only", action="store_true",
+                    help="keep the shipped record's training fields, make its suite fields anew (no --train needed)")
     args = ap.parse_args(argv)
     try:
-        rec = ship(Path(args.train), Path(args.learned), Path(args.learned_train), Path(args.robustness))
+        if args.evaluation_only:
+            rec = reevaluate(Path(args.learned), Path(args.learned_train), Path(args.robustness))
+        else:
+            rec = ship(Path(args.train), Path(args.learned), Path(args.learned_train), Path(args.robustness))
     except GrlsnamInputError as exc:
         print(f"python -m eval.ship_checkpoint: error: {exc}", file=sys.stderr)
         return 2
-    print(f"shipped {SHIPPED} (default for eval: {rec['default_for_eval']})")
+    done = "rewrote the evaluation fields of" if args.evaluation_only else "shipped"
+    print(f"{done} {SHIPPED.with_suffix('.json') if args.evaluation_only else SHIPPED} "
+          f"(default for eval: {rec['default_for_eval']})")
     if rec["why_not_default"]:
         print(rec["why_not_default"])
     return 0

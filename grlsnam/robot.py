@@ -33,7 +33,7 @@ RING_PARAM_RANGES = {
     "mass_shape": (0.0, 1e12, True),
     "gamma_center": (0.0, 100.0, False), "gamma_theta": (0.0, 100.0, False), "gamma_scale": (0.0, 100.0, False),
     "gamma_shape": (0.0, 100.0, False), "contact_mu": (0.0, 1.0, False),
-    "dt": (0.0, 0.1, True), "goal_huber": (0.0, 100.0, False),
+    "dt": (0.0, 0.1, True), "goal_huber": (0.0, 100.0, False), "safe_step": (0, 1, False),
 }
 
 
@@ -68,6 +68,7 @@ class RingParams:
     contact_mu: float = 0.1
     dt: float = 0.03
     goal_huber: float = 0.5
+    safe_step: int = 1      # 1: conservative advancement bounds every step (no sample crosses a sensed surface); 0: plain
 
     def __post_init__(self):
         for f in dataclasses.fields(self):

@@ -159,11 +159,15 @@ def test_oversized_world_is_input_error_not_episode_error(tmp_path):
 
 
 def test_navigate_progress_bar_ends_at_100_percent(tmp_path):
-    """An episode that succeeds early ends its bar at 100 % with its termination (it stopped at 28 %)."""
+    """An episode that ends early ends its bar at 100 % with its termination (a success stopped it
+    at 28 %). How this one ends is chaotic; that it ends before the limit is not: t_max allows
+    three times the straight run at the slowest adapted speed (2000 steps at least)."""
     r = run("navigate", "--generator", "gates", "--seed", "3", "--out", str(tmp_path / "n"))
     assert r.returncode == 0, r.stderr
+    ep = json.loads((tmp_path / "n" / "episode.json").read_text())
+    assert ep["steps"] < ep["config"]["t_max"], (ep["termination"], ep["steps"])
     last = r.stderr.replace("\r", "\n").strip().splitlines()[-1]
-    assert "100%" in last and "success" in last, last
+    assert "100%" in last and ep["termination"] in last, last
 
 
 def test_device_cpu_runs_and_cuda_is_refused_without_a_gpu(tmp_path):

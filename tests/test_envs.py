@@ -21,6 +21,8 @@ from grlsnam.errors import GrlsnamInputError
 from grlsnam.world.families import family_scenes
 from grlsnam.world.scene import Scene
 
+from .episodes import check_ending
+
 
 @pytest.fixture(scope="module")
 def train_scenes():
@@ -81,7 +83,9 @@ def test_collision_ends_with_penalty_and_success_with_bonus():
         total += r
         if term or trunc:
             break
+    # open space, the goal on the line the disc drives along: it arrives, from any start on it
     assert info["termination"] == "success" and term and not trunc
+    check_ending(info["episode_record"], open_scene)
     assert r > env.core.cfg.reward.success * 0.9      # the bonus arrives on the last step
     wall = doorway_scene(gap=0.3)                      # no way through: drive straight into the wall
     env = StageNavEnv([wall], control="kin")
@@ -92,6 +96,7 @@ def test_collision_ends_with_penalty_and_success_with_bonus():
             break
     assert info["termination"] == "collision" and r < -env.core.cfg.reward.collision * 0.9
     rec = info["episode_record"]
+    check_ending(rec, wall)
     assert rec["collisions"] >= 1 and rec["min_clearance"] <= 0
 
 
@@ -104,14 +109,17 @@ def test_timeout_truncates_and_stuck_terminates():
         _, _, term, trunc, info = env.step(np.array([0.3, 0.3]))
         if term or trunc:
             break
+    # 40 steps cannot cover the 5 m, nor be stuck (a 50-step window), in open space: a timeout
     assert trunc and not term and info["termination"] == "timeout" and info["episode_record"]["steps"] == 40
+    check_ending(info["episode_record"], open_scene, t_max=40)
     env = StageNavEnv([open_scene], control="kin")
     env.reset(seed=0)
     for _ in range(100):
         _, _, term, trunc, info = env.step(np.zeros(2))
         if term or trunc:
             break
-    assert term and info["termination"] == "stuck"
+    assert term and info["termination"] == "stuck"   # it never moves
+    check_ending(info["episode_record"], open_scene)
 
 
 def test_dyn_terminal_speed_is_v_max():

@@ -306,7 +306,7 @@ def test_robustness_factors_split_a_level_into_its_parts():
     assert main(["--level", "extreme"]) == 2
 
 
-def test_ulp_sensitivity_nudges_the_start_by_one_ulp_and_refuses_bad_input(tmp_path, capsys):
+def test_ulp_sensitivity_nudges_the_start_by_one_ulp_and_refuses_bad_input(tmp_path, capsys, exact_starts):
     """The probe's second run differs from the first by the start alone, by the smallest step the
     navigator's float32 physics can take (a float64 ulp vanishes in the cast and measures nothing;
     a nudge of a metre, or of another field, would measure something else); an

@@ -110,9 +110,10 @@ def _torch_reference_inputs(model, world, ctrl):
 
 
 def test_warp_matches_independent_torch_implementation():
+    """The plain step (no conservative advancement: the torch twin is the authors' physics)."""
     from eval.torch_ring import TorchRing
 
-    model = ph.RingModel(ph.RingParams(), wp.float64)
+    model = ph.RingModel(ph.RingParams(safe_step=0), wp.float64)
     world = gc.check_scene(model, with_raster=False)
     st = gc.check_state(model, world.batch, momenta=True)
     ctrl = ph.RingControls.constant(model, world.batch, world.n_max, goal=gc.CHECK_GOALS, port=(0.1, 0.2))

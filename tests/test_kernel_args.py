@@ -112,13 +112,15 @@ def test_physics_launch_lists_follow_the_declarations():
     srcs = (model, state, controls, world, scratch)
     assert _check_launch(physics_model._sums_args(model, world, state, controls, scratch), srcs) == 8
     impulse = wp.zeros(1, dtype=model.vec)
-    contact, forces, euler = physics_model._step_launches(model, world, state, controls, scratch, out, numerical,
-                                                          impulse)
+    contact, forces, fraction, euler = physics_model._step_launches(model, world, state, controls, scratch, out,
+                                                                    numerical, impulse)
     assert _check_launch(contact, srcs) == 10 and _check_launch(forces, srcs) == 7
+    assert _check_launch(fraction, srcs + ({"impulse": impulse},)) == 10
+    assert fraction["outputs"] == [scratch.eta, scratch.start_gap]
     assert _check_launch(euler, srcs + ({"impulse": impulse, "q_out": out.q, "p_out": out.p,
-                                         "numerical": numerical},)) == 9
+                                         "numerical": numerical},)) == 10
     assert euler["outputs"] == [out.q, out.p, numerical]
-    assert euler["inputs"] == [model.model, state.q, state.p, scratch.f, controls.ctl, impulse]
+    assert euler["inputs"] == [model.model, state.q, state.p, scratch.f, controls.ctl, impulse, scratch.eta]
 
 
 def test_the_logged_goal_force_is_the_huber_rule():

@@ -125,5 +125,5 @@ def test_a_metric_added_to_the_registry_reaches_summary_csv_and_table1(tmp_path,
     table = report.split("## Table 1 —")[1].splitlines()
     head = next(line for line in table if line.startswith("| method"))
     assert head.split(" | ")[1:3] == ["SPL ↑", "path (m) ↓"]
-    assert "| m | 0.70 | 5.0 |" in report
+    assert "| m | 0.70 [0.60, 0.80] | 5.0 [4.0, 6.0] |" in report   # each mean with its bootstrap interval
     assert "- best path length: **m** (5.000)" in report.split("## Who wins where")[1]

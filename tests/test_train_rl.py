@@ -53,6 +53,9 @@ def test_short_run_writes_policy_curve_and_record(algo, control, tmp_path):
     ep = run_method(f"{algo}-{control}", scene, seed=0, controller_params={"checkpoint": str(out / "best.zip")})
     assert ep["method"] == f"{algo}-{control}" and ep["steps"] > 0
     assert {"success", "termination", "min_clearance", "mapping_ratio", "spl_straight"} <= set(ep)
+    from tests.episodes import check_ending
+
+    check_ending(ep, scene)   # however it ends, the record is that of its own trajectory
 
 
 @pytest.mark.parametrize("algo,control", [("ppo", "kin"), ("sac", "coeff"), ("trpo", "dyn")])

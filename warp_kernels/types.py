@@ -42,6 +42,7 @@ MODEL_FIELDS = (
     "barrier_dc",       # barrier continuation starts at d_c = barrier_dc * d_hat
     "goal_huber",       # goal attraction is quadratic within this distance, linear beyond (<= 0: quadratic)
     "goal_per_sample",  # 1: E_goal = sum_j w_j E(X_j - x_g) on the samples (Algorithm 1 line 9); 0: on the centre
+    "safe_step",        # 1: every step cut by conservative advancement (warp_kernels.conservative_advance); 0: plain
 )
 
 

@@ -58,6 +58,46 @@ def default_t_max(straight: float, dt: float, v_min: float) -> int:
     return int(max(2000, np.ceil(3 * straight / (v_min * dt))))
 
 
+class SafetyCount:
+    """Per robot, what the conservative advancement of the physics step did and what it is there to
+    prevent (written into the episode record, :data:`SAFETY_FIELDS`):
+
+    - ``sensed_penetrations``: steps that began outside the sensed world and ended inside it
+      (a sample's sensed clearance < 0). The guarded step makes this impossible: it must be 0.
+    - ``sensed_overlaps``: steps that began inside the sensed world, because a map update put an
+      estimate on the ring (new obstacles, or noisy estimates refined); not a step's doing.
+    - ``true_contacts_unsensed``: steps in contact with the *true* map while clear of the sensed
+      one: an obstacle not yet sensed, or sensed in the wrong place (the only way left to touch).
+    - ``guarded_steps``: steps cut to a fraction eta < 1; ``min_step_fraction`` the smallest eta.
+    """
+
+    def __init__(self, batch: int):
+        self.penetrations = np.zeros(batch, dtype=np.int64)
+        self.overlaps = np.zeros(batch, dtype=np.int64)
+        self.unsensed = np.zeros(batch, dtype=np.int64)
+        self.guarded = np.zeros(batch, dtype=np.int64)
+        self.min_eta = np.ones(batch)
+
+    def add(self, active, eta, start_gap, clear_sensed, contact):
+        """One step of the robots in ``active``: its fractions, the start's and the end's sensed
+        clearance, and whether it ended in a true-map contact."""
+        a = np.asarray(active, dtype=bool)
+        self.penetrations += a & (start_gap > 0) & (clear_sensed < 0)
+        self.overlaps += a & (start_gap <= 0)
+        self.unsensed += a & contact & (clear_sensed >= 0)
+        self.guarded += a & (eta < 1)
+        self.min_eta = np.where(a, np.minimum(self.min_eta, eta), self.min_eta)
+
+    def record(self, b: int) -> dict:
+        return {"sensed_penetrations": int(self.penetrations[b]), "sensed_overlaps": int(self.overlaps[b]),
+                "true_contacts_unsensed": int(self.unsensed[b]), "guarded_steps": int(self.guarded[b]),
+                "min_step_fraction": float(self.min_eta[b])}
+
+
+SAFETY_FIELDS = ("sensed_penetrations", "sensed_overlaps", "true_contacts_unsensed", "guarded_steps",
+                 "min_step_fraction")
+
+
 LOG_INT_FIELDS = ("t", "stage", "n_known", "n_active")
 LOG_OPTIONAL_FIELDS = ("alpha_mean", "hamiltonian", "frame_speed", "f_goal", "f_barrier")   # None where there is no value (NaN / not computed)
 

@@ -25,8 +25,8 @@ from .. import physics as ph
 from .adaptation import AdaptationConfig, SecantAdapter
 from ..coefficients import port_direction
 from .episode import (LOG_INT_FIELDS, LOG_OPTIONAL_FIELDS, STUCK_PATH, StepLog,  # noqa: F401 (LOG_*: the old path)
-                      GOAL_TOLERANCE, STUCK_DISTANCE, STUCK_WINDOW, T_F, T_Y, default_t_max, is_stuck, summarize,
-                      termination_reason)
+                      GOAL_TOLERANCE, STUCK_DISTANCE, STUCK_WINDOW, T_F, T_Y, SafetyCount, default_t_max, is_stuck,
+                      summarize, termination_reason)
 from ..errors import GrlsnamInputError, require_ints, require_numbers
 from .meta_policy import ConstantMetaPolicy, MetaPolicy, state_tokens
 from .obstacle_slots import ObstacleSlots
@@ -132,12 +132,13 @@ class _Loop:
     frame_v: np.ndarray          # pi_f's velocities (frame_rollout only)
     clear_sensed: np.ndarray | None = None   # the last step's sensed clearance (the shape policy reuses it)
     shape_clear: np.ndarray | None = None
+    safety: SafetyCount | None = None        # what the conservative advancement did and what it prevented
 
     @classmethod
     def start(cls, batch: int, stuck_window: int) -> "_Loop":
         return cls(0, np.zeros(batch, dtype=bool), [None] * batch, np.zeros(batch, dtype=int), StepLog(batch),
                    [[] for _ in range(batch)], np.zeros((stuck_window + 1, batch, 2)), np.zeros((batch, 2)),
-                   np.zeros((batch, 2)))
+                   np.zeros((batch, 2)), safety=SafetyCount(batch))
 
 
 class Navigator:
@@ -334,7 +335,8 @@ class Navigator:
         counts = {k: loop.termination.count(k) for k in dict.fromkeys(loop.termination)}
         bar.set_postfix_str(", ".join(f"{k}: {v}" if self.B > 1 else k for k, v in counts.items()), refresh=True)
         bar.close()
-        return [self._episode(b, loop.termination[b], int(loop.end_step[b]), loop.log.episode(b), loop.rings[b])
+        return [self._episode(b, loop.termination[b], int(loop.end_step[b]), loop.log.episode(b), loop.rings[b],
+                              loop.safety.record(b))
                 for b in range(self.B)]
 
     def _timed(self, phase: str, fn, *args):
@@ -444,9 +446,11 @@ class Navigator:
             p_center = p_center + self.robot.mass_center * kick * active[:, None]
             ph.write(st.p_center, p_center)
         sensed, true, _ = self._queries[id(st)]
+        scratch = self.sim.scratch   # the step's own: its safe fraction and its start's sensed clearance
         return dict(st=st, center=st.center.numpy().astype(np.float64), p_center=p_center,
                     clear_sensed=sensed().astype(np.float64), clear_true=true().astype(np.float64),
-                    numerical=self.sim.numerical.numpy().astype(bool))
+                    numerical=self.sim.numerical.numpy().astype(bool), eta=scratch.eta.numpy().astype(np.float64),
+                    start_gap=scratch.start_gap.numpy().astype(np.float64))
 
     def _adapt(self, active, step: dict, shape_clear) -> dict:
         """5. The observables y_t and the secant Gauss-Newton update of zeta with the port
@@ -493,6 +497,7 @@ class Navigator:
         loop.history = np.roll(loop.history, 1, axis=0)
         loop.history[0] = new_center
         contact = (clear_true < 0) | center_inside
+        loop.safety.add(active, step["eta"], step["start_gap"], step["clear_sensed"], contact)
         reasons = termination_reason(
             step["numerical"], contact & (not cfg.through_contact), step["dist"] < cfg.goal_tolerance,
             (t > cfg.stuck_window) & is_stuck(loop.history, cfg.stuck_distance, cfg.stuck_path),
@@ -535,7 +540,7 @@ class Navigator:
                             contact=contact)  # a sample in a true obstacle, or the centre (a wrapped ring)
         loop.clear_sensed = step["clear_sensed"]
 
-    def _episode(self, b, termination, steps, log, rings) -> dict:
+    def _episode(self, b, termination, steps, log, rings, safety) -> dict:
         scene = self.scenes[b]
         traj = np.vstack([scene.start, np.array(log["center"]).reshape(-1, 2)])
         bm = self.beliefs[b]
@@ -548,6 +553,7 @@ class Navigator:
             barrier_violations=int(np.sum(np.asarray(log["clearance_true"]) < self.robot.barrier_dc * self.robot.dhat)),
             stages=len(self.stages[b].history), replans=self.stages[b].replans,
             known_obstacles=int(len(bm.known)), sensed_true_obstacles=bm.sensed_true_obstacles().tolist(),
+            **safety,
             config={"adapt": self.cfg.adapt, "port": self.cfg.port, "deform": self.cfg.deform,
                     "sensor_adapt": self.cfg.sensor_adapt, "through_contact": self.cfg.through_contact,
                     "waypoints": self.cfg.waypoints, "goal_per_sample": self.cfg.goal_per_sample,

@@ -21,6 +21,7 @@ import warp as wp
 import warp_kernels  # noqa: F401  (initialises Warp)
 from warp_kernels import types as wt
 from warp_kernels.bspline import bspline_basis_kernel, ring_geometry_kernel
+from warp_kernels.conservative_advance import step_fraction_kernel
 from warp_kernels.distance import min_clearance_kernel, raster_distance_kernel
 from warp_kernels.generalized_force import contact_force_kernel, generalized_force_kernel
 from warp_kernels.goal import goal_force_kernel
@@ -80,6 +81,7 @@ class RingModel:
             gamma_shape=params.gamma_shape, contact_mu=params.contact_mu, dt=params.dt,
             s_min=params.s_min, s_max=params.s_max, barrier_dc=params.barrier_dc,
             goal_huber=params.goal_huber, goal_per_sample=1.0 if goal_per_sample else 0.0,
+            safe_step=float(params.safe_step),
         )
         self.model = wt.make_struct(wt.MODEL, types.SimpleNamespace(**values), scalar=self.dtype)
         self.geom = wt.make_struct(wt.GEOMETRY, self, scalar=self.dtype)
@@ -89,6 +91,7 @@ class RingModel:
         k.contact = wt.concrete(contact_force_kernel, self.dtype)
         k.forces = wt.concrete(generalized_force_kernel, self.dtype)
         k.euler = wt.concrete(symplectic_euler_kernel, self.dtype)
+        k.step_fraction = wt.concrete(step_fraction_kernel, self.dtype)
         k.geometry = wt.concrete(ring_geometry_kernel, self.dtype)
         k.clearance = wt.concrete(min_clearance_kernel, self.dtype)
         k.goal_force = wt.concrete(goal_force_kernel, self.dtype)
@@ -302,11 +305,13 @@ class StepScratch:
     """Per-step buffers (one set per step inside a recorded rollout): the energy sums, the
     per-sample forces of the contact pass and the generalized forces, as the kernels' structs."""
 
-    def __init__(self, sums, samples, f, contact):
+    def __init__(self, sums, samples, f, contact, eta, start_gap):
         self.sums = sums          # Sums: area, soft_sum, u_barrier, e_smooth, e_stretch, e_goal_samples (B,)
         self.samples = samples    # Samples: (B, K) vec2 rel, tangent, f_direct, f_tangent, g_area, g_soft, g_a1, g_a2
         self.f = f                # Coords: generalized forces (F_o, tau, F_s, F_psi)
         self.contact = contact    # (B, K) packed contact sums of each sample, kept for the backward replay
+        self.eta = eta            # (B,) the step's safe fraction (conservative advancement; data, no gradient)
+        self.start_gap = start_gap  # (B,) the sensed clearance of the step's start state (the same pass)
 
     @classmethod
     def zeros(cls, model: RingModel, batch: int, requires_grad: bool = False) -> "StepScratch":
@@ -319,11 +324,13 @@ class StepScratch:
         return cls(wt.make_struct(wt.SUMS, sums, scalar=T), wt.make_struct(wt.SAMPLES, samples, scalar=T),
                    wt.make_struct(wt.COORDS, forces, scalar=T),
                    # values, not differentiated: the replay reads them, the adjoint flows past them
-                   wp.zeros((batch, k), dtype=wt.CONTACT_VEC[T]))
+                   wp.zeros((batch, k), dtype=wt.CONTACT_VEC[T]),
+                   wp.ones(batch, dtype=T), wp.zeros(batch, dtype=T))
 
     @property
     def kernel_args(self) -> dict:
-        return {"sums": self.sums, "samples": self.samples, "f": self.f, "stored": self.contact}
+        return {"sums": self.sums, "samples": self.samples, "f": self.f, "stored": self.contact, "eta": self.eta,
+                "start_gap": self.start_gap}
 
     @property
     def forces(self) -> list:
@@ -381,20 +388,32 @@ def _forces_args(model, world, state, controls, scratch):
     return _declared(model.kernels.forces, world.batch, 1, model, state, controls, scratch)
 
 
+def _fraction_args(model, world, state, controls, scratch, impulse):
+    return _declared(model.kernels.step_fraction, world.batch, 2, model, state, controls, scratch, world,
+                     {"impulse": impulse})
+
+
 def _euler_args(model, world, state, controls, scratch, out, numerical, impulse):
     return _declared(model.kernels.euler, world.batch, 3, model, state, controls, scratch,
                      {"impulse": impulse, "q_out": out.q, "p_out": out.p, "numerical": numerical})
 
 
 def _step_launches(model, world, state, controls, scratch, out, numerical, impulse=None):
-    """The three launches of one step: contact pass, generalized forces, symplectic Euler (with the
-    centre's momentum impulse ``impulse`` (B,) vec, zero if None)."""
+    """The four launches of one step: contact pass, generalized forces, the safe fraction of the
+    step (conservative advancement: data for the adjoint, so it has none) and symplectic Euler
+    (with the centre's momentum impulse ``impulse`` (B,) vec, zero if None)."""
     if impulse is None:   # one shared zero per batch size (no allocation per launch)
         impulse = model._zero_impulses.get(world.batch)
         if impulse is None:
             impulse = model._zero_impulses[world.batch] = wp.zeros(world.batch, dtype=model.vec)
     return [_contact_args(model, world, state, controls, scratch), _forces_args(model, world, state, controls, scratch),
+            _fraction_args(model, world, state, controls, scratch, impulse),
             _euler_args(model, world, state, controls, scratch, out, numerical, impulse)]
+
+
+def _has_adjoint(model, args) -> bool:
+    """Whether a step launch is differentiated (the safe fraction is not: the step holds it fixed)."""
+    return args["kernel"] is not model.kernels.step_fraction
 
 
 def launch_sums(model: RingModel, world: RingWorld, state: RingState, controls: RingControls, scratch: StepScratch):
@@ -472,7 +491,7 @@ class RingRollout:
             for args in _step_launches(model, world, self.states[t], controls, self.scratch[t], self.states[t + 1],
                                        self.numerical, per_step[t]):
                 adj, grads = None, []
-                if requires_grad:
+                if requires_grad and _has_adjoint(model, args):
                     adj = wp.launch(**args, adj_inputs=[helper.get_adjoint(a) for a in args["inputs"]],
                                     adj_outputs=[helper.get_adjoint(a) for a in args["outputs"]],
                                     adjoint=True, record_cmd=True)
@@ -515,7 +534,7 @@ class RingRollout:
     def _steps(self):
         for fwd, adj, grads in self._launches:
             fwd.launch()
-            if self.tape is not None:
+            if self.tape is not None and adj is not None:
                 self.tape.record_func(adj.launch, grads)  # Tape.backward calls it, Tape.zero zeroes grads
 
 
