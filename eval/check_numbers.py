@@ -55,13 +55,7 @@ def write_registry(path, reg: dict):
     body = jsonio.dumps(head, indent=1)[:-2] + ',\n "numbers": [\n'
     body += ",\n".join("  " + jsonio.dumps(e, ensure_ascii=False) for e in reg["numbers"]) + "\n ]\n}"
     json.loads(body)   # what is written parses back
-    tmp = Path(path).with_name(Path(path).name + ".tmp")
-    try:
-        tmp.write_text(body + "\n")
-        tmp.replace(path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)   # nothing half-written stays behind
-        raise
+    jsonio.write_text(path, body + "\n")
 
 
 def load_registry_entries(reg: dict) -> dict:

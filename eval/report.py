@@ -14,7 +14,7 @@ import numpy as np
 from grlsnam.navigation import metrics as registry
 from grlsnam.navigation.metrics import mean_finite, summarize_group, table_metrics
 
-from .intervals import fmt_interval, measure, rate_cell
+from .intervals import fmt_interval, mean_cell, measure, rate_cell
 
 # Paper Table 1 / Table 4 (success-only runs) and Table 6, as printed; for comparison only.
 PAPER_TABLE1 = {
@@ -155,8 +155,6 @@ def table6_lines(records: list[dict], methods: list, perts: list) -> list[str]:
     """Table 6 as the paper counts it first (contacts counted, the run goes on: a policy's
     ``through_contact`` runs), the strict rule (the first contact ends the run) beside it, each rate
     with its 95 % Wilson interval and each mean with its bootstrap interval."""
-    from .intervals import mean_cell
-
     policies = list(dict.fromkeys(m.removesuffix(THROUGH_CONTACT) for m in methods))
     L = ["## Table 6 — robustness", "",
          "| policy | perturbation | success, paper's rule (%) | success, strict rule (%) | SPL (all), paper's rule | "
@@ -174,9 +172,9 @@ def table6_lines(records: list[dict], methods: list, perts: list) -> list[str]:
             main = paper or strict
             L.append(f"| {pol} | {p} | {rate_cell(sum(r['success'] for r in paper), len(paper), 1, True)} | "
                      f"{rate_cell(sum(r['success'] for r in strict), len(strict), 1, True)} | "
-                     f"{cell(paper, 'spl') if paper else '—'} | "
+                     f"{cell(paper, 'spl')} | "
                      f"{cell([r for r in main if r['success']], 'min_clearance', 3)} | "
-                     f"{cell(paper, 'contact_events') if paper else '—'} | "
+                     f"{cell(paper, 'contact_events')} | "
                      f"{sum(r.get('sensed_penetrations', 0) for r in rs)} | {len(paper)} / {len(strict)} |")
     L += ["", "**The paper's Table 6 (as printed):**", "", "| perturbation | success (%) | SPL | min clearance | collisions |",
           "|---|---|---|---|---|"]

@@ -37,10 +37,15 @@ def dumps(obj, **kw) -> str:
 
 def write(path, obj, **kw) -> Path:
     """Write ``obj`` as strict JSON to ``path`` atomically (a temporary file, then a rename)."""
+    return write_text(path, dumps(obj, **kw) + "\n")
+
+
+def write_text(path, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically (a temporary file, then a rename)."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     try:
-        tmp.write_text(dumps(obj, **kw) + "\n")
+        tmp.write_text(text)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)   # nothing half-written stays behind

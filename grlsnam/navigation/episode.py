@@ -60,7 +60,7 @@ def default_t_max(straight: float, dt: float, v_min: float) -> int:
 
 class SafetyCount:
     """Per robot, what the conservative advancement of the physics step did and what it is there to
-    prevent (written into the episode record, :data:`SAFETY_FIELDS`):
+    prevent (written into the episode record by :meth:`record`):
 
     - ``sensed_penetrations``: steps that began outside the sensed world and ended inside it
       (a sample's sensed clearance < 0). The guarded step makes this impossible: it must be 0.
@@ -92,10 +92,6 @@ class SafetyCount:
         return {"sensed_penetrations": int(self.penetrations[b]), "sensed_overlaps": int(self.overlaps[b]),
                 "true_contacts_unsensed": int(self.unsensed[b]), "guarded_steps": int(self.guarded[b]),
                 "min_step_fraction": float(self.min_eta[b])}
-
-
-SAFETY_FIELDS = ("sensed_penetrations", "sensed_overlaps", "true_contacts_unsensed", "guarded_steps",
-                 "min_step_fraction")
 
 
 LOG_INT_FIELDS = ("t", "stage", "n_known", "n_active")

@@ -411,9 +411,11 @@ def _step_launches(model, world, state, controls, scratch, out, numerical, impul
             _euler_args(model, world, state, controls, scratch, out, numerical, impulse)]
 
 
-def _has_adjoint(model, args) -> bool:
-    """Whether a step launch is differentiated (the safe fraction is not: the step holds it fixed)."""
-    return args["kernel"] is not model.kernels.step_fraction
+def _has_adjoint(args) -> bool:
+    """Whether a launch's kernel was built with a backward (the safe fraction's was not: the step holds
+    it fixed), by the kernel's own option, else its module's."""
+    kernel = args["kernel"]
+    return kernel.options.get("enable_backward", kernel.module.options["enable_backward"])
 
 
 def launch_sums(model: RingModel, world: RingWorld, state: RingState, controls: RingControls, scratch: StepScratch):
@@ -491,7 +493,7 @@ class RingRollout:
             for args in _step_launches(model, world, self.states[t], controls, self.scratch[t], self.states[t + 1],
                                        self.numerical, per_step[t]):
                 adj, grads = None, []
-                if requires_grad and _has_adjoint(model, args):
+                if requires_grad and _has_adjoint(args):
                     adj = wp.launch(**args, adj_inputs=[helper.get_adjoint(a) for a in args["inputs"]],
                                     adj_outputs=[helper.get_adjoint(a) for a in args["outputs"]],
                                     adjoint=True, record_cmd=True)
