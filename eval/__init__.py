@@ -1,1 +1,1 @@
-"""Evaluation: suites, the runner, reports, figures, Tables 2 and 5, and the benchmarks."""
+"""Evaluation: the harness (suites, the runner, reports, figures, intervals); benchmarks in ``eval.bench``, studies and one-off tools in ``eval.studies`` (docs/architecture.md)."""

@@ -18,11 +18,10 @@ from .suite import Suite, _method_entry, jobs, load_checked, load_suite
 
 
 def build_suite(suite: str | None, scenes=None, methods=None, trials=None) -> Suite:
-    from grlsnam.baselines.registry import METHODS
+    from grlsnam.methods import get
 
     for m in methods or []:
-        if m not in METHODS:
-            raise GrlsnamInputError("--methods", m, f"unknown method; choose from {list(METHODS)}")
+        get(m, "--methods")
     if methods and len(set(methods)) != len(methods):
         raise GrlsnamInputError("--methods", ",".join(methods), "names a method twice")
     if scenes and suite:

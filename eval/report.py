@@ -101,10 +101,10 @@ def discordant_lines(records: list[dict], methods: list, splits: list, perturbat
 def rl_lines(records: list[dict], methods: list, perturbation) -> list[str]:
     """The deep-RL baselines' algorithm x control table (with their training runs) and the best
     control per algorithm (the paper's Table 1 rows)."""
-    from grlsnam.baselines.deep_rl import RL_METHODS
+    from grlsnam.methods import find
 
     kind = {r["method"]: r.get("method_kind", r["method"]) for r in records}   # variant name -> registry method
-    rl = [m for m in methods if kind.get(m) in RL_METHODS]
+    rl = [m for m in methods if "deep-rl" in getattr(find(kind.get(m, m)), "report_sections", ())]
     if not rl:
         return []
     L = ["## Deep-RL baselines — algorithm × control (measured)", "",

@@ -156,45 +156,47 @@ def _meta_policy(job):
     return LearnedMetaPolicy(net, name=_P(path).stem)
 
 
+def episode_settings(job: dict, noise):
+    """The EpisodeSettings of ``job``: its level's sensing ``noise`` and velocity kicks, the method
+    entry's switches, meta-policy and parameters."""
+    from grlsnam.methods import EpisodeSettings
+
+    return EpisodeSettings(noise=noise, velocity_noise=float(job["perturbation"].get("noise", 0.0)),
+                           switches=job["method"]["navigator"], meta_policy=_meta_policy(job),
+                           params=job["method"].get("params"))
+
+
 def run_job(job: dict, trace_dir: str | None = None) -> dict:
     """One episode; never raises (an exception becomes an ``error`` record)."""
     t0 = time.perf_counter()
     try:
-        from grlsnam.baselines.local import LocalConfig
-        from grlsnam.baselines.registry import run_method
-        from grlsnam.navigation.navigator import NavigatorConfig
+        from grlsnam.methods import get
 
         scene, noise = _prepare(job)
-        sigma = float(job["perturbation"].get("noise", 0.0))
-        ep = run_method(job["method"]["method"], scene, seed=job["seed"],
-                        navigator_config=NavigatorConfig(noise=noise, velocity_noise=sigma, **job["method"]["navigator"]),
-                        local_config=LocalConfig(noise=noise), meta_policy=_meta_policy(job),
-                        controller_params=job["method"].get("params"))
+        ep = get(job["method"]["method"]).run_one(scene, job["seed"], episode_settings(job, noise))
         return _finish(job, scene, ep, trace_dir, time.perf_counter() - t0)
     except Exception as exc:  # noqa: BLE001 - the suite goes on
         return _error(job, exc, t0)
 
 
-def navigate_prepared(batch: list[dict], scenes: list, noise) -> list[dict]:
-    """The navigator episodes of GRL-SNAM jobs of one variant and perturbation in one lockstep batch,
-    on their prepared ``scenes`` (``_prepare``: start jittered, dynamics perturbed) with the level's
-    sensing ``noise``, the method's navigator settings, meta-policy and the jobs' seeds."""
-    from grlsnam.navigation.navigator import NavigatorConfig, navigate
+def run_prepared(batch: list[dict], scenes: list, noise) -> list[dict]:
+    """The episodes of jobs of one method entry and perturbation in one call of the method's ``run``
+    (a batched method steps them in lockstep), on their prepared ``scenes`` (``_prepare``: start
+    jittered, dynamics perturbed) with the level's sensing ``noise`` and the jobs' seeds."""
+    from grlsnam.methods import get
 
-    sigma = float(batch[0]["perturbation"].get("noise", 0.0))
-    cfg = NavigatorConfig(noise=noise, velocity_noise=sigma, **batch[0]["method"]["navigator"])
-    return navigate(scenes, cfg, _meta_policy(batch[0]), seeds=[j["seed"] for j in batch])
+    return get(batch[0]["method"]["method"]).run(scenes, [j["seed"] for j in batch], episode_settings(batch[0], noise))
 
 
-def run_grlsnam_batch(batch: list[dict], trace_dir: str | None = None) -> list[dict]:
-    """GRL-SNAM jobs of one variant and perturbation as one lockstep navigator batch (the results
-    equal single runs: robots never interact). Falls back to one job at a time on any error."""
+def run_batch(batch: list[dict], trace_dir: str | None = None) -> list[dict]:
+    """Jobs of one batched method entry and perturbation as one lockstep batch (the results equal
+    single runs: robots never interact). Falls back to one job at a time on any error."""
     t0 = time.perf_counter()
     try:
         prepared = [_prepare(j) for j in batch]
         if len({repr(s.robot) for s, _ in prepared}) > 1:
             raise ValueError("mixed robot parameters")
-        eps = navigate_prepared(batch, [s for s, _ in prepared], prepared[0][1])
+        eps = run_prepared(batch, [s for s, _ in prepared], prepared[0][1])
         wall = (time.perf_counter() - t0) / len(batch)
         return [_finish(j, s, ep, trace_dir, wall) for j, (s, _), ep in zip(batch, prepared, eps)]
     except Exception:  # noqa: BLE001
@@ -202,10 +204,13 @@ def run_grlsnam_batch(batch: list[dict], trace_dir: str | None = None) -> list[d
 
 
 def plan_tasks(todo: list[dict], batch_size: int) -> list[list[dict]]:
-    """GRL-SNAM jobs grouped (same variant and perturbation) into batches; others one per task."""
+    """Jobs of a batched method (GRL-SNAM) grouped (same method entry and perturbation) into
+    batches; others one per task."""
+    from grlsnam.methods import get
+
     groups, tasks = {}, []
     for j in todo:
-        if j["method"]["method"] == "grlsnam" and batch_size > 1:
+        if batch_size > 1 and get(j["method"]["method"]).batched:
             groups.setdefault((j["method"]["name"], j["perturbation"]["name"]), []).append(j)
         else:
             tasks.append([j])
@@ -219,7 +224,7 @@ def run_task(task: list[dict], trace_dir: str | None = None) -> list[dict]:
     if os.environ.get(ENV):   # the parent's --device (pool workers inherit it; on a Ray cluster set it on the nodes)
         select(None)
     if len(task) > 1:
-        return run_grlsnam_batch(task, trace_dir)
+        return run_batch(task, trace_dir)
     return [run_job(task[0], trace_dir)]
 
 

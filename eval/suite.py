@@ -16,14 +16,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from grlsnam import jsonio
-from grlsnam.baselines.deep_rl import RL_METHODS, checkpoint_path, load_policy
-from grlsnam.baselines.registry import METHODS
+from grlsnam import methods as registry
+from grlsnam.methods.base import resolve_path as _resolve
 from grlsnam.errors import GrlsnamInputError, is_int, is_number
 from grlsnam.world.families import FAMILIES
 
 FORMAT = "grlsnam-suite/1"
 SUITE_DIR = Path(__file__).parent / "suites"
-NAV_SWITCHES = {"adapt", "port", "deform", "sensor_adapt", "through_contact", "waypoints", "goal_per_sample"}
 
 
 @dataclass
@@ -47,15 +46,11 @@ def _str_list(v, field: str) -> list:
     return v
 
 
-def _resolve(path: str, base: Path | None) -> Path:
-    """A path from a suite file: relative paths are relative to the suite's folder."""
-    return Path(path) if Path(path).is_absolute() or base is None else (base / path).resolve()
-
-
 def _method_entry(m, i, base: Path | None = None):
+    """A suite's method entry, validated against the registered method's contract (its switches,
+    meta-policy and parameter schema)."""
     if isinstance(m, str):
-        if m not in METHODS:
-            raise GrlsnamInputError(f"methods[{i}]", m, f"unknown method; choose from {list(METHODS)}")
+        registry.get(m, f"methods[{i}]")
         return {"name": m, "method": m, "navigator": {}, "meta_policy": None}
     if not isinstance(m, dict) or "name" not in m or "method" not in m:
         raise GrlsnamInputError(f"methods[{i}]", m, "must be a method name or {name, method, navigator}")
@@ -64,19 +59,21 @@ def _method_entry(m, i, base: Path | None = None):
     unknown = sorted(set(m) - {"name", "method", "navigator", "meta_policy", "params"})
     if unknown:
         raise GrlsnamInputError(f"methods[{i}].{unknown[0]}", m[unknown[0]], "unknown key")
-    if m["method"] not in METHODS:
-        raise GrlsnamInputError(f"methods[{i}].method", m["method"], f"unknown method; choose from {list(METHODS)}")
+    method = registry.get(m["method"], f"methods[{i}].method")
     nav = m.get("navigator", {})
     if not isinstance(nav, dict):
         raise GrlsnamInputError(f"methods[{i}].navigator", nav, "must be an object of switches")
-    bad = sorted(set(nav) - NAV_SWITCHES)
+    bad = sorted(set(nav) - method.switches)
     if bad:
-        raise GrlsnamInputError(f"methods[{i}].navigator.{bad[0]}", nav[bad[0]], f"unknown switch; choose from {sorted(NAV_SWITCHES)}")
+        choices = f"choose from {sorted(method.switches)}" if method.switches else f"{method.name} has none"
+        raise GrlsnamInputError(f"methods[{i}].navigator.{bad[0]}", nav[bad[0]], f"unknown switch; {choices}")
     for k, v in nav.items():
         if not isinstance(v, bool):
             raise GrlsnamInputError(f"methods[{i}].navigator.{k}", v, "must be true or false")
     mp = m.get("meta_policy")
     if mp is not None:
+        if not method.takes_meta_policy:
+            raise GrlsnamInputError(f"methods[{i}].meta_policy", mp, f"{method.name} takes no meta-policy")
         if not isinstance(mp, str):
             raise GrlsnamInputError(f"methods[{i}].meta_policy", mp, "must be a checkpoint path")
         p = _resolve(mp, base)
@@ -88,36 +85,8 @@ def _method_entry(m, i, base: Path | None = None):
         mp = str(p)
     entry = {"name": m["name"], "method": m["method"], "navigator": dict(nav), "meta_policy": mp}
     if "params" in m:  # only when given: the digests of entries without it stay as they were
-        entry["params"] = _controller_params(m["params"], m["method"], i, base)
+        entry["params"] = method.check_params(m["params"], f"methods[{i}].params", base)
     return entry
-
-
-def _controller_params(params, method: str, i: int, base: Path | None = None) -> dict:
-    """A local method's controller parameters (the fields of its dataclass), e.g. for a sweep; a
-    deep-RL method's ``{"checkpoint": policy zip}``."""
-    import dataclasses
-
-    from grlsnam.baselines.registry import controller_class
-
-    where = f"methods[{i}].params"
-    if method in RL_METHODS:
-        if not isinstance(params, dict) or set(params) != {"checkpoint"} or not isinstance(params["checkpoint"], str):
-            raise GrlsnamInputError(where, params, 'a deep-RL method takes {"checkpoint": "path/to/policy.zip"}')
-        p = _resolve(params["checkpoint"], base)
-        load_policy(method, p)   # a bad policy file is bad input now, not an error in every episode
-        return {"checkpoint": str(p)}
-    cls = controller_class(method)
-    if cls is None:
-        raise GrlsnamInputError(where, params, f"only the local methods take params, not {method!r}")
-    if not isinstance(params, dict):
-        raise GrlsnamInputError(where, params, "must be an object of controller parameters")
-    kinds = {f.name: f.type for f in dataclasses.fields(cls) if f.name != "name"}
-    for k, v in params.items():
-        if k not in kinds:
-            raise GrlsnamInputError(f"{where}.{k}", v, f"unknown parameter of {cls.__name__}; choose from {sorted(kinds)}")
-        if not is_number(v) or (kinds[k] in (int, "int") and not is_int(v)):
-            raise GrlsnamInputError(f"{where}.{k}", v, "must be a finite " + ("integer" if kinds[k] in (int, "int") else "number"))
-    return dict(params)
 
 
 def _paths(s: dict, key: str, i: int, base: Path | None) -> list:
@@ -279,12 +248,9 @@ def job_digest(job: dict, files: dict) -> str:
             parts["scene"] = {k: _file_digest(ref[k], files)} | {a: b for a, b in ref.items() if a != k}
     if job["method"].get("meta_policy"):
         parts["checkpoint"] = _file_digest(job["method"]["meta_policy"], files)
-    if job["method"]["method"] in RL_METHODS:   # a deep-RL policy counts by its bytes, shipped or given
-        policy = checkpoint_path(job["method"]["method"], job["method"].get("params", {}).get("checkpoint"))
-        parts["policy"] = _file_digest(str(policy), files)
-        record = policy.with_suffix(".json")   # its environment settings live there
-        if record.is_file():
-            parts["policy_record"] = _file_digest(str(record), files)
+    # files of the method's own (a deep-RL policy and its record) count by their bytes, shipped or given
+    for part, path in registry.get(job["method"]["method"]).digest_files(job["method"].get("params")).items():
+        parts[part] = _file_digest(str(path), files)
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 

@@ -25,13 +25,13 @@ How it reaches every episode, without touching the library:
 
 What it cannot reach, or reaches differently: a start that the library derives from a moved
 start is moved once more (``eval.runner.jitter_start``'s trials > 0 jitter the moved start and that
-new start is moved again: twice the offset plus the jitter; ``eval.ulp_sensitivity.nudged`` alike,
+new start is moved again: twice the offset plus the jitter; ``eval.studies.ulp_sensitivity.nudged`` alike,
 so its test takes the ``exact_starts`` fixture, which turns the offset off for a test of how a
 start is made); a scene whose ``start`` is assigned after it was built is not moved; a physics
 state set directly (tests/test_dynamics.py, tests/test_gradients.py: no scene, no episode) is not
 moved; processes started otherwise than with ``[sys.executable, "-m", "grlsnam", ...]`` through
 ``subprocess``, a ``ProcessPoolExecutor`` or ``grlsnam.distributed.ray_tasks`` (fork-started
-processes, e.g. SB3's SubprocVecEnv in eval/bench_env.py, inherit it) run without it.
+processes, e.g. SB3's SubprocVecEnv in eval/bench/env.py, inherit it) run without it.
 """
 
 from __future__ import annotations

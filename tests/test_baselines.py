@@ -3,10 +3,12 @@
 import numpy as np
 import pytest
 
-from grlsnam.baselines import METHODS, run_method
-from grlsnam.baselines.astar import reference_length, run_astar, time_parameterise
+from grlsnam.methods import EpisodeSettings, names, run_method
+from grlsnam.baselines.astar import run_astar, time_parameterise
+from grlsnam.world.grid_path import reference_length
 from grlsnam.baselines.cbf import CBFController, solve_cbf_qp
-from grlsnam.baselines.local import LocalConfig, run_local
+from grlsnam.baselines.local import run_local
+from grlsnam.navigation.local_loop import LocalConfig
 from grlsnam.demo import doorway_scene
 from grlsnam.errors import GrlsnamInputError
 from grlsnam.world.scene import Scene, scene_from_dict
@@ -75,7 +77,7 @@ def test_potential_field_u_trap_ends_stuck():
     cup = [[3.0, y, 0.15] for y in np.linspace(0.9, 2.1, 7)]
     cup += [[x, 0.9, 0.15] for x in np.linspace(2.0, 2.8, 4)] + [[x, 2.1, 0.15] for x in np.linspace(2.0, 2.8, 4)]
     trap = Scene("u-trap", [0, 0, 5, 3], [1.0, 1.5], [3.6, 1.5], np.array(cup))
-    ep = run_method("potential-field", trap, local_config=LocalConfig(t_max=3000))
+    ep = run_method("potential-field", trap, settings=EpisodeSettings(t_max=3000))
     check_ending(ep, trap, t_max=3000)
     assert ep["termination"] in ("stuck", "success")   # it stalls in the U or the stages lead it out
     ep_nostage = run_local(trap, __import__("grlsnam.baselines.potential_field", fromlist=["x"]).PotentialField(),
@@ -99,7 +101,7 @@ def test_dwa_does_not_freeze_with_goal_behind_obstacle():
     assert sum(ep["success"] for ep in eps) >= 3, [ep["termination"] for ep in eps]
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", names())
 def test_every_method_same_fields_and_no_unsensed_reads(method):
     scene = doorway_scene(gap=1.0)
     ep = run_method(method, scene)
@@ -195,7 +197,7 @@ def test_cbf_braking_barrier_keeps_the_margin_at_speed():
     a_max dt per step: the distance-only barrier overshoots its 2 cm margin by about 1 cm (the
     0.16 mm graze of a clutter scene), the braking-distance barrier keeps it."""
     from grlsnam.baselines.cbf import braking_barrier
-    from grlsnam.baselines.local import saturate
+    from grlsnam.navigation.local_loop import saturate
     from grlsnam.baselines.sensed_world import SensedWorld
 
     h = braking_barrier(np.array([0.5, 0.5]), np.array([[-1.0, 0.0], [1.0, 0.0]]), np.array([0.8, 0.0]), 2.0)

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from eval import bench_kernels
+from eval.bench import kernels as bench_kernels
 
 
 def test_bench_reports_fields(tmp_path):
@@ -19,7 +19,7 @@ def test_bench_reports_fields(tmp_path):
 
 
 def test_navigator_bench_reports_split(tmp_path):
-    from eval import bench_navigator
+    from eval.bench import navigator as bench_navigator
 
     rows = bench_navigator.run(batches=(1, 2), steps=20, out=str(tmp_path / "n.json"), repeats=2)
     assert [r["batch"] for r in rows] == [1, 2] and all(r["env_steps_per_s"] > 0 for r in rows)
@@ -36,7 +36,7 @@ def test_navigator_bench_reports_split(tmp_path):
 
 
 def test_env_bench_compares_batched_with_sb3_vec_envs(tmp_path, capsys):
-    from eval import bench_env
+    from eval.bench import env as bench_env
 
     rows = bench_env.run(controls=("kin",), envs=(2,), steps=5, repeats=1, out=str(tmp_path / "e.json"),
                          kinds=("batched", "dummy"))

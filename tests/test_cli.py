@@ -188,7 +188,7 @@ def test_device_cpu_runs_and_cuda_is_refused_without_a_gpu(tmp_path):
 def test_tool_help_is_the_whole_first_paragraph():
     """A python -m tool's --help description is its docstring's whole first paragraph on one line
     (the first line alone stopped mid-sentence in six tools); no tool takes the first line again."""
-    from grlsnam.cli import doc_summary
+    from grlsnam.invocation import doc_summary
 
     assert doc_summary("A first\n  sentence that wraps.\n\nMore text.") == "A first sentence that wraps."
     assert doc_summary(None) == ""
@@ -207,10 +207,10 @@ def test_tool_help_is_the_whole_first_paragraph():
 
 
 def test_tools_refuse_bad_input_in_one_line(tmp_path, capsys):
-    """python -m eval.navigator_check, training.dataset and training.rl.curves: bad input is one line
+    """python -m eval.studies.navigator_check, training.dataset and training.rl.curves: bad input is one line
     naming the flag, exit 2, nothing written (the first two gave tracebacks; curves drew an empty
     figure from any JSON file)."""
-    from eval import navigator_check
+    from eval.studies import navigator_check as navigator_check
     from training import dataset
     from training.rl import curves
 

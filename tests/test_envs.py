@@ -9,7 +9,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-from grlsnam.baselines.local import LocalConfig, run_local
+from grlsnam.baselines.local import run_local
+from grlsnam.navigation.local_loop import LocalConfig
 from grlsnam.baselines.potential_field import PotentialField
 from grlsnam.baselines.sensed_world import SensedWorld
 from grlsnam.coefficients import BOX, E2_DEFAULTS

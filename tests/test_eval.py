@@ -211,7 +211,7 @@ def test_method_params_reach_the_controller_and_the_digest():
 
 
 def test_baseline_sweep_ranks_by_success_then_spl():
-    from eval.tune_baselines import GRIDS, rank, sweep_suite
+    from eval.studies.tune_baselines import GRIDS, rank, sweep_suite
 
     rows = [{"method": "cbf[k_nom=1.0]", "split": "train", "success_rate": 0.5, "spl_all": 0.9},
             {"method": "cbf[k_nom=3.0]", "split": "train", "success_rate": 0.75, "spl_all": 0.2},
@@ -276,7 +276,7 @@ def _summary_rows(spl, clr, succ, severe):
 def test_ship_checkpoint_acceptance_rule(spl, clr, succ, severe, holds, why):
     """Issue 11's rule as the shipped record applies it: learned >= constant in success per split,
     strictly better in SPL (all episodes) or clearance, and >= 87 % at the severe level."""
-    from eval.ship_checkpoint import acceptance
+    from eval.studies.ship_checkpoint import acceptance
     ok, short = acceptance(*_summary_rows(spl, clr, succ, severe))
     assert ok is holds
     if why:
@@ -286,7 +286,7 @@ def test_ship_checkpoint_acceptance_rule(spl, clr, succ, severe, holds, why):
 def test_robustness_factors_split_a_level_into_its_parts():
     """Each variant switches exactly one thing against the level (a swapped field would give, e.g.,
     'kicks only' with sensing noise), and a level or method the suite lacks is a one-line error."""
-    from eval.robustness_factors import level_jobs, main, variants
+    from eval.studies.robustness_factors import level_jobs, main, variants
     from grlsnam.navigation.sensing import MapUncertainty, SensingNoise
 
     v = {r["name"]: r for r in variants(0.1, 0.1, 0.7)}
@@ -311,7 +311,7 @@ def test_ulp_sensitivity_nudges_the_start_by_one_ulp_and_refuses_bad_input(tmp_p
     navigator's float32 physics can take (a float64 ulp vanishes in the cast and measures nothing;
     a nudge of a metre, or of another field, would measure something else); an
     unknown method or a suite without GRL-SNAM is a one-line error with nothing written."""
-    from eval.ulp_sensitivity import PHYSICS_DTYPE, groups, main, nudged
+    from eval.studies.ulp_sensitivity import PHYSICS_DTYPE, groups, main, nudged
     from grlsnam.navigation.navigator import Navigator, NavigatorConfig
     from grlsnam.world.families import family_scenes
 

@@ -102,7 +102,7 @@ def test_float32_rollout_gradient_matches_float64():
 
 
 def _torch_reference_inputs(model, world, ctrl):
-    from eval.torch_ring import torch_obstacles
+    from eval.bench.torch_ring import torch_obstacles
 
     f = lambda a: torch.tensor(a.numpy().astype(np.float64))
     obs = torch_obstacles(world)
@@ -111,7 +111,7 @@ def _torch_reference_inputs(model, world, ctrl):
 
 def test_warp_matches_independent_torch_implementation():
     """The plain step (no conservative advancement: the torch twin is the authors' physics)."""
-    from eval.torch_ring import TorchRing
+    from eval.bench.torch_ring import TorchRing
 
     model = ph.RingModel(ph.RingParams(safe_step=0), wp.float64)
     world = gc.check_scene(model, with_raster=False)

@@ -10,7 +10,7 @@ import pytest
 import warp as wp
 
 from grlsnam import physics as ph
-from grlsnam.physics import model as physics_model
+from grlsnam.physics import step as physics_step
 from grlsnam.robot import STATE_FIELDS
 from warp_kernels import types as wt
 
@@ -110,10 +110,10 @@ def test_physics_launch_lists_follow_the_declarations():
     out = ph.RingState.zeros(model, 1)
     numerical = wp.zeros(1, dtype=wp.int32)
     srcs = (model, state, controls, world, scratch)
-    assert _check_launch(physics_model._sums_args(model, world, state, controls, scratch), srcs) == 8
+    assert _check_launch(physics_step._sums_args(model, world, state, controls, scratch), srcs) == 8
     impulse = wp.zeros(1, dtype=model.vec)
-    contact, forces, fraction, euler = physics_model._step_launches(model, world, state, controls, scratch, out,
-                                                                    numerical, impulse)
+    contact, forces, fraction, euler = physics_step._step_launches(model, world, state, controls, scratch, out,
+                                                                   numerical, impulse)
     assert _check_launch(contact, srcs) == 10 and _check_launch(forces, srcs) == 7
     assert _check_launch(fraction, srcs + ({"impulse": impulse},)) == 10
     assert fraction["outputs"] == [scratch.eta, scratch.start_gap]
@@ -142,10 +142,10 @@ def test_a_gathered_launch_equals_the_positional_list_it_replaced():
     """An independent reference for one launch: the generalized-force kernel's arguments, written
     out by hand in the kernel's parameter order (a wrong kernel_args map would change them)."""
     model, world, state, controls, scratch = _small()
-    args = physics_model._forces_args(model, world, state, controls, scratch)
+    args = physics_step._forces_args(model, world, state, controls, scratch)
     expected_in = [model.model, model.geom, state.q, controls.ctl, scratch.sums, scratch.samples]
     assert len(args["inputs"]) == len(expected_in) and all(a is b for a, b in zip(args["inputs"], expected_in))
     assert args["outputs"] == [scratch.f]
     assert scratch.forces == [scratch.f.center, scratch.f.theta, scratch.f.scale, scratch.f.psi]
     with pytest.raises(TypeError, match="held by 2"):
-        physics_model._declared(model.kernels.forces, 1, 1, model, state, controls, scratch, state)
+        physics_step._declared(model.kernels.forces, 1, 1, model, state, controls, scratch, state)

@@ -397,12 +397,15 @@ def test_clearance_stack_matches_each_stage_manager():
 
 def test_dhat_has_one_source_the_robot():
     """A scene's robot.dhat sets the barrier's d_hat, the active set's reach and the sensor's first
-    margin alike (NavigatorConfig.dhat and SensorConfig.h0 used to keep their own 0.5), and the
-    local baselines' (and RL environments') window margin with them (LocalConfig kept a 0.5)."""
-    from dataclasses import replace
+    margin alike, and no configuration keeps a d_hat of its own (NavigatorConfig.dhat,
+    SensorConfig.h0 and LocalConfig.window_margin used to: the local baselines' and the RL
+    environments' sensing window reaches robot.dhat beyond the body too)."""
+    from dataclasses import fields, replace
 
-    from grlsnam.baselines.local import LocalConfig
+    from grlsnam.envs.core import EnvConfig
+    from grlsnam.navigation.local_loop import LocalConfig
     from grlsnam.navigation.navigator import Navigator
+    from grlsnam.navigation.policies import SensorConfig
     from grlsnam.world.scene import Scene
 
     base = Scene("d", [0, 0, 6, 3], [0.6, 1.5], [5.4, 1.5], np.array([[3.0, 0.4, 0.3]]))
@@ -411,14 +414,15 @@ def test_dhat_has_one_source_the_robot():
         nav = Navigator([scene])
         assert nav.dhat == dhat and float(nav.model.model.dhat) == pytest.approx(dhat)
         assert nav.sensor.y.numpy()[0, 0] == dhat
-        assert LocalConfig().margin(scene.robot) == dhat and LocalConfig(window_margin=0.2).margin(scene.robot) == 0.2
+    for cls in (NavigatorConfig, LocalConfig, EnvConfig, SensorConfig):
+        assert not {f.name for f in fields(cls)} & {"dhat", "h0", "window_margin"}, cls.__name__
 
 
 def test_config_checks_name_the_field_and_take_numpy_numbers():
     """The shared field checks (grlsnam.errors.require_ints / require_numbers): a bool is not an
     integer, a string or None is not a number, numpy scalars are numbers, and the error names the
     field; optional fields may be None."""
-    from grlsnam.baselines.local import LocalConfig
+    from grlsnam.navigation.local_loop import LocalConfig
     from grlsnam.errors import GrlsnamInputError
     from grlsnam.navigation.sensing import MapUncertainty, SensingNoise
 
@@ -428,11 +432,11 @@ def test_config_checks_name_the_field_and_take_numpy_numbers():
            (NavigatorConfig, dict(goal_tolerance=0.0), "navigator.goal_tolerance"),
            (MapUncertainty, dict(retract_after=True), "mapping.retract_after"),
            (SensingNoise, dict(position_sigma=float("nan")), "noise.position_sigma"),
-           (LocalConfig, dict(window_margin=-0.1), "local.window_margin")]
+           (LocalConfig, dict(point_margin=float("nan")), "local.point_margin")]
     for cls, kw, field in bad:
         with pytest.raises(GrlsnamInputError, match=field.replace(".", r"\.")):
             cls(**kw)
-    assert NavigatorConfig(dhat=None, stuck_path=None, t_max=5).dhat is None
+    assert NavigatorConfig(stuck_path=None, t_max=5).stuck_path is None
     assert SensingNoise(position_sigma=np.float32(0.1)).position_sigma == np.float32(0.1)
 
 

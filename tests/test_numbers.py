@@ -1,4 +1,4 @@
-"""The documented numbers' registry (docs/numbers.json) and its check (python -m eval.check_numbers):
+"""The documented numbers' registry (docs/numbers.json) and its check (python -m eval.studies.check_numbers):
 each entry's text is what its doc prints, and the check tells a rerun inside its interval from one
 outside."""
 
@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from eval import check_numbers as cn
+from eval.studies import check_numbers as cn
 from eval.intervals import bootstrap_mean, wilson
 
 

@@ -1,11 +1,11 @@
-"""``python -m eval.ship_checkpoint --evaluation-only``: a record's suite fields made anew, its
+"""``python -m eval.studies.ship_checkpoint --evaluation-only``: a record's suite fields made anew, its
 training fields kept, and only for the very file it records."""
 
 import json
 
 import pytest
 
-from eval import ship_checkpoint as sc
+from eval.studies import ship_checkpoint as sc
 from grlsnam.errors import GrlsnamInputError
 
 

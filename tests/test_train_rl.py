@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from grlsnam.baselines import run_method
+from grlsnam.methods import EpisodeSettings, run_method
 from grlsnam.baselines.deep_rl import RL_METHODS, load_policy
 from grlsnam.cli import main
 from grlsnam.envs import CONTROLS
@@ -50,7 +50,8 @@ def test_short_run_writes_policy_curve_and_record(algo, control, tmp_path):
     assert [int(r["timesteps"]) for r in rows] == [r["timesteps"] for r in rec["curve"]]
     # the policy drives an episode as a method, with the episode fields every method writes
     scene = family_scenes("test-id", 1)[0]
-    ep = run_method(f"{algo}-{control}", scene, seed=0, controller_params={"checkpoint": str(out / "best.zip")})
+    ep = run_method(f"{algo}-{control}", scene, seed=0,
+                    settings=EpisodeSettings(params={"checkpoint": str(out / "best.zip")}))
     assert ep["method"] == f"{algo}-{control}" and ep["steps"] > 0
     assert {"success", "termination", "min_clearance", "mapping_ratio", "spl_straight"} <= set(ep)
     from tests.episodes import check_ending
@@ -152,7 +153,7 @@ def test_ppo_learns_to_approach_the_goal_on_held_out_scenes():
     from stable_baselines3.common.logger import Logger
 
     from grlsnam.baselines.deep_rl import rollout_policy
-    from grlsnam.baselines.local import LocalConfig
+    from grlsnam.navigation.local_loop import LocalConfig
     from grlsnam.envs import EnvConfig
     from grlsnam.envs.vec_env import StageNavVecEnv
     from grlsnam.world.scene import Scene

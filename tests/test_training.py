@@ -263,7 +263,7 @@ def test_bad_config_file_and_cli(tmp_path):
 
 def test_stage_table_scores_teacher_constant_and_a_policy():
     from grlsnam.navigation.meta_policy import ConstantMetaPolicy
-    from eval.tables import stage_table
+    from eval.studies.tables import stage_table
 
     model = ph.RingModel(ph.RingParams(), wp.float64)
     cfg = ds.DatasetConfig(n_scenes=1, generators=("gates",), noise_levels=(0.0,), teacher={"horizon": 60})
@@ -279,9 +279,9 @@ def test_stage_table_scores_teacher_constant_and_a_policy():
 
 
 def test_grlsnam_learning_curve_from_snapshots(tmp_path, monkeypatch):
-    """eval.grlsnam_curve: one row per snapshot (step 0 first), each from a navigator run with that
+    """eval.studies.grlsnam_curve: one row per snapshot (step 0 first), each from a navigator run with that
     snapshot, the I.2 numbers computed from those rows, the data budget counted from the dataset."""
-    from eval import grlsnam_curve
+    from eval.studies import grlsnam_curve as grlsnam_curve
     from grlsnam.navigation.metrics import normalised_auc
 
     monkeypatch.setitem(grlsnam_curve.EVAL_SCENES, "n", 2)

@@ -14,6 +14,11 @@ Gradients flow to the sample position and velocity and to alpha; the obstacles' 
 ``World`` struct) is data (no gradient). alpha comes as its own array, not as a struct field:
 inside a ``wp.func_grad`` the adjoint of a struct's array field is empty. The raster term has no
 loop and keeps Warp's automatic adjoint.
+
+:func:`sample_contact` is what the kernels call (the force pass and the energy sums): the circles'
+sums, stored for the replay, plus the raster's share. Its own replay reads the stored sums too, so a
+backward still runs the pair loop once. :func:`~warp_kernels.ipc_barrier.barrier_active` is the
+barrier's gate d < d_hat.
 """
 
 from typing import Any
@@ -22,8 +27,8 @@ import warp as wp
 
 from .bulk import soft_clearance_term_and_grad, soft_clearance_term_grad_hess
 from .distance import circle_distance, raster_distance
-from .ipc_barrier import ipc_barrier_and_grad, ipc_barrier_grad_hess
-from .types import CONTACT_VEC, MODEL, SCALAR_TYPES, STRUCTS, VEC2, WORLD
+from .ipc_barrier import barrier_active, ipc_barrier_and_grad, ipc_barrier_grad_hess
+from .types import CONTACT_VEC, CONTROLS, MODEL, SCALAR_TYPES, STRUCTS, VEC2, WORLD
 
 
 @wp.func
@@ -52,7 +57,7 @@ def _contact_sums_for(T, V, S, W, C):
             lim = world.obs_radius[b, k] + reach
             if wp.dot(diff, diff) < lim * lim:  # skip far pairs before the square root
                 d, nrm = circle_distance(x, world.obs_center[b, k], world.obs_radius[b, k])
-                if d < dhat:
+                if barrier_active(d, dhat):
                     bv, bg = ipc_barrier_and_grad(d, dhat, dc)
                     db = alpha[b, k] * bg
                     energy += alpha[b, k] * bv
@@ -99,7 +104,7 @@ def _contact_sums_for(T, V, S, W, C):
                     nrm = diff / rho
                 a_d = zero
                 a_n = x - x
-                if d < dhat:
+                if barrier_active(d, dhat):
                     bv, bg, bh = ipc_barrier_grad_hess(d, dhat, dc)
                     al = alpha[b, k]
                     db = al * bg
@@ -169,3 +174,46 @@ def raster_contact(x: Any, v: Any, b: int, model: Any, ctl: Any, world: Any):
         nr = wp.normalize(gr)
         friction = (v - nr * wp.dot(v, nr)) * wp.abs(dbr)
     return energy, grad, soft, soft_grad, friction
+
+
+@wp.func
+def with_raster_contact(packed: Any, x: Any, v: Any, b: int, model: Any, ctl: Any, world: Any):
+    """The five sums of a sample: its circles' packed sums plus the raster's share."""
+    energy, grad, soft, soft_grad, friction = unpack_contact_sums(packed)
+    r_energy, r_grad, r_soft, r_soft_grad, r_friction = raster_contact(x, v, b, model, ctl, world)
+    energy += r_energy
+    grad += r_grad
+    soft += r_soft
+    soft_grad += r_soft_grad
+    friction += r_friction
+    return energy, grad, soft, soft_grad, friction
+
+
+def _sample_contact_for(T, V, S, W, C, K):
+    @wp.func
+    def sample_contact(x: V, v: V, b: int, j: int, model: C, ctl: K, world: W, alpha: wp.array2d(dtype=T),
+                       stored: wp.array2d(dtype=S)):
+        """The five contact sums of sample j at x with velocity v over the circles and the raster
+        (Algorithm 1 lines 4-10): (sum alpha b, sum alpha b' grad d, S_j, dS_j/dx, friction). The
+        circles' packed sums go into ``stored[b, j]``."""
+        packed = contact_sums(x, v, b, j, model, world, alpha, stored)
+        stored[b, j] = packed
+        return with_raster_contact(packed, x, v, b, model, ctl, world)
+
+    @wp.func_replay(sample_contact)
+    def replay_sample_contact(x: V, v: V, b: int, j: int, model: C, ctl: K, world: W, alpha: wp.array2d(dtype=T),
+                              stored: wp.array2d(dtype=S)):
+        """The backward's replay reads the circles' sums the forward stored (no pair loop)."""
+        return with_raster_contact(stored[b, j], x, v, b, model, ctl, world)
+
+    return sample_contact
+
+
+def _typed_sample(scalar):
+    return _sample_contact_for(scalar, VEC2[scalar], CONTACT_VEC[scalar], STRUCTS[WORLD][scalar],
+                               STRUCTS[MODEL][scalar], STRUCTS[CONTROLS][scalar])
+
+
+sample_contact = _typed_sample(SCALAR_TYPES[0])
+for _scalar in SCALAR_TYPES[1:]:
+    sample_contact.add_overload(_typed_sample(_scalar))

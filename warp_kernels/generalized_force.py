@@ -21,7 +21,7 @@ import warp as wp
 
 from .bspline import body_curve, body_point, cross2, perp, rotate_cs, rotate_cs_transpose, wrap_index
 from .bulk import area_target, area_target_grad, shoelace_area_grad, soft_clearance
-from .contact import contact_sums, raster_contact, unpack_contact_sums
+from .contact import sample_contact
 from .goal import goal_energy_grad
 from .shape_energy import smoothness_density_grad, stretch_density_grad
 from . import types as t
@@ -61,15 +61,7 @@ def contact_force_kernel(model: Any, geom: Any, q: Any, p: Any, ctl: Any, world:
         + rotate_cs(c, sn, psidot) * (s / model.mass_shape)
     )
 
-    packed = contact_sums(x, v, b, j, model, world, alpha, stored)
-    stored[b, j] = packed
-    energy, grad, soft, soft_grad, friction = unpack_contact_sums(packed)
-    r_energy, r_grad, r_soft, r_soft_grad, r_friction = raster_contact(x, v, b, model, ctl, world)
-    energy += r_energy
-    grad += r_grad
-    soft += r_soft
-    soft_grad += r_soft_grad
-    friction += r_friction
+    energy, grad, soft, soft_grad, friction = sample_contact(x, v, b, j, model, ctl, world, alpha, stored)
 
     # totals for the bulk energy: shoelace area and soft-clearance sum (with its floor term)
     wp.atomic_add(sums.area, b, type(s)(0.5) * s * s * cross2(a, an))

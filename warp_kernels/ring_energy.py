@@ -13,7 +13,7 @@ import warp as wp
 from .bspline import body_curve, cross2, rotate
 from .bulk import area_target, soft_clearance
 from .goal import goal_energy
-from .contact import contact_sums, raster_contact, unpack_contact_sums
+from .contact import sample_contact
 from .shape_energy import smoothness_density, stretch_density
 from . import types as t
 from .types import overload_all
@@ -37,15 +37,7 @@ def ring_sums_kernel(model: Any, geom: Any, q: Any, ctl: Any, world: Any, alpha:
     wp.atomic_add(sums.area, b, type(s)(0.5) * s * s * cross2(a, an))
     if j == 0:
         wp.atomic_add(sums.soft_sum, b, wp.exp(-model.soft_kappa * model.soft_dcap))
-    packed = contact_sums(x, x - x, b, j, model, world, alpha, stored)
-    stored[b, j] = packed
-    energy, grad, soft, soft_grad, friction = unpack_contact_sums(packed)
-    r_energy, r_grad, r_soft, r_soft_grad, r_friction = raster_contact(x, x - x, b, model, ctl, world)
-    energy += r_energy
-    grad += r_grad
-    soft += r_soft
-    soft_grad += r_soft_grad
-    friction += r_friction
+    energy, grad, soft, soft_grad, friction = sample_contact(x, x - x, b, j, model, ctl, world, alpha, stored)
     wp.atomic_add(sums.soft_sum, b, soft)
     wp.atomic_add(sums.u_barrier, b, w * wp.length(xt) * energy)
     wp.atomic_add(sums.e_goal_samples, b, w * goal_energy(x - ctl.goal[b], model.goal_huber))

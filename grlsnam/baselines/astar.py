@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..navigation.episode import summarize
-from ..world.grid_path import reference_length, shortest_path  # noqa: F401 (reference_length: re-exported)
+from ..world.grid_path import shortest_path
 from ..world.scene import Scene
 from .sensed_world import true_clearance
 

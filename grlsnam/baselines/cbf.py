@@ -19,7 +19,7 @@ from .local import Controller
 @dataclass
 class CBFController(Controller):
     k_nom: float = 1.5
-    gamma: float = 5.0         # chosen by python -m eval.tune_baselines (docs/baselines.md)
+    gamma: float = 5.0         # chosen by python -m eval.studies.tune_baselines (docs/baselines.md)
     rho: float = 1e4
     margin: float = 0.02
     sense_radius: float = 1.0

@@ -17,7 +17,7 @@ import numpy as np
 
 from .. import jsonio
 from ..errors import GrlsnamInputError
-from .local import LocalConfig
+from ..navigation.local_loop import LocalConfig
 
 ALGOS = ("ppo", "trpo", "sac")
 CONTROLS = ("kin", "dyn", "coeff")

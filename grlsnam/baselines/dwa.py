@@ -28,7 +28,7 @@ class DWAController(Controller):
     sim_dt: float = 0.1
     n_v: int = 7
     n_w: int = 15
-    w_heading: float = 0.5      # w_heading, w_speed: chosen by python -m eval.tune_baselines (docs/baselines.md)
+    w_heading: float = 0.5      # w_heading, w_speed: chosen by python -m eval.studies.tune_baselines (docs/baselines.md)
     w_dist: float = 1.0
     w_speed: float = 0.6
     w_clear: float = 1.0

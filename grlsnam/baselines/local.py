@@ -1,5 +1,6 @@
 """The shared loop of the local reactive baselines: the same sensing window (ring extent + the
-robot's d_hat, GRL-SNAM's starting margin, every T_y steps), the same stage manager and waypoints
+robot's d_hat, GRL-SNAM's starting margin, every T_y steps; settings in
+:mod:`grlsnam.navigation.local_loop`), the same stage manager and waypoints
 as GRL-SNAM (planned for the method's rigid disc of radius r_rest), the same termination rules
 (E.3) and episode record.
 
@@ -14,61 +15,15 @@ way (identical sensing).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..navigation.adaptation import AdaptationConfig
-from ..navigation.episode import (GOAL_TOLERANCE, STUCK_DISTANCE, STUCK_PATH, STUCK_WINDOW, T_F, T_Y, default_t_max,
-                                  is_stuck, summarize, termination_reason)
-from ..errors import GrlsnamInputError, require_numbers
+from ..navigation.episode import default_t_max, is_stuck, summarize, termination_reason
+from ..navigation.local_loop import LocalConfig, saturate
+from ..navigation.sensing import BeliefMap
+from ..navigation.stages import StageManager
 from ..world.scene import Scene
-from ..navigation.sensing import BeliefMap, SensingNoise
-from ..navigation.stages import StageConfig, StageManager
 from .sensed_world import SensedWorld, true_clearance
-
-
-@dataclass(frozen=True)
-class LocalConfig:
-    T_y: int = T_Y
-    T_f: int = T_F
-    window_margin: float | None = None   # m beyond the body; None: the robot's d_hat, GRL-SNAM's starting h_0
-    v_max: float = AdaptationConfig.v_max  # the navigator's speed cap (never outrun the sensor)
-    a_max: float = 2.0
-    goal_tolerance: float = GOAL_TOLERANCE
-    stuck_window: int = STUCK_WINDOW
-    stuck_distance: float = STUCK_DISTANCE
-    stuck_path: float | None = STUCK_PATH
-    t_max: int | None = None
-    stage: StageConfig = StageConfig()
-    noise: SensingNoise = SensingNoise()
-    robot: str = "disc"          # "disc": a rigid disc of r_rest; "point": the authors' point robot
-    point_margin: float = 0.105  # m, the point robot's safety margin
-
-    def __post_init__(self):
-        if self.robot not in ("disc", "point"):
-            raise GrlsnamInputError("local.robot", self.robot, "must be 'disc' or 'point'")
-        if self.window_margin is not None:
-            require_numbers(self, "local", ("window_margin",))
-
-    def margin(self, robot) -> float:
-        """The sensing window's margin beyond the body for ``robot`` (its RingParams)."""
-        return robot.dhat if self.window_margin is None else self.window_margin
-
-
-def _norm(a):
-    """|a| of one vector, or of each row (np.linalg.norm's two forms differ in the last bit: each
-    caller keeps the one its episodes were made with)."""
-    return np.linalg.norm(a) if a.ndim == 1 else np.linalg.norm(a, axis=-1, keepdims=True)
-
-
-def saturate(v, u, dt: float, a_max: float, v_max: float):
-    """The command saturation of the local loop (and of the deep-RL ``kin`` disc): v moves towards
-    u by at most a_max dt, then |v| <= v_max (one (2,) vector or rows of a (B, 2) array)."""
-    dv = u - v
-    dv = dv * np.minimum(1.0, a_max * dt / np.maximum(_norm(dv), 1e-12))
-    v = v + dv
-    return v * np.minimum(1.0, v_max / np.maximum(_norm(v), 1e-12))
 
 
 class Controller:
@@ -88,7 +43,10 @@ class Controller:
         raise NotImplementedError
 
 
-def run_local(scene: Scene, controller: Controller, cfg: LocalConfig = LocalConfig(), seed: int = 0) -> dict:
+def run_local(scene: Scene, controller: Controller, cfg: LocalConfig = LocalConfig(), seed: int = 0,
+              method: str | None = None) -> dict:
+    """One episode of ``controller`` in the shared loop; the record names ``method`` (default: the
+    controller's name; its ``-point`` variant passes its own)."""
     r = scene.robot
     dt = r.dt
     point = cfg.robot == "point"
@@ -107,7 +65,7 @@ def run_local(scene: Scene, controller: Controller, cfg: LocalConfig = LocalConf
     termination, steps = "timeout", t_max
     for t in range(t_max):
         if t % cfg.T_y == 0:
-            belief.sense(x, r.rest_radius + cfg.margin(r), robot=(x, max(body, hit_radius)))
+            belief.sense(x, r.rest_radius + r.dhat, robot=(x, max(body, hit_radius)))
         st, changed = stages.update(x, allow_replan=(t % cfg.T_f == 0))
         if changed or t % cfg.T_f == 0:
             wp = stages.waypoint(x, cfg.stage.lookahead)
@@ -128,7 +86,7 @@ def run_local(scene: Scene, controller: Controller, cfg: LocalConfig = LocalConf
         if reason:   # (a non-finite command ended it above; the loop's end is the timeout)
             termination, steps = reason, t + 1
             break
-    return summarize(scene, controller.name, traj, clear, termination, steps, dt, belief.mapping_ratio(),
+    return summarize(scene, method or controller.name, traj, clear, termination, steps, dt, belief.mapping_ratio(),
                      min_scale=1.0, stages=len(stages.history), replans=stages.replans,
                      known_obstacles=int(len(belief.known)),
                      sensed_true_obstacles=belief.sensed_true_obstacles().tolist(), controller_log=info_log)

@@ -13,7 +13,7 @@ from .local import Controller
 
 @dataclass
 class PotentialField(Controller):
-    k_att: float = 3.0         # k_att, k_rep: chosen by python -m eval.tune_baselines (docs/baselines.md)
+    k_att: float = 3.0         # k_att, k_rep: chosen by python -m eval.studies.tune_baselines (docs/baselines.md)
     k_rep: float = 0.005
     d0: float = 0.3            # influence distance of the repulsion
     brake_distance: float = 0.05

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import physics as ph
-from ..baselines.local import saturate
+from ..navigation.local_loop import saturate
 from ..coefficients import E2_DEFAULTS, from_fraction, port_direction, to_fraction
 from ..navigation.navigator import sensed_raster, world_raster
 from ..world.scene import Scene

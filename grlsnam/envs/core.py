@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..navigation.adaptation import AdaptationConfig
-from ..baselines.local import LocalConfig
+from ..navigation.local_loop import LocalConfig
 from ..navigation.episode import default_t_max, is_stuck, summarize, termination_reason
 from ..errors import GrlsnamInputError, is_int, require_ints, require_numbers
 from ..world.scene import Scene
@@ -181,7 +181,7 @@ class StageNavCore:
         belief = self.beliefs[b]
         if t % loc.T_y == 0:
             ext = float(self.body.extent()[b])
-            belief.sense(x, ext + loc.margin(self.robot), robot=(x, ext))
+            belief.sense(x, ext + self.robot.dhat, robot=(x, ext))
             self.body.set_obstacles(b, belief)
         _, changed = self.stages[b].update(x, allow_replan=(t % loc.T_f == 0))
         if changed or t % loc.T_f == 0:

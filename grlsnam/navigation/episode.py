@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .metrics import heading_change_per_metre, trajectory_metrics  # noqa: F401 (heading_change_per_metre: the old path)
+from .metrics import trajectory_metrics
 
 TERMINATIONS = ("success", "collision", "timeout", "stuck", "numerical", "no-path")
 

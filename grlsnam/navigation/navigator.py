@@ -24,9 +24,8 @@ from tqdm import tqdm
 from .. import physics as ph
 from .adaptation import AdaptationConfig, SecantAdapter
 from ..coefficients import port_direction
-from .episode import (LOG_INT_FIELDS, LOG_OPTIONAL_FIELDS, STUCK_PATH, StepLog,  # noqa: F401 (LOG_*: the old path)
-                      GOAL_TOLERANCE, STUCK_DISTANCE, STUCK_WINDOW, T_F, T_Y, SafetyCount, default_t_max, is_stuck,
-                      summarize, termination_reason)
+from .episode import (GOAL_TOLERANCE, STUCK_DISTANCE, STUCK_PATH, STUCK_WINDOW, T_F, T_Y, SafetyCount, StepLog,
+                      default_t_max, is_stuck, summarize, termination_reason)
 from ..errors import GrlsnamInputError, require_ints, require_numbers
 from .meta_policy import ConstantMetaPolicy, MetaPolicy, state_tokens
 from .obstacle_slots import ObstacleSlots
@@ -48,7 +47,6 @@ class NavigatorConfig:
     stuck_window: int = STUCK_WINDOW
     stuck_distance: float = STUCK_DISTANCE
     stuck_path: float | None = STUCK_PATH  # and a path shorter than this in the window (None: net displacement only)
-    dhat: float | None = None           # activation distance of C_t; None: the robot's d_hat (one source)
     physics_margin: float = 0.4         # obstacles within dhat + margin of the ring enter the physics
     max_obstacles: int = 48
     alpha_raster: float = 1.5
@@ -75,7 +73,7 @@ class NavigatorConfig:
         require_ints(self, "navigator", ("T_y", "T_f", "T_o", "stuck_window", "max_obstacles", "log_every",
                                          "ring_log_every", "energy_log_every"))
         require_numbers(self, "navigator", ("velocity_noise",))
-        optional = [n for n in ("dhat", "stuck_path") if getattr(self, n) is not None]   # None: the default rule
+        optional = [n for n in ("stuck_path",) if getattr(self, n) is not None]   # None: the default rule
         require_numbers(self, "navigator", ("goal_tolerance", "stuck_distance", *optional), positive=True)
         if self.t_max is not None:
             require_ints(self, "navigator", ("t_max",))
@@ -153,8 +151,6 @@ class Navigator:
             if s.robot != robot:
                 raise GrlsnamInputError("robot", s.name, "all scenes of one batch must share robot parameters")
         self.cfg = cfg = config
-        if cfg.dhat is not None:  # one d_hat for the barrier, the active set and the sensor
-            robot = replace(robot, dhat=float(cfg.dhat))
         if not cfg.deform:  # rigid ring: scale pinned to 1, shape offsets frozen by a huge mass
             robot = replace(robot, s_min=1.0, s_max=1.0, mass_shape=1e9)
         self.scenes = scenes

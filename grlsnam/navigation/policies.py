@@ -51,7 +51,6 @@ class SensorConfig:
     h_max: float = 1.2
     a_min: float = 0.0     # look-ahead along the heading, m
     a_max: float = 0.6
-    h0: float | None = None  # initial margin; None: d_hat (the robot's, passed by the navigator)
     max_obstacles: int = 64
     max_free: int = 16
 
@@ -59,9 +58,10 @@ class SensorConfig:
 class SensorPolicy:
     """pi_y: adapts y = (h, a) by a short gradient flow of E_y (Warp) and senses the window."""
 
-    def __init__(self, batch: int, config: SensorConfig = SensorConfig(), adapt: bool = True, dhat: float = 0.5):
+    def __init__(self, batch: int, config: SensorConfig = SensorConfig(), adapt: bool = True,
+                 dhat: float = ph.RingParams.dhat):
         self.cfg, self.batch, self.adapt = config, batch, adapt
-        h0 = dhat if config.h0 is None else config.h0
+        h0 = dhat   # the first window's margin: the robot's d_hat (its one home, RingParams.dhat)
         T = wp.float64
         self.kernel = concrete(se.sensor_flow_kernel, T)
         self.prm = make_struct(se.SENSOR_PARAMS, config, scalar=T)

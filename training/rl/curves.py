@@ -56,7 +56,7 @@ def check_record(rec, path) -> dict:
 
 
 def main(argv=None) -> int:
-    from grlsnam.cli import doc_summary
+    from grlsnam.invocation import doc_summary
     ap = argparse.ArgumentParser(description=doc_summary(__doc__))
     ap.add_argument("--records", nargs="+", help="run records (default: the shipped policies' records)")
     ap.add_argument("--out", default="docs/img/rl_learning_curves.png", help="image file (default: %(default)s)")

@@ -28,7 +28,7 @@ from tqdm import tqdm
 
 from grlsnam import __version__, jsonio
 from grlsnam.baselines.deep_rl import ALGOS, ENV_FIELDS, algo_class, rollout_policy
-from grlsnam.baselines.local import LocalConfig
+from grlsnam.navigation.local_loop import LocalConfig
 from grlsnam.envs import CONTROLS, EnvConfig, ScenePool
 from grlsnam.envs.vec_env import StageNavVecEnv
 from grlsnam.errors import GrlsnamInputError, check_output_folder, is_int, is_number

@@ -2,7 +2,7 @@
 
 Same math as the Warp kernels (energies of ``warp_kernels.ring_energy``, forces as autograd
 gradients, friction mapped by virtual work, the same symplectic Euler step), so that the
-speed comparison of ``eval.bench_kernels`` is like for like. Training and navigation never
+speed comparison of ``eval.bench.kernels`` is like for like. Training and navigation never
 use it: the physics of record is Warp's.
 """
 

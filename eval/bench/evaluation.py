@@ -11,8 +11,8 @@ from pathlib import Path
 from grlsnam import jsonio
 from grlsnam.errors import GrlsnamInputError, is_int
 
-from .runner import run_jobs
-from .suite import jobs, load_suite
+from ..runner import run_jobs
+from ..suite import jobs, load_suite
 
 
 def run(n_scenes: int = 4, out: str = "results/bench/eval.json", backends=("pool",)) -> dict:

@@ -2,7 +2,7 @@
 only (never ``test-*``): every combination of a small grid per method, run by the evaluation
 runner (parallel, resumable), ranked by success rate and then SPL over all episodes.
 
-    python -m eval.tune_baselines [--out results/tune_baselines] [--scenes 16] [--workers 2] [--resume]
+    python -m eval.studies.tune_baselines [--out results/tune_baselines] [--scenes 16] [--workers 2] [--resume]
 
 Writes ``sweep.md`` (every combination's success and SPL) and ``chosen.json`` (the best per
 method); docs/baselines.md records the chosen values, which are the controllers' defaults. The
@@ -55,7 +55,7 @@ def main(argv=None) -> int:
     from grlsnam import jsonio
     from grlsnam.errors import GrlsnamInputError, check_output_folder
 
-    from grlsnam.cli import doc_summary
+    from grlsnam.invocation import doc_summary
     ap = argparse.ArgumentParser(description=doc_summary(__doc__))
     ap.add_argument("--out", default="results/tune_baselines", help="output folder (default: %(default)s)")
     ap.add_argument("--scenes", type=int, default=16, help="held-out train scenes, >= 1 (default: %(default)s)")
@@ -71,12 +71,12 @@ def main(argv=None) -> int:
     except GrlsnamInputError as exc:
         print(f"tune_baselines: error: {exc}", file=sys.stderr)
         return 2
-    rows = run_eval(suite, out, workers=a.workers, resume=a.resume, command="python -m eval.tune_baselines",
+    rows = run_eval(suite, out, workers=a.workers, resume=a.resume, command="python -m eval.studies.tune_baselines",
                     figures_too=False)
     best = rank(rows)
     lines = ["# Baseline parameter sweep (held-out `train` scenes, indices "
              f"{FIRST_SCENE}–{FIRST_SCENE + a.scenes - 1}, every generator)", "",
-             "Command: `python -m eval.tune_baselines`. Ranked by success rate, then SPL over all episodes.", ""]
+             "Command: `python -m eval.studies.tune_baselines`. Ranked by success rate, then SPL over all episodes.", ""]
     chosen = {}
     for method, ranked in best.items():
         lines += [f"## {method}", "", "| parameters | success | SPL (all episodes) | collisions / episode |", "|---|---|---|---|"]

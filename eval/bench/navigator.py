@@ -1,6 +1,6 @@
 """Navigator benchmark: environment steps per second at several batch sizes, and the time split.
 
-    python -m eval.bench_navigator [--batches 1 16 128] [--steps 300] [--repeats 3]
+    python -m eval.bench.navigator [--batches 1 16 128] [--steps 300] [--repeats 3]
     grlsnam bench navigator ...
 
 B episodes of ``test-id`` gates/clutter scenes advance in lockstep for ``steps`` steps
@@ -83,7 +83,7 @@ def run(batches=(1, 16, 128), steps: int = 300, out: str | None = "results/bench
 
 
 def main(argv=None):
-    from grlsnam.cli import doc_summary
+    from grlsnam.invocation import doc_summary
     ap = argparse.ArgumentParser(description=doc_summary(__doc__))
     ap.add_argument("--batches", type=int, nargs="+", default=[1, 16, 128])
     ap.add_argument("--steps", type=int, default=300)

@@ -1,7 +1,7 @@
 """The navigator's acceptance run: 20 ``test-id`` scenes from ``gates`` and ``clutter``, the
 constant meta-policy with online adaptation, one batch.
 
-    python -m eval.navigator_check [--n 20] [--family test-id] [--out results/navigator_check.json]
+    python -m eval.studies.navigator_check [--n 20] [--family test-id] [--out results/navigator_check.json]
 
 Prints success rate, collisions, mean SPL against the straight line (successful and all runs),
 mean mapping ratio and whether the ring shrank below s = 1 inside every gate narrower than its
@@ -25,7 +25,7 @@ from grlsnam.navigation.navigator import navigate
 
 
 def main(argv=None):
-    from grlsnam.cli import doc_summary
+    from grlsnam.invocation import doc_summary
     ap = argparse.ArgumentParser(description=doc_summary(__doc__))
     ap.add_argument("--n", type=int, default=20, help="scenes, >= 1 (default: %(default)s)")
     ap.add_argument("--family", default="test-id", help="scene family (default: %(default)s)")
@@ -39,7 +39,7 @@ def main(argv=None):
         check_output_file("--out", a.out)
         scenes = family_scenes(a.family, a.n, generators=a.generators)
     except GrlsnamInputError as exc:
-        print(f"eval.navigator_check: error: {exc}", file=sys.stderr)
+        print(f"eval.studies.navigator_check: error: {exc}", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
     eps = navigate(scenes, progress=True)

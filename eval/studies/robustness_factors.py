@@ -3,7 +3,7 @@ factor alone (sensing noise, its four parts, velocity kicks, damping) and with t
 (``MapUncertainty``) switched one by one. Tune on ``robustness-train`` (held-out ``train`` scenes),
 never on ``test-*``.
 
-    python -m eval.robustness_factors [--suite robustness-train] [--level severe] [--method grlsnam]
+    python -m eval.studies.robustness_factors [--suite robustness-train] [--level severe] [--method grlsnam]
                                       [--only VARIANT ...] [--navigator JSON] [--out results/robustness-factors]
 
 ``--navigator '{"T_y": 2, "adaptation": {"v_min": 0.15}}'`` reruns the variants with other navigator
@@ -115,7 +115,7 @@ def table(rows: list[dict], n: int) -> str:
 
 
 def main(argv=None) -> int:
-    from grlsnam.cli import doc_summary
+    from grlsnam.invocation import doc_summary
     ap = argparse.ArgumentParser(description=doc_summary(__doc__))
     ap.add_argument("--suite", default="robustness-train")
     ap.add_argument("--level", default="severe", help="a substring of the level's name")
@@ -149,7 +149,7 @@ def main(argv=None) -> int:
         rows.append({"name": v["name"], "counts": dict(run_variant(picked, v, overrides)),
                      "wall_s": time.perf_counter() - t0})
     out.mkdir(parents=True, exist_ok=True)
-    cmd = f"python -m eval.robustness_factors --suite {args.suite} --level {args.level} --method {args.method}"
+    cmd = f"python -m eval.studies.robustness_factors --suite {args.suite} --level {args.level} --method {args.method}"
     if args.only:
         cmd += " --only " + " ".join(f"'{n}'" for n in args.only)
     if args.navigator:

@@ -3,7 +3,7 @@
 in the record is typed by hand. The order: copy the training run's ``meta_policy.pt`` there, run the
 three suites (they evaluate the shipped file), then run this tool.
 
-    python -m eval.ship_checkpoint [--train results/train] [--learned results/learned]
+    python -m eval.studies.ship_checkpoint [--train results/train] [--learned results/learned]
         [--learned-train results/learned-train] [--robustness results/robustness] [--evaluation-only]
 
 It refuses (exit 2) unless the shipped file has the training run's bytes and every episode of the
@@ -30,10 +30,10 @@ from grlsnam import jsonio
 from grlsnam.errors import GrlsnamInputError
 from grlsnam.learning.meta_policy_net import load_checkpoint
 
-from .runner import read_done
-from .suite import jobs, load_suite
+from ..runner import read_done
+from ..suite import jobs, load_suite
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = ROOT / "grlsnam" / "checkpoints" / "meta_policy_default.pt"
 TRAIN_COMMAND = "grlsnam train --config training/configs/default.json --out results/train"
 SEVERE_TARGET = 0.87
@@ -214,7 +214,7 @@ def ship(train: Path, learned: Path, learned_train: Path, robustness: Path, dest
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m eval.ship_checkpoint", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m eval.studies.ship_checkpoint", description=__doc__.split("\n\n")[0])
     ap.add_argument("--train", default="results/train", help="the training run's output folder")
     ap.add_argument("--learned", default="results/learned", help="grlsnam eval --suite learned output")
     ap.add_argument("--learned-train", default="results/learned-train", help="grlsnam eval --suite learned-train output")
@@ -228,7 +228,7 @@ def main(argv=None) -> int:
         else:
             rec = ship(Path(args.train), Path(args.learned), Path(args.learned_train), Path(args.robustness))
     except GrlsnamInputError as exc:
-        print(f"python -m eval.ship_checkpoint: error: {exc}", file=sys.stderr)
+        print(f"python -m eval.studies.ship_checkpoint: error: {exc}", file=sys.stderr)
         return 2
     done = "rewrote the evaluation fields of" if args.evaluation_only else "shipped"
     print(f"{done} {SHIPPED.with_suffix('.json') if args.evaluation_only else SHIPPED} "

@@ -3,7 +3,7 @@ trained by Algorithm 2 with snapshots every ``--every`` gradient steps, each sna
 untrained network at step 0) driving the navigator (online adaptation on) on the held-back
 ``train`` scenes the deep-RL runs evaluate on (5000-5011).
 
-    python -m eval.grlsnam_curve [--config training/configs/default.json] [--every 100] [--out results/grlsnam_curve]
+    python -m eval.studies.grlsnam_curve [--config training/configs/default.json] [--every 100] [--out results/grlsnam_curve]
 
 Writes ``curve.csv`` and ``curve.json`` (success and SPL per snapshot, the normalised AUC and the
 gradient steps to 50 % success, the data budget: navigator windows and the teacher's rollout steps,
@@ -64,7 +64,7 @@ def run(config_path, every: int, out: Path, progress: bool = True) -> dict:
     iters = teacher.get("iterations", TeacherConfig().iterations)
     steps = [r["gradient_step"] for r in rows]
     succ = [r["success_rate"] for r in rows]
-    result = {"command": f"python -m eval.grlsnam_curve --config {config_path} --every {every} --out {out}",
+    result = {"command": f"python -m eval.studies.grlsnam_curve --config {config_path} --every {every} --out {out}",
               "eval_scenes": EVAL_SCENES, "curve": rows, "constant_policy": constant,
               "normalised_auc": normalised_auc(steps, succ), "gradient_steps_to_50pct": steps_to_threshold(steps, succ, 0.5),
               "data": {"windows": len(samples), "teacher_iterations_per_window": iters,
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
     from grlsnam.errors import GrlsnamInputError, check_output_folder, is_int
     from training.configs import DEFAULT_CONFIG
 
-    from grlsnam.cli import doc_summary
+    from grlsnam.invocation import doc_summary
     ap = argparse.ArgumentParser(description=doc_summary(__doc__))
     ap.add_argument("--config", default=str(DEFAULT_CONFIG), help="training config (default: the shipped one)")
     ap.add_argument("--every", type=int, default=100, help="gradient steps between snapshots, >= 1 (default: %(default)s)")
@@ -110,7 +110,7 @@ def main(argv=None) -> int:
             raise GrlsnamInputError("--every", a.every, "must be an integer >= 1")
         res = run(a.config, a.every, check_output_folder("--out", a.out), progress=not a.quiet)
     except GrlsnamInputError as exc:
-        print(f"eval.grlsnam_curve: error: {exc}", file=sys.stderr)
+        print(f"eval.studies.grlsnam_curve: error: {exc}", file=sys.stderr)
         return 2
     print(f"normalised AUC {res['normalised_auc']:.3f}, gradient steps to 50 %: {res['gradient_steps_to_50pct']}; "
           f"constant policy {res['constant_policy']['success_rate']:.2f}; wrote {a.out}/curve.json")

@@ -1,8 +1,8 @@
 """Rerun the quick documented numbers and report any that falls outside its documented 95 % interval.
 
-    python -m eval.check_numbers [--registry docs/numbers.json] [--suite NAME ...] [--out results/check]
+    python -m eval.studies.check_numbers [--registry docs/numbers.json] [--suite NAME ...] [--out results/check]
                                  [--results NAME=DIR ...] [--resume] [--list]
-    python -m eval.check_numbers --add ID --doc FILE --suite NAME --results NAME=DIR
+    python -m eval.studies.check_numbers --add ID --doc FILE --suite NAME --results NAME=DIR
                                  --method M [--split all] [--perturbation P] --metric COLUMN [--digits 2]
 
 Every rate and mean the docs quote from an evaluation suite is an entry of ``docs/numbers.json``
@@ -29,10 +29,10 @@ from grlsnam import jsonio
 from grlsnam.errors import GrlsnamInputError
 from grlsnam.navigation import metrics as registry
 
-from .intervals import fmt_interval, measure
+from ..intervals import fmt_interval, measure
 
 FORMAT = "grlsnam-numbers/1"
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 REGISTRY = ROOT / "docs" / "numbers.json"
 ENTRY_FIELDS = ("id", "doc", "text", "suite", "method", "split", "perturbation", "metric", "value", "interval", "digits")
 
@@ -163,9 +163,9 @@ def _read_records(folder: Path) -> list[dict]:
 
 
 def main(argv=None) -> int:
-    from grlsnam.cli import doc_summary
+    from grlsnam.invocation import doc_summary
 
-    ap = argparse.ArgumentParser(prog="python -m eval.check_numbers", description=doc_summary(__doc__))
+    ap = argparse.ArgumentParser(prog="python -m eval.studies.check_numbers", description=doc_summary(__doc__))
     ap.add_argument("--registry", default=str(REGISTRY), help="the documented numbers (default docs/numbers.json)")
     ap.add_argument("--suite", nargs="*", default=None, help="only these suites (default: every quick one)")
     ap.add_argument("--out", default="results/check", help="where the reruns go, one folder per suite")
@@ -208,15 +208,15 @@ def main(argv=None) -> int:
             if n in given:
                 records[n] = _read_records(given[n])
                 continue
-            from .evaluate import build_suite, run_eval
+            from ..evaluate import build_suite, run_eval
 
             out = Path(args.out) / n
             print(f"rerunning {reg['suites'][n]['command']} -> {out}", file=sys.stderr)
             run_eval(build_suite(reg["suites"][n].get("suite", n)), out, resume=args.resume, figures_too=False,
-                     command=f"python -m eval.check_numbers (suite {n})")
+                     command=f"python -m eval.studies.check_numbers (suite {n})")
             records[n] = _read_records(out)
     except GrlsnamInputError as e:
-        print(f"python -m eval.check_numbers: {e}", file=sys.stderr)
+        print(f"python -m eval.studies.check_numbers: {e}", file=sys.stderr)
         return 2
     rows = check(entries, records)
     w = max([len(r["id"]) for r in rows] + [2])

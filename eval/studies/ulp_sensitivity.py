@@ -6,7 +6,7 @@ is the dynamics amplifying a rounding-size change (barrier contacts, the secant 
 re-plans): where an episode's termination flips under such a change, a one-episode difference
 between two methods or two builds is within numerical noise.
 
-    python -m eval.ulp_sensitivity [--suite learned] [--method grlsnam-learned ...] [--out results/ulp-sensitivity]
+    python -m eval.studies.ulp_sensitivity [--suite learned] [--method grlsnam-learned ...] [--out results/ulp-sensitivity]
 
 Writes ``ulp.json`` (per job: both terminations, steps and minimum clearances) and ``ulp.md``
 (per method and perturbation: episodes, terminations that flip, how the success count moves,
@@ -41,7 +41,7 @@ def nudged(scene, dtype=PHYSICS_DTYPE):
 
 def groups(jobs: list[dict]) -> dict:
     """GRL-SNAM jobs by (method, perturbation, prepared robot): the batches the suite's runner
-    forms (``eval.runner.run_grlsnam_batch``), each job with its prepared scene and noise
+    forms (``eval.runner.run_batch``), each job with its prepared scene and noise
     (``_prepare``, done once per job)."""
     from eval.runner import _prepare
 
@@ -54,12 +54,12 @@ def groups(jobs: list[dict]) -> dict:
 
 def run_group(group: list, nudge: bool) -> list[dict]:
     """One lockstep navigator batch over a group of :func:`groups`, as the suite's runner runs it
-    (``eval.runner.navigate_prepared``), optionally with every start nudged."""
-    from eval.runner import navigate_prepared
+    (``eval.runner.run_prepared``), optionally with every start nudged."""
+    from eval.runner import run_prepared
 
     jobs = [j for j, _, _ in group]
     scenes = [nudged(s) if nudge else s for _, s, _ in group]
-    return navigate_prepared(jobs, scenes, group[0][2])
+    return run_prepared(jobs, scenes, group[0][2])
 
 
 def compare(rows: list[dict]) -> dict:
@@ -89,7 +89,7 @@ def table(summary: dict) -> str:
 
 
 def main(argv=None) -> int:
-    from grlsnam.cli import doc_summary
+    from grlsnam.invocation import doc_summary
     ap = argparse.ArgumentParser(description=doc_summary(__doc__))
     ap.add_argument("--suite", default="learned", help="a suite name or JSON file (its GRL-SNAM jobs are run)")
     ap.add_argument("--method", nargs="+", metavar="NAME", help="only these GRL-SNAM methods of the suite")
@@ -128,7 +128,7 @@ def main(argv=None) -> int:
             by[(method, pert)].append(row)
     summary = {k: compare(v) for k, v in by.items()}
     out.mkdir(parents=True, exist_ok=True)
-    cmd = f"python -m eval.ulp_sensitivity --suite {args.suite}" + (" --method " + " ".join(args.method) if args.method else "")
+    cmd = f"python -m eval.studies.ulp_sensitivity --suite {args.suite}" + (" --method " + " ".join(args.method) if args.method else "")
     md = (f"GRL-SNAM episodes of suite {suite.name}, each run as is and with its start moved by one float32 ulp "
           f"(`{cmd}`, {time.perf_counter() - t0:.0f} s)\n\n" + table(summary) + "\n")
     flipped = [f for s in summary.values() for f in s["flipped"]]

@@ -1,6 +1,6 @@
 """Tables 2 and 5 of the paper for the meta-policy (docs/training.md).
 
-    python -m eval.tables [--tables 2 5] [--out results/training_tables] [--workers 2]
+    python -m eval.studies.tables [--tables 2 5] [--out results/training_tables] [--workers 2]
 
 * Table 5: the four (w_fric, w_multi) in {0, 0.1} x {0, 0.5} variants of the default config
   (w_fric is eq. 48's w_mu term), each trained by ``training.train`` and evaluated by the harness
@@ -159,7 +159,7 @@ def table5_lines(base: dict, out: Path, workers: int, n_scenes: int) -> list:
                              "splits": [{"name": "test-id", "family": "test-id", "n": n_scenes},
                                         {"name": "test-ood", "family": "test-ood", "n": n_scenes}],
                              "methods": methods}, base=None)
-    run_eval(suite, out / "table5_eval", workers=workers, progress=True, command="python -m eval.tables")
+    run_eval(suite, out / "table5_eval", workers=workers, progress=True, command="python -m eval.studies.tables")
     recs = [json.loads(l) for l in (out / "table5_eval" / "episodes.jsonl").read_text().splitlines() if l.strip()]
     lines = ["# Table 5 — loss-term ablation (trained by training.train, evaluated by the harness)", "",
              "| variant | success | collisions | min clearance (m) | barrier violations | SPL | smoothness (rad/m) |",
@@ -178,7 +178,7 @@ def table5_lines(base: dict, out: Path, workers: int, n_scenes: int) -> list:
 
 
 def main(argv=None):
-    from grlsnam.cli import doc_summary
+    from grlsnam.invocation import doc_summary
     ap = argparse.ArgumentParser(description=doc_summary(__doc__))
     from training.configs import DEFAULT_CONFIG
 
@@ -199,7 +199,7 @@ def main(argv=None):
     try:
         return _make_tables(a)
     except GrlsnamInputError as exc:
-        print(f"eval.tables: error: {exc}", file=sys.stderr)
+        print(f"eval.studies.tables: error: {exc}", file=sys.stderr)
         return 2
 
 

@@ -1,6 +1,6 @@
 """Kernel benchmark: one batched ring step and a 6-step forward+backward, Warp against torch.
 
-    python -m eval.bench_kernels [--batches 1 16 64 256 1024] [--out results/bench/kernels.json]
+    python -m eval.bench.kernels [--batches 1 16 64 256 1024] [--out results/bench/kernels.json]
     grlsnam bench kernels ...
 
 For each batch size B (K = 64 samples, N = 16 circles per robot, float32) it times
@@ -240,7 +240,7 @@ def run(batches=(1, 16, 64, 256, 1024), out: str | None = "results/bench/kernels
 
 
 def main(argv=None):
-    from grlsnam.cli import doc_summary
+    from grlsnam.invocation import doc_summary
     ap = argparse.ArgumentParser(description=doc_summary(__doc__))
     ap.add_argument("--batches", type=int, nargs="+", default=[1, 16, 64, 256, 1024])
     ap.add_argument("--repeats", type=int, default=5)

@@ -1,0 +1,1 @@
+"""Benchmarks: kernels, the navigator, StageNav and evaluation throughput (docs/architecture.md)."""
