@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 TEST_STAMP := $(VENV)/.installed-test
 
-.PHONY: demo physics-demo test test-slow gradcheck bench clean
+.PHONY: demo physics-demo test test-slow gradcheck bench clean browser
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -31,11 +31,20 @@ demo: $(STAMP)
 physics-demo: $(STAMP)
 	$(BIN)/grlsnam demo --out results/demo
 
-test: $(TEST_STAMP)
-	$(BIN)/python -m pytest -q
+# report.html's tests open the page in Debian's headless chromium: installed here when missing (as
+# root, from Debian's packages; its chatter to the install log); without it those tests skip, saying so
+browser:
+	@command -v chromium > /dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && command -v apt-get > /dev/null 2>&1 && \
+	  echo "installing chromium (Debian) for the report.html browser tests" && \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium) >> $(VENV)/install.log 2>&1; } || \
+	  echo "chromium is not installed: the report.html browser tests will skip"
+
+# both cores: pytest-xdist runs the tests in two processes (the suite takes about 7 minutes here)
+test: $(TEST_STAMP) browser
+	$(BIN)/python -m pytest -q -n 2
 
 test-slow: $(TEST_STAMP)
-	$(BIN)/python -m pytest -q -m slow
+	$(BIN)/python -m pytest -q -n 2 -m slow
 
 gradcheck: $(STAMP)
 	$(BIN)/grlsnam gradcheck

@@ -17,7 +17,10 @@ from .runner import EvalInterrupted, load_scene_ref, run_jobs
 from .suite import Suite, _method_entry, jobs, load_checked, load_suite
 
 
-def build_suite(suite: str | None, scenes=None, methods=None, trials=None) -> Suite:
+def build_suite(suite: str | None, scenes=None, methods=None, trials=None, meta_policy: str | None = None) -> Suite:
+    """The suite to run: a suite file, or ``scenes`` (JSON files) with ``methods``; ``meta_policy``
+    (constant, learned or a checkpoint) for every method entry that takes one, only where the
+    entries are built here (``--scenes`` or ``--methods``: a suite file names its own)."""
     from grlsnam.methods import get
 
     for m in methods or []:
@@ -37,12 +40,31 @@ def build_suite(suite: str | None, scenes=None, methods=None, trials=None) -> Su
             load_checked(load_scene, p, f"--scenes[{i}]")  # a bad scene is bad input (exit 2), not an episode error
         s = Suite("custom", [{"name": "custom", "scenes": [str(Path(p).resolve()) for p in scenes]}],
                   [_method_entry(m, i) for i, m in enumerate(methods or ["grlsnam"])], trials or 1)
-        return s
+        return with_meta_policy(s, meta_policy)
     s = load_suite(suite or "default")
     if methods:
         s.methods = [_method_entry(m, i) for i, m in enumerate(methods)]
+    elif meta_policy is not None:
+        raise GrlsnamInputError("--meta-policy", meta_policy, "goes with --scenes or --methods (a suite file names "
+                                "each method entry's own meta_policy)")
     if trials is not None:  # >= 1, checked above
         s.trials = trials
+    return with_meta_policy(s, meta_policy)
+
+
+def with_meta_policy(s: Suite, meta_policy: str | None) -> Suite:
+    """``s`` with ``meta_policy`` set on every method entry whose method takes one."""
+    if meta_policy is None:
+        return s
+    from grlsnam.learning.choice import meta_policy_path
+    from grlsnam.methods import get
+
+    path = meta_policy_path(meta_policy, "--meta-policy")
+    takers = [m for m in s.methods if get(m["method"]).takes_meta_policy]
+    if not takers:
+        raise GrlsnamInputError("--meta-policy", meta_policy, f"no method of {[m['name'] for m in s.methods]} takes one")
+    for m in takers:
+        m["meta_policy"] = None if path is None else str(path)
     return s
 
 
@@ -54,13 +76,13 @@ def run_eval(suite: Suite, out_dir, workers: int = 2, resume: bool = False, prog
     if out.is_dir():
         # the report and summary are made from the records at the end: until then none of an earlier
         # run's stands beside records it did not come from (an interrupted run leaves episodes only)
-        for name in ("report.md", "summary.csv"):
+        for name in ("report.md", "report.html", "summary.csv"):
             (out / name).unlink(missing_ok=True)
         if not resume:  # a fresh run's figures are its own: none of an earlier run stays
             for f in out.glob("fig*.png"):
                 f.unlink()
     records = run_jobs(js, out, workers=workers, resume=resume, progress=progress, backend=backend, address=address)
-    rows = write_tables(records, out, suite.name, command)
+    rows = write_tables(records, out, suite.name, command, suite.reference, suite.paper_tables)
     ok = [r for r in records if r.get("error") is None]
     if ok and figures_too:
         figures.fig9(ok, out)
@@ -70,6 +92,9 @@ def run_eval(suite: Suite, out_dir, workers: int = 2, resume: bool = False, prog
         figures.fig8(ok, scene, split, 0, out)
         figures.fig10(out / "traces", out)
         figures.fig4(scene, out)
+    from .html_report import write_html
+
+    write_html(out)   # report.html: the tables, the figures and each trial-0 episode's replay, one page
     return rows
 
 
@@ -77,7 +102,7 @@ def main_eval(args) -> int:
     if args.methods is not None and not args.methods.strip():
         raise GrlsnamInputError("--methods", args.methods, "must name at least one method")
     methods = args.methods.split(",") if args.methods else None
-    suite = build_suite(args.suite, args.scenes, methods, args.trials)
+    suite = build_suite(args.suite, args.scenes, methods, args.trials, getattr(args, "meta_policy", None))
     out = args.out or f"results/{suite.name}"
     if args.workers < 1:
         raise GrlsnamInputError("--workers", args.workers, "must be >= 1")
@@ -100,7 +125,8 @@ def main_eval(args) -> int:
         errors = sum(r["errors"] for r in rows if r["split"] == "all" or not multi)
         if errors:
             print(f"{errors} episodes ended in an error: see the report's Errors section")
-        print(f"report: {Path(out) / 'report.md'} (tables: summary.csv, figures: fig*.png)")
+        print(f"report: {Path(out) / 'report.md'} and {Path(out) / 'report.html'} (tables: summary.csv, figures: "
+              "fig*.png; one episode: grlsnam show)")
     return 0
 
 

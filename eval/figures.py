@@ -13,6 +13,7 @@ import numpy as np  # noqa: E402
 
 from grlsnam.viz.render import draw_scene, save_figure  # noqa: E402
 
+from .intervals import wilson  # noqa: E402
 from .report import aggregate  # noqa: E402
 
 
@@ -27,12 +28,18 @@ def fig9(records, out: Path):
     fig, ax = plt.subplots(figsize=(1.3 * len(methods) + 2, 4))
     w = 0.8 / max(1, len(splits))
     for k, s in enumerate(splits):
-        vals = [aggregate(ok, s, m)["success_rate"] or 0.0 for m in methods]
-        ax.bar(np.arange(len(methods)) + k * w, vals, w, label=s)
-    ax.set_xticks(np.arange(len(methods)) + w * (len(splits) - 1) / 2, methods, rotation=20)
-    ax.set_ylabel("success rate")
+        groups = [aggregate(ok, s, m) for m in methods]
+        vals = [a["success_rate"] or 0.0 for a in groups]
+        cis = [wilson(a["successes"], a["episodes"] - a["errors"]) or (v, v) for a, v in zip(groups, vals)]
+        x = np.arange(len(methods)) + k * w
+        ax.bar(x, vals, w, label=s, yerr=np.array([[v - lo for (lo, _), v in zip(cis, vals)],
+                                                    [hi - v for (_, hi), v in zip(cis, vals)]]), capsize=2)
+    ns = ["/".join(str(a["episodes"] - a["errors"]) for a in (aggregate(ok, s, m) for s in splits)) for m in methods]
+    ax.set_xticks(np.arange(len(methods)) + w * (len(splits) - 1) / 2, [f"{m}\n(n={n})" for m, n in zip(methods, ns)],
+                  rotation=20, fontsize=8)
+    ax.set_ylabel("success rate (95 % Wilson interval)")
     ax.set_ylim(0, 1.05)
-    ax.legend()
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
     ax.set_title("Success per method and split")
     save_figure(fig, out / "fig9_success.png")
     for key, label, fname in (("spl", "SPL (successful runs)", "fig9_spl.png"),
@@ -41,7 +48,7 @@ def fig9(records, out: Path):
         data = [[r[key] for r in ok if r["method"] == m and r["success"] and r.get(key) is not None] for m in methods]
         fig, ax = plt.subplots(figsize=(1.3 * len(methods) + 2, 4))
         ax.boxplot([d if d else [np.nan] for d in data], showfliers=True)
-        ax.set_xticks(np.arange(1, len(methods) + 1), methods, rotation=20)
+        ax.set_xticks(np.arange(1, len(methods) + 1), [f"{m}\n(n={len(d)})" for m, d in zip(methods, data)], rotation=20)
         ax.set_ylabel(label)
         ax.set_title(label.split(" (")[0])
         save_figure(fig, out / fname)
@@ -51,7 +58,8 @@ def fig9(records, out: Path):
         a = aggregate(ok, None, m)
         if a["spl_all"] is not None and a["min_clearance"] is not None:
             ax.scatter(a["min_clearance"], a["spl_all"], s=60)
-            ax.annotate(m, (a["min_clearance"], a["spl_all"]), textcoords="offset points", xytext=(5, 5), fontsize=8)
+            ax.annotate(f"{m} (n={a['episodes'] - a['errors']})", (a["min_clearance"], a["spl_all"]),
+                        textcoords="offset points", xytext=(5, 5), fontsize=8)
             pts.append((a["min_clearance"], a["spl_all"]))
     if pts:
         p = np.array(sorted(pts, key=lambda v: -v[0]))

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 
 from grlsnam.navigation import metrics as registry
-from grlsnam.navigation.metrics import mean_finite, summarize_group, table_metrics
+from grlsnam.navigation.metrics import summarize_group, table_metrics
 
-from .intervals import fmt_interval, mean_cell, measure, rate_cell
+from .intervals import bootstrap_mean, fmt_interval, mean_cell, measure, rate_cell
 
 # Paper Table 1 / Table 4 (success-only runs) and Table 6, as printed; for comparison only.
 PAPER_TABLE1 = {
@@ -48,54 +48,145 @@ def aggregate(records: list[dict], split: str | None, method: str, perturbation:
     return row
 
 
-def episodes_by_pair(records: list[dict], split: str, perturbation) -> dict:
-    """The error-free records of one split (and perturbation, unless None) by (scene, trial), then
-    by method: the pairing of the paired tables."""
+def episodes_by_pair(records: list[dict], split: str | None, perturbation) -> dict:
+    """The error-free records of one split (all splits with None; and perturbation, unless None) by
+    (split, scene, trial), then by method: the pairing of the paired tables."""
     by = {}
     for r in records:
-        if r["split"] == split and r.get("error") is None and (perturbation is None or r.get("perturbation") == perturbation):
-            by.setdefault((r["scene_index"], r["trial"]), {})[r["method"]] = r
+        if (split is None or r["split"] == split) and r.get("error") is None and \
+                (perturbation is None or r.get("perturbation") == perturbation):
+            by.setdefault((r["split"], r["scene_index"], r["trial"]), {})[r["method"]] = r
     return by
 
 
-def paired_lines(records: list[dict], methods: list, splits: list, perturbation) -> list[str]:
-    """Quality on the same episodes: per split, the (scene, trial) pairs every method solved."""
-    if len(methods) < 2:
-        return []
-    L = ["## Paired comparison (the episodes every method solved)", "",
-         "| split | method | episodes | SPL | min clearance (m) | steps | time to goal (s) |", "|---|---|---|---|---|---|---|"]
-    for sp in splits:
-        by = episodes_by_pair(records, sp, perturbation)
-        both = [v for v in by.values() if all(m in v and v[m]["success"] for m in methods)]
-        for m in methods:
-            rs = [v[m] for v in both]
-            L.append(f"| {sp} | {m} | {len(rs)} | {_fmt(mean_finite([r['spl'] for r in rs]), 3)} | "
-                     f"{_fmt(mean_finite([r['min_clearance'] for r in rs]), 4)} | {_fmt(mean_finite([r['steps'] for r in rs]), 0)} | "
-                     f"{_fmt(mean_finite([r['time_s'] for r in rs]), 1)} |")
-    return L + [""]
+MIN_PAIRS = 6     # fewer paired episodes cannot reach p < 0.05 in a two-sided signed-rank or sign test
+ALPHA = 0.05
 
 
-def discordant_lines(records: list[dict], methods: list, splits: list, perturbation) -> list[str]:
-    """Success on the same episodes: per split, each method against the first, the (scene, trial)
-    pairs that one of the two solved and the other did not, and the exact two-sided sign test on
-    them (McNemar's exact test: the concordant pairs carry no information on which succeeds more)."""
-    if len(methods) < 2:
-        return []
+def quality_metrics() -> list:
+    """The registry's quality columns with a better direction, over successful runs."""
+    return [m for m in registry.SUMMARY_METRICS if m.better and m.population == "success"]
+
+
+def paired_difference(records: list[dict], method: str, reference: str, metric, perturbation) -> dict:
+    """``metric`` of ``method`` minus the reference's on the episodes (split, scene, trial) both
+    solved: n, the mean difference, its 95 % bootstrap interval and the two-sided Wilcoxon
+    signed-rank p (1 where every difference is 0; None below MIN_PAIRS)."""
+    from scipy.stats import wilcoxon
+
+    d = []
+    for v in episodes_by_pair(records, None, perturbation).values():
+        if method in v and reference in v and v[method]["success"] and v[reference]["success"]:
+            a, b = v[method].get(metric.field), v[reference].get(metric.field)
+            if a is not None and b is not None and np.isfinite(a) and np.isfinite(b):
+                d.append((a - b) * metric.scale)
+    out = {"n": len(d), "mean": float(np.mean(d)) if d else None, "interval": bootstrap_mean(d), "p": None}
+    if len(d) >= MIN_PAIRS:
+        out["p"] = 1.0 if not np.any(d) else float(wilcoxon(d).pvalue)
+    return out
+
+
+def paired_success(records: list[dict], method: str, reference: str, perturbation) -> dict:
+    """Success of ``method`` against the reference on the same episodes: the pairs, those only one
+    of the two solved, and the exact two-sided sign test on those (McNemar's exact test)."""
     from scipy.stats import binomtest
 
-    ref = methods[0]
-    L = [f"## Paired success (each method against {ref}, {perturbation})", "",
+    pairs = [v for v in episodes_by_pair(records, None, perturbation).values() if method in v and reference in v]
+    only_m = sum(v[method]["success"] and not v[reference]["success"] for v in pairs)
+    only_ref = sum(v[reference]["success"] and not v[method]["success"] for v in pairs)
+    p = binomtest(only_m, only_m + only_ref).pvalue if only_m + only_ref else 1.0
+    return {"n": len(pairs), "only_method": only_m, "only_reference": only_ref,
+            "p": float(p) if len(pairs) >= MIN_PAIRS else None}
+
+
+def _p(p) -> str:
+    return "—" if p is None else ("< 0.001" if p < 0.001 else f"{p:.2g}")
+
+
+def _p_is(p) -> str:
+    """``p < 0.001`` or ``p = 0.031``."""
+    return "p < 0.001" if p < 0.001 else f"p = {p:.2g}"
+
+
+def paired_lines(records: list[dict], methods: list, reference: str, perturbation) -> list[str]:
+    """Quality on the same episodes: each method against the reference on the (split, scene, trial)
+    episodes both solved, per quality metric the mean difference (method - reference) with its 95 %
+    bootstrap interval and the Wilcoxon signed-rank p."""
+    others = [m for m in methods if m != reference]
+    if not others:
+        return []
+    ms = quality_metrics()
+    L = [f"## Paired quality against {reference} (the episodes both solved)", "",
+         "| method | pairs both solved | " + " | ".join(f"Δ {m.label.rstrip(' ↑↓')} (p)" for m in ms) + " |",
+         "|---|---|" + "---|" * len(ms)]
+    for o in others:
+        cells = []
+        n = 0
+        for m in ms:
+            d = paired_difference(records, o, reference, m, perturbation)
+            n = max(n, d["n"])
+            cells.append("—" if d["mean"] is None else f"{fmt_interval(d['mean'], d['interval'], m.digits + 1)} ({_p(d['p'])})")
+        L.append(f"| {o} | {n} | " + " | ".join(cells) + " |")
+    return L + ["", f"Δ = the method's value minus {reference}'s on the same episodes (split, scene, trial) that both "
+                "solved, with its 95 % bootstrap interval and the two-sided Wilcoxon signed-rank p (— below "
+                f"{MIN_PAIRS} pairs, which cannot reach p < {ALPHA}).", ""]
+
+
+def discordant_lines(records: list[dict], methods: list, reference: str, splits: list, perturbation) -> list[str]:
+    """Success on the same episodes: per split, each method against the reference, the (scene, trial)
+    pairs that one of the two solved and the other did not, and the exact two-sided sign test on
+    them (McNemar's exact test: the concordant pairs carry no information on which succeeds more)."""
+    from scipy.stats import binomtest
+
+    others = [m for m in methods if m != reference]
+    if not others:
+        return []
+    L = [f"## Paired success (each method against {reference}, {perturbation})", "",
          "| split | method | pairs | solved by it only | solved by the reference only | sign test p (two-sided) |",
          "|---|---|---|---|---|---|"]
     for sp in splits:
         by = episodes_by_pair(records, sp, perturbation)
-        for m in methods[1:]:
-            pairs = [v for v in by.values() if m in v and ref in v]
-            only_m = sum(v[m]["success"] and not v[ref]["success"] for v in pairs)
-            only_ref = sum(v[ref]["success"] and not v[m]["success"] for v in pairs)
+        for m in others:
+            pairs = [v for v in by.values() if m in v and reference in v]
+            only_m = sum(v[m]["success"] and not v[reference]["success"] for v in pairs)
+            only_ref = sum(v[reference]["success"] and not v[m]["success"] for v in pairs)
             p = binomtest(only_m, only_m + only_ref).pvalue if only_m + only_ref else 1.0
             L.append(f"| {sp} | {m} | {len(pairs)} | {only_m} | {only_ref} | {p:.2g} |")
     return L + ["", "A p well below 0.05 is a difference in success the episodes show; near 1, none.", ""]
+
+
+def winner_lines(records: list[dict], methods: list, reference: str, perturbation) -> list[str]:
+    """Who wins where, only where a paired test says so: per metric, the methods better and worse
+    than the reference at p < ALPHA on the same episodes, and those whose difference the episodes
+    do not show."""
+    others = [m for m in methods if m != reference]
+    L = [f"## Who wins where (paired tests against {reference})", ""]
+    if not others:
+        return L + ["One method: nothing to compare.", ""]
+    L += [f"A method is better or worse than {reference} on a metric only where the paired test on the "
+          f"same episodes gives p < {ALPHA} (success: the sign test on the episodes one of the two solved; "
+          "quality: the signed-rank test on those both solved); otherwise the difference is not shown by "
+          "these episodes, whatever the means say.", ""]
+    rows = [("success rate", "max", lambda o: paired_success(records, o, reference, perturbation),
+             lambda d: d["only_method"] - d["only_reference"], lambda d: f"{d['only_method']}:{d['only_reference']} discordant")]
+    for m in quality_metrics():
+        rows.append((m.wins, m.better, lambda o, m=m: paired_difference(records, o, reference, m, perturbation),
+                     lambda d: d["mean"], lambda d, m=m: f"Δ {d['mean']:+.{m.digits + 1}f}, n = {d['n']}"))
+    for label, better, test, effect, show in rows:
+        up, down, same, few = [], [], [], []
+        for o in others:
+            d = test(o)
+            if d["p"] is None:
+                few.append(o)
+            elif d["p"] < ALPHA and effect(d):
+                ((up if (effect(d) > 0) == (better == "max") else down)).append(f"{o} ({show(d)}, {_p_is(d['p'])})")
+            else:
+                same.append(o)
+        parts = [f"better: {', '.join(up)}" if up else "", f"worse: {', '.join(down)}" if down else "",
+                 f"no difference shown: {', '.join(same)}" if same else "",
+                 f"too few paired episodes: {', '.join(few)}" if few else ""]
+        L.append(f"- {label}: " + "; ".join(x for x in parts if x))
+    return L + [""]
 
 
 def rl_lines(records: list[dict], methods: list, perturbation) -> list[str]:
@@ -119,8 +210,10 @@ def rl_lines(records: list[dict], methods: list, perturbation) -> list[str]:
         algo, control = kind[m].split("-", 1)
         rate = [r["termination"] == "collision" for r in records if r["method"] == m and r.get("error") is None
                 and (perturbation is None or r.get("perturbation") == perturbation)]
-        L.append(f"| {algo.upper()} | {control} | {_fmt(a['success_rate'])} | {_fmt(a['spl_all'])} | "
-                 f"{_fmt(a['min_clearance'], 3)} | {_fmt(a['mapping_pct'], 1)} | {_fmt(mean_finite(rate))} | "
+        cell = lambda col, d: fmt_interval(*measure(records, "all", m, perturbation, col), d)
+        L.append(f"| {algo.upper()} | {control} | {cell('success_rate', 2)} (n = {a['episodes'] - a['errors']}) | "
+                 f"{cell('spl_all', 2)} | {cell('min_clearance', 3)} | {cell('mapping_pct', 1)} | "
+                 f"{rate_cell(sum(rate), len(rate))} | "
                  f"{(tr.get('best') or {}).get('timesteps', '—')} of {tr.get('timesteps', '—')} | {tr.get('wall_s', '—')} | "
                  f"{_fmt(se.get('normalised_auc'))} | "
                  f"{'—' if se.get('steps_to_50pct') is None else se['steps_to_50pct']} |")
@@ -135,8 +228,9 @@ def rl_lines(records: list[dict], methods: list, perturbation) -> list[str]:
     if means:
         L += ["", "Mean coefficients a `coeff` policy set (per episode, then over episodes; E.2: β 2, λ 1, α 1.5, "
               "μ 0.1, u_f 0):", "", *means]
-    L += ["", "Min clearance and mapping ratio over successful runs (— where none succeeded); collisions: the "
-          "share of episodes that ended in one. Training: the policy's own run (`grlsnam train-rl`, train scenes "
+    L += ["", "Each rate with its 95 % Wilson interval, each mean with its bootstrap interval. Min clearance and "
+          "mapping ratio over successful runs (— where none succeeded); collisions: the share of episodes that ended "
+          "in one. Training: the policy's own run (`grlsnam train-rl`, train scenes "
           "only): the shipped policy is the run's best evaluation on held-back train scenes, taken at the env-step "
           "shown; the sample-efficiency numbers of paper I.2 come from the same curve.", "",
           "Best control per algorithm (the paper's Table 1 rows): " +
@@ -151,7 +245,7 @@ def _through_contact(r: dict) -> bool:
     return bool((r.get("config") or {}).get("through_contact", False))
 
 
-def table6_lines(records: list[dict], methods: list, perts: list) -> list[str]:
+def table6_lines(records: list[dict], methods: list, perts: list, printed: bool = True) -> list[str]:
     """Table 6 as the paper counts it first (contacts counted, the run goes on: a policy's
     ``through_contact`` runs), the strict rule (the first contact ends the run) beside it, each rate
     with its 95 % Wilson interval and each mean with its bootstrap interval."""
@@ -176,10 +270,11 @@ def table6_lines(records: list[dict], methods: list, perts: list) -> list[str]:
                      f"{cell([r for r in main if r['success']], 'min_clearance', 3)} | "
                      f"{cell(paper, 'contact_events')} | "
                      f"{sum(r.get('sensed_penetrations', 0) for r in rs)} | {len(paper)} / {len(strict)} |")
-    L += ["", "**The paper's Table 6 (as printed):**", "", "| perturbation | success (%) | SPL | min clearance | collisions |",
-          "|---|---|---|---|---|"]
-    for row in PAPER_TABLE6:
-        L.append("| " + " | ".join(str(v) for v in row) + " |")
+    if printed:   # only where the suite is run on the paper's protocol
+        L += ["", "**The paper's Table 6 (as printed):**", "", "| perturbation | success (%) | SPL | min clearance | "
+              "collisions |", "|---|---|---|---|---|"]
+        for row in PAPER_TABLE6:
+            L.append("| " + " | ".join(str(v) for v in row) + " |")
     L += ["", "The paper's rule (its Table 6 way, a policy's `through contact` runs): a contact is counted and the run "
           "goes on, so success is reaching the goal at all. The strict rule: the first contact with the true map ends "
           "the episode. Intervals are 95 % (Wilson for rates, percentile bootstrap for means); SPL over every "
@@ -248,7 +343,12 @@ def _table(records, methods, perturbation, metrics, counts_after: str | None = N
     return L + ["", "Each mean with its 95 % percentile-bootstrap interval, each rate with its Wilson interval."]
 
 
-def write_tables(records: list[dict], out_dir, suite_name: str, command: str) -> list[dict]:
+def write_tables(records: list[dict], out_dir, suite_name: str, command: str, reference: str | None = None,
+                 paper_tables=()) -> list[dict]:
+    """summary.csv and report.md of ``records``. ``reference``: the method the paired comparisons
+    and "who wins" measure every other against (default: the first); ``paper_tables``: the paper's
+    printed tables to show beside ours ("table1", "table6"), only for a suite run on the paper's
+    protocol (``"paper_tables"`` in the suite)."""
     out = Path(out_dir)
     rows = summary_rows(records)
     tmp = out / "summary.csv.tmp"
@@ -264,6 +364,7 @@ def write_tables(records: list[dict], out_dir, suite_name: str, command: str) ->
     splits = list(dict.fromkeys(r["split"] for r in records))
     perts = list(dict.fromkeys(r.get("perturbation", "nominal") for r in records))
     nominal = perts[0]
+    reference = reference if reference in methods else methods[0] if methods else None
     L = [f"# grlsnam evaluation: suite `{suite_name}`", "",
          f"Generated {datetime.datetime.now().isoformat(timespec='seconds')} on {platform.machine()} "
          f"({os.cpu_count()} cores) by `{command}`.",
@@ -296,36 +397,21 @@ def write_tables(records: list[dict], out_dir, suite_name: str, command: str) ->
           "of them); theirs counts a 1 m disc round the centre over the obstacles' extent plus 2 m, a larger area "
           "than the robot ever passes near. The two clearances differ by the ring's radius (ours measures its "
           "boundary).", "",
-          "**The paper's Table 1 (as printed; not measured here):**", "",
-          "| method (paper) | SPL | detour | min clearance (m) | mapping ratio (%) |", "|---|---|---|---|---|"]
-    for m, v in PAPER_TABLE1.items():
-        L.append(f"| {m} | {v['spl']} | {v['detour']} | {v['min_clearance']} | {v['mapping_pct']} |")
-    L.append("")
+          ""]
+    if "table1" in paper_tables:   # only where the suite is run on the paper's protocol
+        L += ["**The paper's Table 1 (as printed; not measured here):**", "",
+              "| method (paper) | SPL | detour | min clearance (m) | mapping ratio (%) |", "|---|---|---|---|---|"]
+        for m, v in PAPER_TABLE1.items():
+            L.append(f"| {m} | {v['spl']} | {v['detour']} | {v['min_clearance']} | {v['mapping_pct']} |")
+        L.append("")
 
     L += rl_lines(records, methods, nominal)
-    L += paired_lines(records, methods, splits, nominal)
-    L += discordant_lines(records, methods, splits, nominal)
-
-    # honest reading: which method is best on each column (ours)
-    L += ["## Who wins where (our measurements)", "",
-          "Quality columns average only the successful runs, so a method that succeeds rarely is judged on its "
-          "easiest scenes; read them with the success column.", ""]
-    aggs = {m: aggregate(records, None, m, nominal) for m in methods}
-    for metric in registry.SUMMARY_METRICS:
-        if not metric.better:
-            continue
-        col, better, label = metric.column, max if metric.better == "max" else min, metric.wins
-        vals = {m: a[col] for m, a in aggs.items() if a[col] is not None}
-        if not vals:
-            continue
-        best = better(vals, key=vals.get)
-        g = vals.get("grlsnam")
-        note = "" if best == "grlsnam" or g is None else f" (GRL-SNAM: {_fmt(g, 3)})"
-        L.append(f"- best {label}: **{best}** ({_fmt(vals[best], 3)}){note}")
-    L.append("")
+    L += paired_lines(records, methods, reference, nominal)
+    L += discordant_lines(records, methods, reference, splits, nominal)
+    L += winner_lines(records, methods, reference, nominal)
 
     if len(perts) > 1:
-        L += table6_lines(records, methods, perts)
+        L += table6_lines(records, methods, perts, printed="table6" in paper_tables)
 
     L += safety_lines(records)
 

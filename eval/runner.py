@@ -61,7 +61,8 @@ def jitter_start(scene, trial: int, radius: float, seed: int):
 
 def _base(job):
     return {"key": job["key"], "split": job["split"], "scene_index": job["scene_index"], "trial": job["trial"],
-            "method": job["method"]["name"], "perturbation": job["perturbation"]["name"], "seed": job["seed"]}
+            "method": job["method"]["name"], "perturbation": job["perturbation"]["name"], "seed": job["seed"],
+            "scene_ref": job["scene_ref"]}   # where the scene comes from (grlsnam show finds it again)
 
 
 class EvalInterrupted(Exception):
@@ -148,12 +149,9 @@ def _meta_policy(job):
     path = job["method"].get("meta_policy")
     if not path:
         return None
-    from pathlib import Path as _P
+    from grlsnam.learning.choice import load_meta_policy
 
-    from grlsnam.learning.meta_policy_net import LearnedMetaPolicy, load_checkpoint
-
-    net, _ = load_checkpoint(path)
-    return LearnedMetaPolicy(net, name=_P(path).stem)
+    return load_meta_policy(path)
 
 
 def episode_settings(job: dict, noise):
@@ -226,6 +224,18 @@ def run_task(task: list[dict], trace_dir: str | None = None) -> list[dict]:
     if len(task) > 1:
         return run_batch(task, trace_dir)
     return [run_job(task[0], trace_dir)]
+
+
+def progress_line(records) -> str:
+    """The eval bar's running count: successes of the episodes so far, overall and per method
+    (the first few), e.g. ``41/60 solved (grlsnam 20/20, cbf 4/20, ...)``."""
+    by: dict = {}
+    for r in records:
+        s, n = by.get(r["method"], (0, 0))
+        by[r["method"]] = (s + bool(r.get("success")), n + 1)
+    total = sum(s for s, _ in by.values()), sum(n for _, n in by.values())
+    per = ", ".join(f"{m} {s}/{n}" for m, (s, n) in list(by.items())[:4]) + (", ..." if len(by) > 4 else "")
+    return f"{total[0]}/{total[1]} solved ({per})"
 
 
 def read_done(path: Path) -> dict:
@@ -321,7 +331,7 @@ def run_jobs(jobs: list[dict], out_dir, workers: int = 2, resume: bool = False, 
             fh.flush()
             done[rec["key"]] = rec
             bar.update(1)
-            bar.set_postfix_str(f"{rec['method']}: {rec['termination']}")
+            bar.set_postfix_str(progress_line(done.values()) + f"; last: {rec['method']} {rec['termination']}")
 
         tasks = plan_tasks(todo, batch_size)
         try:

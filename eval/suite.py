@@ -22,6 +22,7 @@ from grlsnam.errors import GrlsnamInputError, is_int, is_number
 from grlsnam.world.families import FAMILIES
 
 FORMAT = "grlsnam-suite/1"
+PAPER_TABLES = ("table1", "table6")   # the paper's printed tables a report can show beside ours
 SUITE_DIR = Path(__file__).parent / "suites"
 
 
@@ -34,6 +35,8 @@ class Suite:
     start_jitter: float = 0.3
     perturbations: list = field(default_factory=lambda: [{"name": "nominal", "noise": 0.0, "dynamics": 1.0}])
     description: str = ""
+    reference: str | None = None   # the method entry the report's paired tests compare with (None: the first)
+    paper_tables: tuple = ()       # the paper's printed tables the report shows beside ours (its protocol only)
 
 
 MAX_SCENES, MAX_TRIALS = 10_000, 1_000
@@ -74,15 +77,11 @@ def _method_entry(m, i, base: Path | None = None):
     if mp is not None:
         if not method.takes_meta_policy:
             raise GrlsnamInputError(f"methods[{i}].meta_policy", mp, f"{method.name} takes no meta-policy")
-        if not isinstance(mp, str):
-            raise GrlsnamInputError(f"methods[{i}].meta_policy", mp, "must be a checkpoint path")
-        p = _resolve(mp, base)
-        if not p.is_file():
-            raise GrlsnamInputError(f"methods[{i}].meta_policy", mp, "checkpoint not found")
-        from grlsnam.learning.meta_policy_net import load_checkpoint
+        from grlsnam.learning.choice import meta_policy_path
 
-        load_checkpoint(p)  # a bad checkpoint is bad input now, not an error in every episode
-        mp = str(p)
+        # constant, learned or a checkpoint file; a bad one is bad input now, not an error in every episode
+        p = meta_policy_path(mp, f"methods[{i}].meta_policy", base)
+        mp = None if p is None else str(p)
     entry = {"name": m["name"], "method": m["method"], "navigator": dict(nav), "meta_policy": mp}
     if "params" in m:  # only when given: the digests of entries without it stay as they were
         entry["params"] = method.check_params(m["params"], f"methods[{i}].params", base)
@@ -173,7 +172,7 @@ def suite_from_dict(d: dict, base: Path) -> Suite:
         if key not in d:
             raise GrlsnamInputError(key, None, "missing required field")
     unknown = sorted(set(d) - {"format", "name", "description", "splits", "methods", "trials", "start_jitter",
-                               "perturbations"})
+                               "perturbations", "reference", "paper_tables"})
     if unknown:
         raise GrlsnamInputError(unknown[0], d[unknown[0]], "unknown key")
     if not isinstance(d["name"], str) or not NAME.fullmatch(d["name"]) or ".." in d["name"]:
@@ -205,7 +204,14 @@ def suite_from_dict(d: dict, base: Path) -> Suite:
     desc = d.get("description", "")
     if not isinstance(desc, str):
         raise GrlsnamInputError("description", desc, "must be a string")
-    return Suite(d["name"], splits, methods, trials, float(jitter), perts, desc)
+    reference = d.get("reference")
+    if reference is not None and reference not in [m["name"] for m in methods]:
+        raise GrlsnamInputError("reference", reference, f"must name one of the suite's methods {[m['name'] for m in methods]}")
+    paper = d.get("paper_tables", [])
+    if not isinstance(paper, list) or not set(paper) <= set(PAPER_TABLES):
+        raise GrlsnamInputError("paper_tables", paper, f"must be a list of {list(PAPER_TABLES)} (for a suite run on the "
+                                "paper's protocol)")
+    return Suite(d["name"], splits, methods, trials, float(jitter), perts, desc, reference, tuple(paper))
 
 
 def load_suite(name_or_path: str) -> Suite:

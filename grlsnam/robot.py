@@ -39,7 +39,8 @@ RING_PARAM_RANGES = {
 
 @dataclass(frozen=True)
 class RingParams:
-    """Constants of the ring robot; defaults from the paper (App. C, E) and DESIGN.md."""
+    """Constants of the ring robot; defaults from the paper (App. C, E) and the project's choices,
+    each with its source in docs/physics.md ("Defaults"), valid ranges in RING_PARAM_RANGES."""
 
     n_ctrl: int = 20
     n_samples: int = 64

@@ -1,6 +1,6 @@
 """What holds for every episode, whatever its trajectory: the tests' checks of an episode record.
 
-An episode is chaotic (docs: DESIGN.md "Conventions"): one ulp at the start flips a few per cent
+An episode is chaotic (docs/evaluation.md, "How much one episode tells"): one ulp at the start flips a few per cent
 of endings, so another CPU, BLAS or Warp build ends some episodes differently. Tests therefore
 assert that a record is consistent with its own trajectory (this module), endings that the
 scenario itself forces, or statistics over several starts with a margin (:func:`jittered`).

@@ -225,3 +225,23 @@ def test_tools_refuse_bad_input_in_one_line(tmp_path, capsys):
         err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
         assert len(err) == 1 and field in err[0], err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.json"]
+
+
+def test_scene_show_path_says_when_no_path_exists(tmp_path, capsys):
+    from grlsnam.cli import main
+    """A scene whose every route is narrower than the ring at its minimum scale: the figure is
+    written (exit 0) and a warning says that no path exists, instead of a silent 'wrote'."""
+    import numpy as np
+
+    from grlsnam.world.scene import Scene
+
+    wall = Scene("blocked", [0, 0, 6, 3], [0.6, 1.5], [5.4, 1.5], np.array([[3.0, 1.5, 1.9]])).save(tmp_path / "b.json")
+    assert main(["scene", "show", str(wall), "--out", str(tmp_path / "b.png"), "--path"]) == 0
+    out = capsys.readouterr()
+    assert "no feasible path" in out.err and len(out.err.strip().splitlines()) == 1
+    assert "none exists" in out.out and (tmp_path / "b.png").is_file()
+    assert main(["navigate", "--scene", str(wall), "--method", "rigid-astar", "--out", str(tmp_path / "n"), "--quiet"]) == 0
+    assert "no feasible path" in capsys.readouterr().err   # said before the episode, not only after a collision
+    opened = Scene("open", [0, 0, 6, 3], [0.6, 1.5], [5.4, 1.5], np.array([[3.0, 0.2, 0.3]])).save(tmp_path / "o.json")
+    assert main(["scene", "show", str(opened), "--out", str(tmp_path / "o.png"), "--path"]) == 0
+    assert "warning" not in capsys.readouterr().err

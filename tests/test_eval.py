@@ -163,6 +163,8 @@ GOOD = {"format": "grlsnam-suite/1", "name": "ok", "splits": [{"name": "s", "fam
     ({"trials": -1}, "trials"), ({"trials": True}, "trials"), ({"start_jitter": "0.3"}, "start_jitter"),
     ({"perturbations": {"noise": 0.1}}, "perturbations"), ({"perturbations": [{"name": "p", "noise": "high"}]}, "perturbations[0]"),
     ({"name": "../../etc"}, "name"), ({"colour": "red"}, "colour"),
+    ({"reference": "dwa"}, "reference"), ({"paper_tables": ["table2"]}, "paper_tables"),
+    ({"paper_tables": "table1"}, "paper_tables"),
 ])
 def test_every_malformed_suite_field_is_named(change, field):
     from eval.suite import SUITE_DIR
@@ -352,9 +354,49 @@ def test_paired_success_counts_the_discordant_episodes_and_tests_them():
         records += [rec("s1", i, 0, "ref", a), rec("s1", i, 0, "new", b)]
         records += [rec("s1", i, 1, "ref", False), rec("s1", i, 1, "new", False)]   # another trial: both fail
     records += [rec("s2", i, 0, "ref", False) for i in range(9)] + [rec("s2", i, 0, "new", True) for i in range(9)]
-    lines = discordant_lines(records, ["ref", "new"], ["s1", "s2"], "nominal")
+    lines = discordant_lines(records, ["ref", "new"], "ref", ["s1", "s2"], "nominal")
     rows = [ln for ln in lines if ln.startswith(("| s1 ", "| s2 "))]
     assert rows[0] == "| s1 | new | 60 | 5 | 2 | 0.45 |"
     assert rows[1] == "| s2 | new | 9 | 9 | 0 | 0.0039 |"
     assert "nominal" in lines[0]
-    assert discordant_lines(records, ["ref"], ["s1"], "nominal") == []
+    assert discordant_lines(records, ["ref"], "ref", ["s1"], "nominal") == []
+    swapped = discordant_lines(records, ["ref", "new"], "new", ["s1"], "nominal")   # a declared reference
+    assert "| s1 | ref | 60 | 2 | 5 | 0.45 |" in swapped
+
+
+def test_a_meta_policy_is_named_alike_everywhere(tmp_path):
+    """constant, learned or a checkpoint file: in a suite entry, in eval --meta-policy (with --scenes
+    or --methods) and in navigate (grlsnam.learning.choice); a suite's "learned" was refused as
+    'checkpoint not found' though navigate took it."""
+    from eval.evaluate import build_suite
+    from eval.suite import _method_entry
+    from grlsnam.learning.meta_policy_net import default_checkpoint
+    from grlsnam.world.scene import Scene
+
+    shipped = str(default_checkpoint())
+    assert _method_entry({"name": "g", "method": "grlsnam", "meta_policy": "learned"}, 0)["meta_policy"] == shipped
+    assert _method_entry({"name": "g", "method": "grlsnam", "meta_policy": "constant"}, 0)["meta_policy"] is None
+    assert _method_entry({"name": "g", "method": "grlsnam", "meta_policy": shipped}, 0)["meta_policy"] == shipped
+    with pytest.raises(GrlsnamInputError, match=r"methods\[0\]\.meta_policy"):
+        _method_entry({"name": "g", "method": "grlsnam", "meta_policy": "learnt"}, 0)
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a checkpoint")
+    with pytest.raises(GrlsnamInputError, match=r"methods\[0\]\.meta_policy"):
+        _method_entry({"name": "g", "method": "grlsnam", "meta_policy": str(junk)}, 0)
+    scene = Scene("s", [0, 0, 4, 2], [0.5, 1.0], [3.5, 1.0], np.zeros((0, 3))).save(tmp_path / "s.json")
+    s = build_suite(None, scenes=[str(scene)], methods=["grlsnam", "cbf"], meta_policy="learned")
+    assert [m["meta_policy"] for m in s.methods] == [shipped, None]
+    with pytest.raises(GrlsnamInputError, match="--meta-policy"):
+        build_suite("default", meta_policy="learned")          # a suite file names its own
+    with pytest.raises(GrlsnamInputError, match="--meta-policy"):
+        build_suite(None, scenes=[str(scene)], methods=["cbf"], meta_policy="learned")   # no method takes one
+
+
+def test_the_eval_bar_counts_successes_as_they_come():
+    from eval.runner import progress_line
+
+    recs = [{"method": "grlsnam", "success": True}, {"method": "cbf", "success": False},
+            {"method": "grlsnam", "success": True}, {"method": "cbf", "success": True, "termination": "success"}]
+    assert progress_line(recs) == "3/4 solved (grlsnam 2/2, cbf 1/2)"
+    many = [{"method": f"m{i}", "success": i % 2 == 0} for i in range(6)]
+    assert progress_line(many) == "3/6 solved (m0 1/1, m1 0/1, m2 1/1, m3 0/1, ...)"

@@ -141,7 +141,9 @@ def test_bridge_passes_torch_gradcheck():
         return (mean + sd * torch.randn(*shape, generator=g, dtype=torch.float64)).requires_grad_()
 
     init = [t(b, 2), t(b), t(b, mean=1.0), t(b, n, 2, sd=0.01), t(b, 2), t(b), t(b), t(b, n, 2, sd=0.01)]
-    ctrl = [t(b, mean=2.0), t(b, mean=1.0), t(b, world.n_max, mean=1.5), t(b, mean=0.1), t(b, 2)]
+    goal = (torch.tensor(gc.CHECK_GOALS) + 0.05 * torch.randn(b, 2, generator=g, dtype=torch.float64)).requires_grad_()
+    ctrl = [t(b, mean=2.0), t(b, mean=1.0), t(b, world.n_max, mean=1.5), t(b, mean=0.1), t(b, 2), goal]
+    assert [name for name in bridge.CONTROL_INPUTS] == ["beta", "lam", "alpha", "mu", "port", "goal"]
     fn = lambda *a: bridge.WarpRollout.apply(engine, *a)
     assert torch.autograd.gradcheck(fn, init + ctrl, eps=1e-6, atol=1e-7, rtol=1e-5)
 
@@ -209,3 +211,139 @@ def test_recorded_tape_replays_the_tape_exactly():
     assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
     with pytest.raises(Exception, match="requires_grad"):
         ph.RingRollout(model, world, ctrl, 2).recorded()
+
+
+def _bridge_setup(horizon=6):
+    model = ph.RingModel(ph.RingParams(), wp.float64)
+    world = gc.check_scene(model, with_raster=False)
+    engine = bridge.RolloutEngine(model, world, goal=gc.CHECK_GOALS, horizon=horizon)
+    state = gc.check_state(model, world.batch, momenta=True)
+    b = world.batch
+    full = lambda shape, v: torch.full(shape, v, dtype=torch.float64)
+    controls = {"beta": full((b,), 2.0), "lam": full((b,), 1.0), "alpha": full((b, world.n_max), 1.5),
+                "mu": full((b,), 0.1), "port": torch.tensor([[0.3, -0.2]] * b, dtype=torch.float64)}
+    return model, world, engine, state, controls
+
+
+def test_goal_gradient_through_the_bridge_matches_finite_differences():
+    """d ||c_T - x_g|| / d x_g through warp_rollout (the direct term and the dynamics') against
+    central differences of rollouts whose goal is moved (a fresh engine each), float64. The goal
+    used to be fixed in the engine: its gradient missed the dynamics' part."""
+    model, world, engine, state, controls = _bridge_setup(20)   # 20 steps: the goal moves the ring
+    initial = bridge.initial_from_state(state)
+
+    def distance(goal, eng):
+        out = bridge.warp_rollout(eng, initial, {**controls, "goal": goal})
+        return torch.linalg.norm(out["center"][-1] - goal, dim=-1).sum()
+
+    goal = torch.tensor(gc.CHECK_GOALS, requires_grad=True)
+    distance(goal, engine).backward()
+    with torch.no_grad():
+        c_T = bridge.warp_rollout(engine, initial, controls)["center"][-1].numpy()
+    eps = 1e-6
+    fd = np.zeros_like(gc.CHECK_GOALS)
+    for i in np.ndindex(fd.shape):
+        val = []
+        for sign in (1.0, -1.0):
+            moved = gc.CHECK_GOALS.copy()
+            moved[i] += sign * eps
+            eng = bridge.RolloutEngine(model, world, goal=moved, horizon=engine.horizon)
+            with torch.no_grad():   # the physics' goal (the engine's) and the distance's both moved
+                val.append(distance(torch.tensor(moved), eng).item())
+        fd[i] = (val[0] - val[1]) / (2 * eps)
+    # the direct term alone (c_T held fixed, what a goal outside the physics gives) is far off
+    direct = (gc.CHECK_GOALS - c_T) / np.linalg.norm(gc.CHECK_GOALS - c_T, axis=1, keepdims=True)
+    assert np.linalg.norm(fd - direct) > 0.1 * np.linalg.norm(fd)
+    rel = np.linalg.norm(goal.grad.numpy() - fd) / np.linalg.norm(fd)
+    assert rel < 1e-6, (goal.grad, fd)
+
+
+def test_a_missing_goal_is_the_engines():
+    """controls without "goal" roll out towards the engine's goal, as before the goal was an input."""
+    _, _, engine, state, controls = _bridge_setup(3)
+    initial = bridge.initial_from_state(state)
+    a = bridge.warp_rollout(engine, initial, controls)
+    b = bridge.warp_rollout(engine, initial, {**controls, "goal": torch.tensor(gc.CHECK_GOALS)})
+    c = bridge.warp_rollout(engine, initial, {**controls, "goal": torch.tensor(gc.CHECK_GOALS) + 0.5})
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert not torch.equal(a["center"], c["center"])
+
+
+def test_initial_from_state_is_the_states_rollout():
+    """bridge.initial_from_state: copies of every state field, in its dtype, as leaves; the bridge's
+    trajectory from them is RingRollout's from the state, bit for bit."""
+    model, world, engine, state, controls = _bridge_setup(4)
+    initial = bridge.initial_from_state(state, requires_grad=True)
+    assert list(initial) == list(bridge.STATE_INPUTS)
+    assert all(v.requires_grad and v.is_leaf and v.dtype == torch.float64 for v in initial.values())
+    assert not any(v.requires_grad for v in bridge.initial_from_state(state).values())
+    out = bridge.warp_rollout(engine, initial, controls)
+    ctrl = ph.RingControls.constant(model, world.batch, world.n_max, goal=gc.CHECK_GOALS, port=(0.3, -0.2))
+    roll = ph.RingRollout(model, world, ctrl, 4)
+    roll.initial.copy_from(state)
+    roll.run()
+    for name in bridge.OUTPUTS:
+        want = np.stack([getattr(st, name).numpy() for st in roll.states])
+        assert np.array_equal(out[name].detach().numpy(), want), name
+    before = state.center.numpy().copy()
+    with torch.no_grad():
+        initial["center"] += 1.0
+    assert np.array_equal(state.center.numpy(), before)   # copies, not views of the state
+    out["center"][-1].sum().backward()
+    assert initial["center"].grad is not None and initial["p_center"].grad is not None
+
+
+def _bad_inputs():
+    f64 = lambda *s: torch.zeros(*s, dtype=torch.float64)
+    return [
+        ("missing", lambda i, c: ({k: v for k, v in i.items() if k != "theta"}, c), "initial['theta']", "missing"),
+        ("misspelt", lambda i, c: (i, {**{k: v for k, v in c.items() if k != "beta"}, "bta": c["beta"]}),
+         "controls['bta']", "did you mean 'beta'"),
+        ("in the wrong dict", lambda i, c: ({**i, "beta": c["beta"]}, c), "initial['beta']", "belongs in controls"),
+        ("psi size", lambda i, c: ({**i, "psi": f64(2, 40)}, c), "initial['psi']", "(B, n_ctrl, 2) = (2, 20, 2)"),
+        ("alpha size", lambda i, c: (i, {**c, "alpha": f64(2, 1)}), "controls['alpha']", "(B, n_max) = (2, 3)"),
+        ("dtype", lambda i, c: ({**i, "center": i["center"].float()}, c), "initial['center']", "torch.float64"),
+        ("not a tensor", lambda i, c: (i, {**c, "port": np.zeros((2, 2))}), "controls['port']", "torch.Tensor"),
+        ("non-finite", lambda i, c: (i, {**c, "mu": torch.tensor([0.1, float("nan")], dtype=torch.float64)}),
+         "controls['mu']", "finite"),
+        ("not a dict", lambda i, c: (list(i.values()), c), "initial", "dict"),
+    ]
+
+
+@pytest.mark.parametrize("case, change, field, words", _bad_inputs(), ids=[c[0] for c in _bad_inputs()])
+def test_bridge_refuses_bad_inputs_in_one_line(case, change, field, words):
+    """A missing, misspelt or misplaced key, a wrong shape or dtype, a non-tensor, a NaN: one line
+    naming the entry and what it must be (they were KeyErrors and reshape errors deep inside)."""
+    _, _, engine, state, controls = _bridge_setup(2)
+    initial, ctrl = change(bridge.initial_from_state(state), controls)
+    with pytest.raises(ph.GrlsnamInputError) as err:
+        bridge.warp_rollout(engine, initial, ctrl)
+    msg = str(err.value)
+    assert err.value.field == field and words in msg and "\n" not in msg, msg
+
+
+def test_float32_checks_check_the_float32_tape():
+    """--dtype float32 compares the float32 build's tape (not the float64 one again) with the float64
+    differences, under its own tolerance."""
+    r64 = gc.check_energy_term("smooth")
+    r32 = gc.check_energy_term("smooth", dtype=wp.float32)
+    assert r32.dtype == "float32" and r32.tolerance == gc.TOLERANCES["float32"]["energy"]
+    assert r32.passed and r32.rel_error > 100 * r64.rel_error and r32.n_inputs == r64.n_inputs
+    assert r32.grad_norm == r64.grad_norm   # the same float64 differences
+    r = gc.check_rollout(3, dtype=wp.float32)
+    assert r.name == "rollout loss, T=3" and r.passed and r.n_inputs == 196   # the goal among the inputs
+
+
+def test_a_zero_gradient_check_fails():
+    """A check whose gradient is 0 proves nothing (any tape gradient of 0 'agrees' with it)."""
+    x = wp.array([0.3, 0.2], dtype=wp.float64)
+    r = gc.compare("flat", [x], [np.zeros(2)], lambda: 1.0, 1e-6)
+    assert r.rel_error == 0.0 and not r.passed
+
+
+def test_summary_line_counts_and_names_the_worst():
+    rows = [gc.CheckResult("a", 1e-9, 1e-6, 4, 1.0), gc.CheckResult("b", 3e-7, 1e-6, 4, 1.0),
+            gc.CheckResult("c", 2e-6, 1e-5, 4, 1.0, "float32"), gc.CheckResult("d", 5e-5, 1e-5, 4, 1.0, "float32")]
+    line = gc.format_summary(rows)
+    assert line == ("3 of 4 checks passed; worst rel. error 3.00e-07 in float64 (b, tolerance 1e-06), "
+                    "5.00e-05 in float32 (d, tolerance 1e-05); FAILED: d [float32]")

@@ -118,7 +118,9 @@ def test_a_metric_added_to_the_registry_reaches_summary_csv_and_table1(tmp_path,
     recs = [dict(base, success=True, spl=0.8, path_length=4.0, min_clearance=0.1),
             dict(base, success=True, spl=0.6, path_length=6.0, min_clearance=0.2),
             dict(base, success=False, spl=0.0, path_length=1.0, min_clearance=-0.1)]
-    write_tables(recs, tmp_path, "t", "cmd")
+    recs = [dict(r, scene_index=i, trial=0) for i, r in enumerate(recs)]
+    recs += [dict(r, method="ref") for r in recs]   # a reference for the paired tests
+    write_tables(recs, tmp_path, "t", "cmd", reference="ref")
     row = next(csv.DictReader(open(tmp_path / "summary.csv")))
     assert float(row["path_m"]) == pytest.approx(5.0)   # over the successful runs
     report = (tmp_path / "report.md").read_text()
@@ -126,4 +128,23 @@ def test_a_metric_added_to_the_registry_reaches_summary_csv_and_table1(tmp_path,
     head = next(line for line in table if line.startswith("| method"))
     assert head.split(" | ")[1:3] == ["SPL ↑", "path (m) ↓"]
     assert "| m | 0.70 [0.60, 0.80] | 5.0 [4.0, 6.0] |" in report   # each mean with its bootstrap interval
-    assert "- best path length: **m** (5.000)" in report.split("## Who wins where")[1]
+    assert "- path length: too few paired episodes: m" in report.split("## Who wins where")[1]
+
+
+def test_reported_ompl_smoothness_does_not_depend_on_how_densely_a_path_is_sampled():
+    """The report's OMPL smoothness resamples every path every 0.1 m first: the same arc sampled at
+    100 or 5,000 vertices (a planner's sparse path against a controller's per-step one) reads the
+    same, where OMPL's sum on the raw vertices grows with their number."""
+    from grlsnam.navigation.metrics import path_ompl_smoothness, resample_by_arc_length
+
+    def arc(n):
+        t = np.linspace(0.0, np.pi / 2, n)
+        return np.stack([2 * np.cos(t), 2 * np.sin(t)], 1)
+
+    sparse, dense = arc(100), arc(5000)
+    assert ompl_smoothness(dense) > 10 * ompl_smoothness(sparse)   # the raw sum counts vertices
+    assert path_ompl_smoothness(dense) == pytest.approx(path_ompl_smoothness(sparse), rel=0.02)
+    # a quarter circle of radius 2 m resampled every 0.1 m: about 31 vertices of curvature 1/2
+    assert path_ompl_smoothness(dense) == pytest.approx((np.pi / 2 * 2 / 0.1) * 0.25, rel=0.05)
+    r = resample_by_arc_length([[0, 0], [0, 0], [1, 0]], 0.3)
+    assert np.allclose(r[:, 0], [0, 0.3, 0.6, 0.9, 1.0]) and np.allclose(r[:, 1], 0)

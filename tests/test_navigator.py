@@ -591,3 +591,19 @@ def test_the_logged_goal_force_is_the_one_the_step_applied():
     log = ep["log"]
     assert np.ptp(log["beta"]) > 1e-3, "the adaptation moved beta"
     assert max(log["f_goal"]) > 0.5 and max(log["f_barrier"]) < 1e-5
+
+
+def test_a_batch_bar_counts_episodes_with_its_total_from_the_start(capsys):
+    """The dataset's navigator batch showed a step bar whose total jumped from the step limit to the
+    steps taken (3,075 -> 886): a batch's bar counts its episodes, total B from the first render."""
+    import re
+
+    from grlsnam.navigation.navigator import navigate
+    from grlsnam.world.scene import Scene
+
+    scenes = [Scene(f"s{i}", [0, 0, 6, 3], [0.6, 1.5], [5.4, 1.5], np.array([[3.0, 0.3, 0.3]])) for i in range(2)]
+    navigate(scenes, NavigatorConfig(t_max=15), progress=True, desc="probe")
+    renders = [r for r in capsys.readouterr().err.replace("\r", "\n").splitlines() if r.startswith("probe")]
+    totals = {m.group(1) for r in renders for m in [re.search(r"\| *\d+/(\d+) ", r)] if m}
+    assert renders and totals == {"2"}, renders
+    assert "2/2" in renders[-1] and "timeout: 2" in renders[-1]

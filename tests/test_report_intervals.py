@@ -42,3 +42,59 @@ def test_success_per_split_carries_wilson_intervals_and_n(tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert "| grlsnam | 0.97 [0.83, 0.99] (n = 30) |" in report
     assert "0.90 [0.90, 0.90]" in report          # SPL over the successful runs, all equal: a zero-width interval
+
+
+def _pair_recs(n, better_by, both_solve=True):
+    """n episodes of a reference "ref" and a method "new" on the same (scene, trial), new's SPL
+    ``better_by`` higher (plus a small spread), both successful."""
+    out = []
+    for i in range(n):
+        base = {"split": "test-id", "scene_index": i, "trial": 0, "perturbation": "nominal", "error": None,
+                "min_clearance": 0.1, "mapping_ratio": 0.2, "smoothness": 1.0}
+        spl = 0.5 + 0.01 * (i % 5)
+        out.append(dict(base, method="ref", success=True, spl=spl))
+        out.append(dict(base, method="new", success=both_solve or i % 2 == 0, spl=spl + better_by + 0.001 * i))
+    return out
+
+
+def test_paired_quality_is_against_the_reference_on_the_episodes_both_solved():
+    """Not the intersection of every method (one method that solves nothing left it empty): each
+    method against the reference, the mean difference with its interval and the signed-rank p."""
+    from eval.report import paired_lines
+
+    recs = _pair_recs(20, 0.05) + [dict(r, method="never", success=False) for r in _pair_recs(20, 0.0)[::2]]
+    lines = paired_lines(recs, ["ref", "new", "never"], "ref", "nominal")
+    new = next(line for line in lines if line.startswith("| new |"))
+    cells = [c.strip() for c in new.strip("|").split("|")]
+    assert cells[1] == "20"                              # the 20 episodes both solved, not 0
+    assert cells[2].startswith("0.0") and "(< 0.001)" in cells[2]   # Δ SPL = +0.05..+0.07, p < 0.001
+    never = next(line for line in lines if line.startswith("| never |"))
+    assert "| never | 0 |" in never
+
+
+def test_who_wins_names_a_winner_only_where_the_paired_test_says_so():
+    from eval.report import winner_lines
+
+    text = "\n".join(winner_lines(_pair_recs(20, 0.05), ["ref", "new"], "ref", "nominal"))
+    assert "SPL (successful runs): better: new (Δ +0.060" in text        # 20 pairs, all higher: p < 0.001
+    noisy = _pair_recs(20, 0.0)
+    ref = [x["spl"] for x in noisy if x["method"] == "ref"]
+    for i, r in enumerate(x for x in noisy if x["method"] == "new"):
+        r["spl"] = ref[i] + (0.002 if i % 2 else -0.002) + (0.001 if i == 0 else 0.0)   # no consistent sign
+    text = "\n".join(winner_lines(noisy, ["ref", "new"], "ref", "nominal"))
+    assert "SPL (successful runs): no difference shown: new" in text
+    few = "\n".join(winner_lines(_pair_recs(4, 0.05), ["ref", "new"], "ref", "nominal"))
+    assert "too few paired episodes: new" in few                          # 4 pairs cannot reach p < 0.05
+    verdicts = [line for line in few.splitlines() if line.startswith("- ")]
+    assert verdicts and not any("worse:" in v or "better:" in v for v in verdicts)
+
+
+def test_the_papers_printed_tables_only_where_the_suite_declares_its_protocol(tmp_path):
+    recs = _pair_recs(8, 0.01)
+    write_tables(recs, tmp_path, "mine", "test")
+    assert "as printed" not in (tmp_path / "report.md").read_text()
+    write_tables(recs, tmp_path, "paper", "test", paper_tables=("table1",))
+    assert "The paper's Table 1 (as printed" in (tmp_path / "report.md").read_text()
+    sev = [_rec("grlsnam", lvl, True, False) for lvl in ("nominal", "severe") for _ in range(3)]
+    assert not any("as printed" in line for line in table6_lines(sev, ["grlsnam"], ["nominal", "severe"], printed=False))
+    assert any("as printed" in line for line in table6_lines(sev, ["grlsnam"], ["nominal", "severe"], printed=True))

@@ -34,4 +34,4 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "run_b" in err and len(err.splitlines()) == 1
     (tmp_path / "bad.jsonl").write_text('{"key": "k"}\nnot json\n')
-    assert se.main([a, str(tmp_path / "bad.jsonl")]) == 2 and "bad.jsonl:2" in capsys.readouterr().err
+    assert se.main([a, str(tmp_path / "bad.jsonl")]) == 2 and "run_b line 2: is not a JSON line" in capsys.readouterr().err

@@ -192,3 +192,73 @@ def test_an_atomic_write_that_fails_leaves_no_temporary_file(tmp_path):
     with pytest.raises(OSError):
         generate("gates", 1).save(target)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
+
+
+def test_scene_load_is_load_scene_and_inverts_save(tmp_path):
+    """Scene.load (documented beside Scene.save) reads what save wrote, a raster included."""
+    from grlsnam.world.scene import Occupancy
+
+    grid = np.zeros((10, 12), dtype=bool)
+    grid[6:9, 8:11] = True
+    scene = Scene("rastered", [0, 0, 4, 2], [0.5, 1.0], [3.5, 0.5], [[2.0, 0.2, 0.3]],
+                  Occupancy(grid, 0.1, np.array([1.5, 1.0])))
+    path = scene.save(tmp_path / "sub" / "r.json")
+    again = Scene.load(path)
+    assert isinstance(again, Scene) and again.name == "rastered"
+    assert np.array_equal(again.occupancy.grid, grid) and again.occupancy.resolution == 0.1
+    assert np.array_equal(again.occupancy.origin, [1.5, 1.0]) and np.array_equal(again.obstacles, scene.obstacles)
+    assert load_scene(path).to_dict() == again.to_dict()
+    doc = (Path(__file__).resolve().parent.parent / "docs" / "scene-format.md").read_text()
+    assert "Scene.load(" in doc and "load_scene(" in doc
+
+
+def _show(path, tmp_path, *extra):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "grlsnam", "scene", "show", str(path), "--out",
+                           str(tmp_path / "x.png"), *extra], capture_output=True, text=True)
+
+
+@pytest.mark.parametrize("case, field", [
+    ("huge-bounds", "bounds"),
+    ("tiny-resolution", "occupancy.resolution"),
+])
+def test_malformed_scenes_end_in_one_line_naming_the_field(tmp_path, case, field):
+    """Bounds near 1e308 (their width overflows) and a vanishingly small raster cell used to end in
+    a matplotlib traceback, numpy warnings and a misleading start error; now one line, exit 2."""
+    from PIL import Image
+
+    Image.fromarray(np.full((8, 8), 255, np.uint8), "L").save(tmp_path / "m.png")
+    if case == "huge-bounds":
+        data = _with(bounds=[-1e308, -1e308, 1e308, 1e308])
+    else:
+        data = _with(occupancy={"png": "m.png", "resolution": 1e-300, "origin": [1.0, 1.0]})
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(GrlsnamInputError) as err:
+        scene = load_scene(path)
+        scene.grid_shape(0.05)
+        feasible_path(scene, scene.robot.r_min, 0.05)
+    assert err.value.field == field and "\n" not in str(err.value)
+    for extra in ((), ("--path",)):
+        r = _show(path, tmp_path, *extra)
+        assert r.returncode == 2, r.stderr
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith(f"grlsnam: error: {field}:"), r.stderr
+        assert not (tmp_path / "x.png").exists()
+
+
+def test_scene_geometry_limits_are_edges_not_gaps():
+    """The limits refuse only past their values: bounds at +-1e9 m and a 1e-6 m cell are scenes."""
+    from grlsnam.world.scene import MAX_COORD, MIN_RESOLUTION, Occupancy
+
+    ok = Scene("edge", [-MAX_COORD, -MAX_COORD, MAX_COORD, MAX_COORD], [0.5, 1.0], [3.5, 1.0])
+    assert ok.size == (2 * MAX_COORD, 2 * MAX_COORD)
+    grid = np.zeros((4, 4), dtype=bool)
+    Scene("fine", [0, 0, 4, 2], [0.5, 1.0], [3.5, 1.0], occupancy=Occupancy(grid, MIN_RESOLUTION, np.array([3.0, 1.5])))
+    with pytest.raises(GrlsnamInputError, match="occupancy.resolution"):
+        Scene("finer", [0, 0, 4, 2], [0.5, 1.0], [3.5, 1.0],
+              occupancy=Occupancy(grid, MIN_RESOLUTION / 2, np.array([3.0, 1.5])))
+    with pytest.raises(GrlsnamInputError, match="obstacles\\[0\\]"):
+        Scene("far", [0, 0, 4, 2], [0.5, 1.0], [3.5, 1.0], [[2 * MAX_COORD, 0.0, 1.0]])

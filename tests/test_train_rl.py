@@ -252,3 +252,60 @@ def test_ctrl_c_stops_a_pool_sweep_and_each_running_run_checkpoints(tmp_path):
         state = json.loads((r / "state.json").read_text())
         assert 0 < state["timesteps"] < 100_000 and (r / state["files"]["model"]).is_file(), r
     assert not (out / "ppo-kin-s2").exists(), "the queued run started after the interrupt"
+
+
+# ---------------------------------------------------------------- issue 32: format first, TensorBoard
+@pytest.mark.parametrize("fmt", ["grlsnam-rl/2", None, "missing"])
+def test_a_config_of_another_format_is_refused_by_its_format(fmt, tmp_path, capsys):
+    """Another version's config (with a key only that version has) is refused by its format, not by
+    its new key; one line, nothing written."""
+    cfg = dict(tiny("ppo"), policy_schedule="cosine")
+    if fmt == "missing":
+        del cfg["format"]
+    else:
+        cfg["format"] = fmt
+    with pytest.raises(GrlsnamInputError) as err:
+        validate_config(cfg)
+    assert err.value.field == "format" and "grlsnam-rl/1" in err.value.reason
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps(cfg))
+    assert main(["train-rl", "--algo", "ppo", "--control", "kin", "--config", str(path), "--out", str(tmp_path / "o"),
+                 "--quiet"]) == 2
+    said = capsys.readouterr().err.strip().splitlines()
+    assert len(said) == 1 and said[0].startswith("grlsnam: error: format:") and not (tmp_path / "o").exists()
+
+
+def test_tensorboard_log_is_checked_before_any_work(tmp_path, monkeypatch):
+    from stable_baselines3.common import logger as sb3_logger
+
+    for bad in (5, "", ["tb"]):
+        with pytest.raises(GrlsnamInputError, match="tensorboard_log: must be a folder path"):
+            validate_config(dict(tiny("ppo"), tensorboard_log=bad))
+    validate_config(dict(tiny("ppo"), tensorboard_log=None))   # null: no TensorBoard
+    monkeypatch.setattr(sb3_logger, "SummaryWriter", None)      # as without the package
+    with pytest.raises(GrlsnamInputError,
+                       match=r"^tensorboard_log: needs the tensorboard package: pip install 'grlsnam\[tensorboard\]'"):
+        train_rl("ppo", "kin", dict(tiny("ppo"), tensorboard_log="tb"), tmp_path / "o", progress=False)
+    assert not (tmp_path / "o").exists()
+
+
+def test_tensorboard_log_gets_sb3_scalars_one_folder_per_run(tmp_path):
+    """SB3's log goes to OUT/tb/ppo-kin_N: a resumed run continues its N (tensorboard_log may be
+    added on --resume), a fresh run takes the next one."""
+    pytest.importorskip("tensorboard")
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    def steps(folder, tag="time/fps"):
+        acc = EventAccumulator(str(folder))
+        acc.Reload()
+        return [e.step for e in acc.Scalars(tag)]
+
+    out = tmp_path / "run"
+    train_rl("ppo", "kin", tiny("ppo", 256), out, progress=False)
+    assert not (out / "tb").exists()
+    train_rl("ppo", "kin", dict(tiny("ppo", 384), tensorboard_log="tb"), out, resume=True, progress=False)
+    assert steps(out / "tb" / "ppo-kin_1") == [384]
+    train_rl("ppo", "kin", dict(tiny("ppo", 256), tensorboard_log="tb"), out, progress=False)
+    assert sorted(p.name for p in (out / "tb").iterdir()) == ["ppo-kin_1", "ppo-kin_2"]
+    assert steps(out / "tb" / "ppo-kin_2") == [128, 256]
+    assert steps(out / "tb" / "ppo-kin_2", "train/loss")[-1] == 256   # the losses too, not only the timing

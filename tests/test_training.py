@@ -371,3 +371,116 @@ def test_a_dataset_solved_under_kicks_changes_only_its_noisy_windows(small_datas
     assert "objective_under_kicks" not in small_dataset["manifest"]["scores_on_windows"]["teacher"]
     by_noise = ds.summary(kicked)["teacher_mean_by_noise"]
     assert set(by_noise) == {"0.0", "0.1"} and sum(v["windows"] for v in by_noise.values()) == len(plain)
+
+
+# ---------------------------------------------------------------- issue 32: progress, TensorBoard, format
+@pytest.fixture(scope="module")
+def progress_run(tmp_path_factory):
+    """One tiny run with the progress bars on and the tensorboard package hidden: (stderr, folder)."""
+    import contextlib
+    import io
+
+    out = tmp_path_factory.mktemp("progress") / "t"
+    err = io.StringIO()
+    key = "torch.utils.tensorboard"
+    saved = sys.modules.get(key, err)
+    sys.modules[key] = None   # the import fails as without the package (only this key is restored after)
+    try:
+        with contextlib.redirect_stderr(err):
+            train(CONFIG, out, progress=True)
+    finally:
+        if saved is err:
+            sys.modules.pop(key, None)
+        else:
+            sys.modules[key] = saved
+    return err.getvalue(), out
+
+
+def test_progress_names_each_phase_and_shows_the_held_out_loss(progress_run):
+    """Each phase's line comes before its bars, the training bar's total is the step count from its
+    first render, and its postfix shows every held-out loss the log records."""
+    import re
+
+    err, out = progress_run
+    lines = [line for line in re.split(r"[\r\n]", err) if line.strip()]
+
+    def first(prefix):
+        return next(i for i, line in enumerate(lines) if line.startswith(prefix))
+
+    phases = [first("grlsnam train: [1/3] training dataset"), first("grlsnam train: [2/3] validation dataset"),
+              first("grlsnam train: [3/3] training")]
+    teacher = [i for i, line in enumerate(lines) if line.startswith("teacher:")]
+    assert phases[0] < teacher[0] < phases[1] < teacher[-1] < phases[2]
+    bars = [line for line in lines if line.startswith("[3/3] training:")]
+    assert bars and {re.search(r"\| *\d+/(\d+) ", line).group(1) for line in bars} == {str(CONFIG["steps"])}
+    with open(out / "train_log.csv", newline="") as fh:
+        logged = {(int(r["step"]), f"{float(r['val_loss']):.4f}") for r in csv.DictReader(fh) if r["val_loss"]}
+    shown = {(int(step), value) for value, step in re.findall(r"val_loss=([0-9.]+) \(step (\d+)\)", err)}
+    assert len(logged) >= 2 and shown == logged
+    last_step, last_val = max(logged)
+    assert f"val_loss={last_val} (step {last_step})" in bars[-1]
+
+
+def test_train_without_tensorboard_says_so_once(progress_run):
+    err, out = progress_run
+    said = [line for line in err.splitlines() if "tensorboard" in line.lower()]
+    assert len(said) == 1 and "pip install 'grlsnam[tensorboard]'" in said[0], said
+    assert not (out / "tensorboard").exists()
+
+
+def test_train_writes_tensorboard_events_with_the_package(progress_run, tmp_path):
+    pytest.importorskip("tensorboard")
+    import contextlib
+    import io
+    import shutil
+
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    _, done = progress_run
+    out = tmp_path / "t"
+    out.mkdir()
+    for name in ("dataset", "validation"):   # the datasets of the run above, reused
+        shutil.copytree(done / name, out / name)
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        train(CONFIG, out, progress=False)
+    assert "tensorboard" not in err.getvalue().lower()
+    acc = EventAccumulator(str(out / "tensorboard"))
+    acc.Reload()
+    with open(out / "train_log.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [e.step for e in acc.Scalars("train/loss")] == [int(r["step"]) for r in rows]
+    assert [e.step for e in acc.Scalars("train/val_loss")] == [int(r["step"]) for r in rows if r["val_loss"]]
+
+
+@pytest.mark.parametrize("fmt", ["grlsnam-train/1", "grlsnam-train/3", None, "missing"])
+def test_a_config_of_another_format_is_refused_first(fmt, tmp_path, capsys):
+    """Another version's config (with a key this version lacks) is refused by its format, one line,
+    before any work; so is one without a format."""
+    from grlsnam.cli import main
+
+    cfg = {k: v for k, v in CONFIG.items() if k != "format"} | {"augment": True}
+    if fmt != "missing":
+        cfg["format"] = fmt
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps(cfg))
+    with pytest.raises(GrlsnamInputError) as err:
+        load_config(path)
+    assert err.value.field == "format" and "grlsnam-train/2" in err.value.reason
+    assert main(["train", "--config", str(path), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    said = capsys.readouterr().err.strip().splitlines()
+    assert len(said) == 1 and said[0].startswith("grlsnam: error: format:") and not (tmp_path / "o").exists()
+
+
+def test_every_shipped_config_names_its_format():
+    from pathlib import Path
+
+    from training.rl.train_rl import FORMAT as RL_FORMAT, load_config as load_rl_config
+    from training.train import FORMAT
+
+    root = Path(__file__).resolve().parent.parent / "training" / "configs"
+    rl = sorted((root / "rl").glob("*.json"))
+    train_configs = sorted(set(root.rglob("*.json")) - set(rl))
+    assert len(rl) == 3 and len(train_configs) >= 3
+    assert all(load_config(p)["format"] == FORMAT for p in train_configs)
+    assert all(load_rl_config(p)["format"] == RL_FORMAT for p in rl)

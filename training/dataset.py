@@ -195,7 +195,7 @@ def collect_windows(config: DatasetConfig, progress: bool = False, scenes=None, 
                                         mapping=MapUncertainty.off()),
                         seeds=[config.seed * 1000 + i for i in idx])
         rec = _WindowRecorder(nav, config.stride, tcfg.lead, sigma, idx, stage=stage)
-        nav.run(progress=progress, on_step=rec)
+        nav.run(progress=progress, on_step=rec, desc="dataset: constant-policy runs")
         windows += rec.windows
     windows.sort(key=lambda w: (w["scene"], w["step"]))
     rasters = [world_raster(s, true_map=True) for s in scenes]

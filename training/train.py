@@ -8,6 +8,11 @@ where L_multi re-rolls M perturbed starts next to the nearest obstacle with mome
 and adds softplus((r_min - clr)/d_hat), clr = the soft minimum clearance along the re-roll
 (Algorithm 2 lines 7-14). Adam. Checkpoints are atomic and carry the config and version;
 ``--resume`` continues bit for bit (batches are drawn from an RNG seeded by (seed, step)).
+
+Progress (stderr): a line naming each phase (1/3 the training dataset, 2/3 the validation dataset:
+navigator runs, then the teacher; 3/3 the gradient steps), and the training bar with the batch loss
+and the latest held-out loss. TensorBoard (the ``[tensorboard]`` extra): ``OUT/tensorboard``; without
+the package one line on stderr says so and the CSV log is the record.
 """
 
 from __future__ import annotations
@@ -38,6 +43,8 @@ from . import dataset as ds
 from .teacher import WindowBatch, soft_clearance
 
 FORMAT = "grlsnam-train/2"
+TENSORBOARD_DIR = "tensorboard"   # OUT/tensorboard: the SummaryWriter's folder
+TENSORBOARD_EXTRA = "pip install 'grlsnam[tensorboard]'"
 WEIGHT_KEYS = ("q", "v", "beta", "lam", "alpha", "mu", "port", "multi")
 LOG_FIELDS = ["step", "loss", *WEIGHT_KEYS, "val_loss"]
 CONFIG_KEYS = {"format", "dataset", "validation", "network", "steps", "batch_size", "lr", "seed", "weights",
@@ -50,8 +57,10 @@ def validate_config(cfg) -> dict:
     """Check the whole training config (before any dataset is built); one-line errors."""
     if not isinstance(cfg, dict):
         raise GrlsnamInputError("config", type(cfg).__name__, "must be a JSON object")
-    if cfg.get("format") != FORMAT:
-        raise GrlsnamInputError("format", cfg.get("format"), f"expected {FORMAT!r}")
+    if "format" not in cfg:   # checked first: a config of another version is refused as such
+        raise GrlsnamInputError("format", None, f"missing: a training config says \"format\": {FORMAT!r}")
+    if cfg["format"] != FORMAT:
+        raise GrlsnamInputError("format", cfg["format"], f"this grlsnam reads training configs of format {FORMAT!r} only")
     missing = sorted(CONFIG_KEYS - set(cfg))
     if missing:
         raise GrlsnamInputError(missing[0], None, "missing")
@@ -213,34 +222,14 @@ def _load_train_state(ckpt: Path) -> dict:
 
 
 def plot_loss_curve(log_path: Path, out_png: Path) -> Path:
-    """The training and held-out loss against the step (a PNG beside the log)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """The training and held-out loss against the step (a PNG beside the log;
+    :func:`grlsnam.viz.render.loss_curve_figure` draws it)."""
+    from grlsnam.viz.render import loss_curve_figure
 
     with open(log_path, newline="") as fh:
         rows = list(csv.DictReader(fh))
-    steps = np.array([int(r["step"]) for r in rows])
-    loss = np.array([float(r["loss"]) for r in rows])
     val = [(int(r["step"]), float(r["val_loss"])) for r in rows if r["val_loss"] not in ("", None)]
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.plot(steps, loss, lw=0.6, alpha=0.5, label="train (batch)")
-    k = max(1, len(loss) // 30)
-    if len(loss) >= k:
-        ax.plot(steps[k - 1:], np.convolve(loss, np.ones(k) / k, mode="valid"), lw=1.5, label=f"train ({k}-step mean)")
-    if val:
-        ax.plot(*zip(*val), "o-", lw=1.5, label="held-out (validation scenes, without the random L_multi)")
-    ax.set_yscale("log")
-    ax.set_xlabel("step")
-    ax.set_ylabel("loss (eq. 48 + coefficient terms)")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    tmp = out_png.with_name(out_png.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, out_png)
-    return out_png
+    return loss_curve_figure([int(r["step"]) for r in rows], [float(r["loss"]) for r in rows], val, out_png)
 
 
 class TrainInterrupted(KeyboardInterrupt):
@@ -276,12 +265,46 @@ def train(config: dict, out_dir, resume: bool = False, progress: bool = True) ->
         raise TrainInterrupted(step, config["steps"], ckpt) from None
 
 
+def _say(progress: bool, message: str):
+    """A phase line on stderr (with the progress bars; tqdm.write keeps a live bar intact)."""
+    if progress:
+        tqdm.write(f"grlsnam train: {message}", file=sys.stderr)
+
+
+def _dataset_phase(folder: Path, cfg, label: str, progress: bool) -> dict:
+    """One dataset (built, or reused when built from this config by this code), between two phase lines."""
+    scenes = f"{cfg.n_scenes} {cfg.family} scene{'s' if cfg.n_scenes != 1 else ''} from {cfg.first_scene}"
+    _say(progress, f"{label}, {scenes}, in {folder}: reused if this config and code built it; else navigator runs "
+                   f"('dataset: constant-policy runs': one bar per noise level, counting its episodes) and the teacher "
+                   f"('teacher')")
+    manifest = folder / "manifest.json"
+    before = manifest.stat().st_mtime_ns if manifest.exists() else None
+    t0 = time.perf_counter()
+    data = ds.load_or_build(folder, cfg, progress)
+    how = "reused" if before is not None and manifest.stat().st_mtime_ns == before else \
+        f"built in {time.perf_counter() - t0:.0f} s"
+    _say(progress, f"{label}: {len(data['samples'])} windows ({how})")
+    return data
+
+
+def _tensorboard(folder: Path):
+    """TensorBoard's SummaryWriter in ``folder``; None, said once on stderr, without the package."""
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        print(f"grlsnam train: no TensorBoard log: the tensorboard package is not installed ({TENSORBOARD_EXTRA}); "
+              f"train_log.csv has every step", file=sys.stderr)
+        return None
+    return SummaryWriter(str(folder))
+
+
 def _train(config: dict, out: Path, resume: bool, progress: bool, saved: dict) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(config["seed"])
     t_data = time.perf_counter()
-    data = ds.load_or_build(out / "dataset", ds.dataset_config(config["dataset"]), progress)
-    vdata = ds.load_or_build(out / "validation", ds.dataset_config(config["validation"], "validation"), progress)
+    data = _dataset_phase(out / "dataset", ds.dataset_config(config["dataset"]), "[1/3] training dataset", progress)
+    vdata = _dataset_phase(out / "validation", ds.dataset_config(config["validation"], "validation"),
+                           "[2/3] validation dataset", progress)
     data_s = time.perf_counter() - t_data
     samples, vsamples = data["samples"], vdata["samples"]
     if not samples:
@@ -320,15 +343,14 @@ def _train(config: dict, out: Path, resume: bool, progress: bool, saved: dict) -
     writer = csv.DictWriter(fh, fieldnames=LOG_FIELDS)
     writer.writeheader()
     writer.writerows(kept)
-    try:  # TensorBoard if installed (optional)
-        from torch.utils.tensorboard import SummaryWriter
-
-        tb = SummaryWriter(str(out / "tensorboard"))
-    except Exception:  # noqa: BLE001 - not installed: the CSV log is the record
-        tb = None
+    tb = _tensorboard(out / TENSORBOARD_DIR)   # optional: the [tensorboard] extra
     t0 = time.perf_counter()
-    bar = tqdm(range(start, config["steps"]), desc="train", unit="step", disable=not progress, initial=start,
-               total=config["steps"])
+    todo = f"steps {start + 1}-{config['steps']}" if start < config["steps"] else "no step left"
+    _say(progress, f"[3/3] training: {todo} of {config['steps']} (batch loss; held-out loss on {len(vsamples)} "
+                   f"validation windows every {config['validate_every']} steps)")
+    bar = tqdm(range(start, config["steps"]), desc="[3/3] training", unit="step", disable=not progress,
+               initial=start, total=config["steps"])
+    val_shown = ""   # the latest held-out loss, kept in the bar's postfix
     last = {}
     skipped = 0
     record = {"dataset_windows": len(samples), "validation_windows": len(vsamples),
@@ -356,14 +378,16 @@ def _train(config: dict, out: Path, resume: bool, progress: bool, saved: dict) -
             skipped += 1
         row = {"step": step, **parts, "val_loss": ""}
         if vsamples and ((step + 1) % config["validate_every"] == 0 or step + 1 == config["steps"] or step == 0):
+            bar.set_postfix_str(f"loss={parts['loss']:.4f}{val_shown}, validating on {len(vsamples)} windows")
             row["val_loss"] = validate(net, vsamples, vdata["rasters"], config, model)
+            val_shown = f", val_loss={row['val_loss']:.4f} (step {step})"
         writer.writerow(row)
         fh.flush()
         if tb is not None:
             for k, v in row.items():
                 if k != "step" and v != "":
                     tb.add_scalar(f"train/{k}", float(v), step)
-        bar.set_postfix(loss=f"{parts['loss']:.4f}")
+        bar.set_postfix_str(f"loss={parts['loss']:.4f}{val_shown}")
         last = row
         if snap_every and ((step + 1) % snap_every == 0 or step + 1 == config["steps"]):
             snapshot(step + 1)

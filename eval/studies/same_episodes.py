@@ -33,7 +33,7 @@ def read_episodes(path, field: str) -> dict:
             try:
                 rec = json.loads(line)
             except json.JSONDecodeError:
-                raise GrlsnamInputError(field, f"{p}:{n}", "is not a JSON line") from None
+                raise GrlsnamInputError(f"{field} line {n}", str(p), "is not a JSON line") from None
             out[rec.get("key", f"line {n}")] = rec
     return out
 

@@ -7,9 +7,10 @@
     grlsnam scene dungeon MAP.png --out F.json [--resolution 0.05]
     grlsnam navigate (--scene F.json | --generator NAME --seed N | --dungeon F.png) --out DIR [--method NAME]
     grlsnam field (--scene F.json | --generator NAME --seed N | --dungeon F.png) --out F.png
+    grlsnam show RESULTS --scene S --method M [--trial T] [--out F.gif|F.png] [--speed X]   one episode of an evaluation
     grlsnam eval [--suite default|FILE] [--scenes A.json ...] [--methods a,b] [--trials N] [--out DIR] [--resume] [--json]
     grlsnam train --config training/configs/default.json [--out DIR] [--resume]
-    grlsnam gradcheck [--json]                            tape gradients vs finite differences
+    grlsnam gradcheck [--json] [--dtype float32|float64|both] [--steps N]   tape gradients vs finite differences
     grlsnam bench kernels [--batches ...] [--out F.json]  Warp vs torch kernel timings
     grlsnam bench navigator [--batches 1 16 128]          navigator env-steps per second
     grlsnam bench eval                                    evaluation episodes per minute, 1 and 2 workers
@@ -24,9 +25,9 @@ import argparse
 import sys
 
 from ..errors import GrlsnamInputError
-from . import bench, demo, evaluate, field, gradcheck, navigate, scene, sweep_rl, train, train_rl
+from . import bench, demo, evaluate, field, gradcheck, navigate, scene, show, sweep_rl, train, train_rl
 
-COMMANDS = (demo, scene, navigate, field, evaluate, train, train_rl, sweep_rl, gradcheck, bench)
+COMMANDS = (demo, scene, navigate, show, field, evaluate, train, train_rl, sweep_rl, gradcheck, bench)
 
 
 def build_parser() -> argparse.ArgumentParser:

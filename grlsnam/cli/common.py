@@ -56,20 +56,10 @@ def scene_from_args(args):
 
 
 def meta_policy_from_arg(value):
-    from ..navigation.meta_policy import ConstantMetaPolicy
+    """The meta-policy ``--meta-policy`` names: constant (the default), learned or a checkpoint file."""
+    from ..learning.choice import load_meta_policy, meta_policy_path
 
-    if value in (None, "constant"):
-        return ConstantMetaPolicy()
-    if value == "learned":
-        from ..learning.meta_policy_net import default_checkpoint
-
-        value = str(default_checkpoint())
-    if Path(value).is_file():
-        from ..learning.meta_policy_net import LearnedMetaPolicy, load_checkpoint
-
-        net, _ = load_checkpoint(value)
-        return LearnedMetaPolicy(net, name=Path(value).stem)
-    raise GrlsnamInputError("--meta-policy", value, "neither 'constant', 'learned' nor an existing checkpoint file")
+    return load_meta_policy(meta_policy_path("constant" if value is None else value, "--meta-policy"))
 
 
 def add_scene_args(p):
@@ -85,3 +75,13 @@ def add_scene_args(p):
 def add_device(p):
     p.add_argument("--device", default=None,
                    help="Warp device for the physics: cpu (default), cuda or cuda:N (grlsnam.device)")
+
+
+def warn_no_feasible_path(scene, resolution: float):
+    """One warning line on stderr: no path from start to goal for the ring at its minimum scale."""
+    import sys
+
+    r = scene.robot
+    print(f"grlsnam: warning: scene {scene.name!r} has no feasible path for the ring at its minimum scale "
+          f"(radius r_min = {r.r_min:.3f} m, diameter {2 * r.r_min:.3f} m, on a {resolution} m grid): some gap on "
+          "every route is narrower; an episode there cannot succeed", file=sys.stderr)

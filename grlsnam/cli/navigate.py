@@ -6,7 +6,8 @@ import json
 
 from .. import jsonio, methods
 from ..errors import GrlsnamInputError, check_output_folder
-from .common import add_device, add_scene_args, check_number, meta_policy_from_arg, scene_from_args
+from .common import (add_device, add_scene_args, check_number, meta_policy_from_arg, scene_from_args,
+                     warn_no_feasible_path)
 
 # the navigator's switches as flags: flag -> (the method's switch, its value when the flag is given, help)
 SWITCH_FLAGS = {
@@ -24,12 +25,23 @@ def _flag_attr(flag: str) -> str:
     return flag[2:].replace("-", "_")
 
 
+def robot_kind(method) -> str:
+    """What a method's episodes are drawn as: ``"point"`` for the point robot variants (their safety
+    margin round the point), else ``"disc"`` (the ring when its outline is logged)."""
+    return "point" if getattr(method, "robot", None) == "point" else "disc"
+
+
 def cmd_navigate(args) -> int:
+    from ..navigation.metrics import episode_metrics, paper_metrics
     from ..navigation.sensing import SensingNoise
     from ..viz.render_nav import rollout_figure, rollout_gif, trace_figure
+    from ..world.grid_path import reference_length
 
     check_number("--episode-seed", args.seed, 0, 2**31 - 1, integer=True)
     check_number("--t-max", args.t_max, 1, 10**6, integer=True)
+    if args.speed is not None and not args.animate:
+        raise GrlsnamInputError("--speed", args.speed, "applies to the animation: give --animate too")
+    check_number("--speed", args.speed, 1e-3, 1000)
     out = check_output_folder("--out", args.out)  # before the episode, not after it
     method = methods.get(args.method)
     # an option the method does not have would be silently ignored: refused instead
@@ -48,20 +60,30 @@ def cmd_navigate(args) -> int:
         t_max=args.t_max, progress=not args.quiet, params=params,
         switches={s: v for flag, (s, v, _) in SWITCH_FLAGS.items() if getattr(args, _flag_attr(flag))},
         meta_policy=meta_policy_from_arg(args.meta_policy) if method.takes_meta_policy else None)
+    shortest = reference_length(scene)   # None: no route is wide enough for the ring at its minimum scale
+    if shortest is None:
+        warn_no_feasible_path(scene, 0.05)
     ep = method.run_one(scene, args.seed, settings)
+    # the metrics an evaluation adds to each record (eval.runner._finish): SPL against the
+    # shortest feasible path, detour, OMPL smoothness, the authors' definitions
+    ep.update(episode_metrics(ep, shortest))
+    ep.update(paper_metrics(ep, scene))
     out.mkdir(parents=True, exist_ok=True)
     for stale in ("trace.png", "rollout.gif"):  # an earlier episode's figures must not pass for this one's
         (out / stale).unlink(missing_ok=True)
     jsonio.write(out / "episode.json", ep)
-    rollout_figure(scene, ep, out / "rollout.png")
+    robot = robot_kind(method)
+    wrote = ["episode.json", rollout_figure(scene, ep, out / "rollout.png", robot=robot).name]
     if "log" in ep:  # the navigator's per-step log (baselines have none)
-        trace_figure(ep, out / "trace.png", scene.robot.dt)
-    if args.animate and ep.get("rings"):
-        rollout_gif(scene, ep, out / "rollout.gif")
-    keys = ("scene", "method", "success", "termination", "steps", "path_length", "min_clearance", "mean_clearance",
-            "mapping_ratio", "collisions", "smoothness", "spl_straight", "min_scale")
+        wrote.append(trace_figure(ep, out / "trace.png", scene.robot.dt).name)
+    if args.animate:  # every method: the ring when its outline is logged, else the disc or point robot
+        wrote.append(rollout_gif(scene, ep, out / "rollout.gif", speed=args.speed or 1.0, robot=robot).name)
+    keys = ("scene", "method", "success", "termination", "steps", "time_s", "path_length", "min_clearance",
+            "mean_clearance", "mapping_ratio", "collisions", "smoothness", "spl", "spl_straight", "detour",
+            "ompl_smoothness", "reference_length", "min_scale", "paper_success", "paper_spl", "paper_detour",
+            "paper_min_clearance", "paper_mapping_ratio")
     print(json.dumps({k: ep[k] for k in keys if k in ep}, indent=1))
-    print(f"wrote {out / 'episode.json'} and figures in {out}")
+    print(f"wrote {', '.join(wrote)} in {out}")
     return 0
 
 
@@ -69,7 +91,7 @@ def add_parser(sub):
     p = sub.add_parser("navigate", help="one episode on one scene: the GRL-SNAM navigator (Algorithm 3) or any other method")
     add_device(p)
     add_scene_args(p)
-    p.add_argument("--out", required=True, help="output folder: episode.json, rollout.png, trace.png")
+    p.add_argument("--out", required=True, help="output folder: episode.json, rollout.png, trace.png (grlsnam), rollout.gif (--animate)")
     p.add_argument("--method", default="grlsnam", choices=list(methods.names()),
                    help="navigator or baseline, any registered method (default: %(default)s)")
     p.add_argument("--meta-policy",
@@ -79,7 +101,11 @@ def add_parser(sub):
     p.add_argument("--rl-checkpoint", help="a deep-RL method's policy zip (default: the shipped grlsnam/checkpoints/rl/METHOD.zip)")
     p.add_argument("--t-max", type=int, default=None,
                    help="episode length limit in steps of tau = 0.03 s (default: the navigator allows max(2000, 3 x straight distance / (v_min tau)) steps)")
-    p.add_argument("--animate", action="store_true", help="also write rollout.gif")
+    p.add_argument("--animate", action="store_true",
+                   help="also write rollout.gif (any method: the ring, the disc or the point robot, the belief map "
+                        "as it grew, the sensing window, stage exits, a time stamp), in real time unless --speed")
+    p.add_argument("--speed", type=float, default=None,
+                   help="with --animate: play the GIF at this many times real time (default: 1, real time)")
     for flag, (_, _, text) in SWITCH_FLAGS.items():
         p.add_argument(flag, action="store_true", help=text)
     p.add_argument("--noise-position", type=float, default=0.0,

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import GrlsnamInputError, check_output_file
-from .common import check_number, check_out_image, load_any_scene
+from .common import check_number, check_out_image, load_any_scene, warn_no_feasible_path
 
 
 def cmd_scene_show(args) -> int:
@@ -20,8 +20,10 @@ def cmd_scene_show(args) -> int:
         scene.grid_shape(args.resolution)  # refuses a path grid that would not fit before allocating it
         p = feasible_path(scene, scene.robot.r_min, args.resolution)
         path = None if p is None else p.points
+        if p is None:
+            warn_no_feasible_path(scene, args.resolution)
     out = scene_figure(scene, args.out, path=path)
-    print(f"wrote {out}")
+    print(f"wrote {out}" + (" (no path drawn: none exists)" if args.path and path is None else ""))
     return 0
 
 

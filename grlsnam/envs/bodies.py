@@ -78,6 +78,11 @@ class KinematicDisc:
         """(scale, shape-offset RMS) per robot: a rigid disc is always (1, 0)."""
         return np.ones(self.B), np.zeros(self.B)
 
+    def outline(self, b: int, n: int = 48) -> np.ndarray:
+        """The boundary (n, 2) of robot b's body: the disc of r_rest."""
+        ang = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+        return self.x[b] + self.robot.rest_radius * np.column_stack([np.cos(ang), np.sin(ang)])
+
     def numerical(self) -> np.ndarray:
         return ~np.all(np.isfinite(self.x) & np.isfinite(self.v), axis=1)
 
@@ -241,6 +246,10 @@ class RingBody:
 
     def numerical(self) -> np.ndarray:
         return self.sim.numerical.numpy().astype(bool)
+
+    def outline(self, b: int) -> np.ndarray:
+        """The boundary (K, 2) of ring b: its world samples (scale, pose and shape)."""
+        return ph.batch_ring_samples(self.model, self.sim.state)[b].astype(np.float64)
 
     def true_clearance(self, scenes, live: np.ndarray):
         """Ring samples to the true map; a centre inside a true obstacle (a wrapped ring) is a contact."""

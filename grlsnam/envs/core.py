@@ -17,7 +17,9 @@ Reward per decision (the same for every algorithm; weights in :class:`RewardWeig
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -62,15 +64,52 @@ class EnvConfig:
         require_numbers(self, "env", ("token_radius", "physics_margin"), positive=True)
 
 
+def scene_list(scenes) -> list[Scene]:
+    """``scenes`` as a list of :class:`Scene`: each item a Scene or the path (str or Path) of a JSON
+    scene file (``grlsnam.world.scene.load_scene``); one Scene or path alone is a list of one. Bad
+    input is a one-line error naming ``scenes`` or ``scenes[i]``."""
+    from ..world.scene import load_scene
+
+    if isinstance(scenes, (Scene, str, os.PathLike)):
+        scenes = [scenes]
+    try:
+        items = list(scenes)
+    except TypeError:
+        raise GrlsnamInputError("scenes", scenes, "must be a list of Scene objects or JSON scene paths") from None
+    if not items:
+        raise GrlsnamInputError("scenes", items, "is empty: give at least one scene")
+    out = []
+    for i, item in enumerate(items):
+        where = f"scenes[{i}]"
+        if isinstance(item, (str, os.PathLike)):
+            path = Path(item)
+            if not path.is_file():
+                raise GrlsnamInputError(where, str(item), "is a folder, not a scene file" if path.is_dir()
+                                        else "no such scene file")
+            try:
+                item = load_scene(path)
+            except GrlsnamInputError as exc:   # the scene file's own error, under the list entry's name
+                raise GrlsnamInputError(where, exc.value, f"{path}: {exc.field}: {exc.reason}") from None
+        elif not isinstance(item, Scene):
+            raise GrlsnamInputError(where, item, "must be a Scene or the path of a JSON scene file")
+        if out and item.robot != out[0].robot:
+            raise GrlsnamInputError(where, item.name, "all scenes of one environment must share robot parameters "
+                                                      f"(scenes[0] {out[0].name!r} has others)")
+        out.append(item)
+    return out
+
+
 class ScenePool:
-    """Where episodes come from: a fixed list of scenes (``ScenePool(scenes)``, drawn in turn) or
-    scenes ``start .. start + n - 1`` of a family (``ScenePool.family``, drawn at random, made on
-    first use)."""
+    """Where episodes come from: a fixed list of scenes (``ScenePool(scenes)``, drawn in turn; each a
+    :class:`Scene` or a JSON scene path, :func:`scene_list`) or scenes ``start .. start + n - 1`` of
+    a family (``ScenePool.family``, drawn at random, made on first use)."""
 
     def __init__(self, scenes: list[Scene] | None = None, family: str | None = None, start: int = 0,
                  n: int | None = None):
         if scenes is None and family is None:
             raise GrlsnamInputError("scenes", None, "give a list of scenes or a family")
+        if scenes is not None:
+            scenes = scene_list(scenes)
         self.scenes, self.family, self.start = scenes, family, start
         self.n = len(scenes) if scenes is not None else n
         if not self.n or self.n < 1:
@@ -288,4 +327,4 @@ class StageNavCore:
                          control=self.cfg.control, decisions=int(self._decisions[b]), **extra)
 
 
-__all__ = ["EnvConfig", "RewardWeights", "ScenePool", "StageNavCore", "KinematicDisc", "PointMass", "RingBody"]
+__all__ = ["EnvConfig", "RewardWeights", "ScenePool", "scene_list", "StageNavCore", "KinematicDisc", "PointMass", "RingBody"]

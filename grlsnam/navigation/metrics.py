@@ -110,6 +110,31 @@ def ompl_smoothness(points) -> float:
     return float(s)
 
 
+OMPL_SPACING = 0.1   # m: the arc-length spacing the reported OMPL smoothness resamples a path at
+
+
+def resample_by_arc_length(points, spacing: float) -> np.ndarray:
+    """The path through ``points`` (M, 2) resampled every ``spacing`` m of arc length, its two ends
+    kept (the last interval may be shorter); repeated points are dropped first."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(pts) < 2:
+        return pts
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    keep = np.concatenate([[True], seg > 0])
+    pts, arc = pts[keep], np.concatenate([[0.0], np.cumsum(seg[seg > 0])])
+    if arc[-1] <= 0:
+        return pts[:1]
+    s = np.append(np.arange(0.0, arc[-1], spacing), arc[-1])
+    return np.stack([np.interp(s, arc, pts[:, 0]), np.interp(s, arc, pts[:, 1])], 1)
+
+
+def path_ompl_smoothness(points, spacing: float = OMPL_SPACING) -> float:
+    """:func:`ompl_smoothness` of the path resampled every ``spacing`` m (OMPL's sum grows with the
+    number of vertices: on per-step vertices it measures how densely a method samples its path, so
+    every method's path is resampled alike first)."""
+    return ompl_smoothness(resample_by_arc_length(points, spacing))
+
+
 def normalised_auc(steps, values) -> float:
     """Area under values(steps) (trapezoid) over the step span, values in [0, 1] -> AUC in [0, 1]."""
     x = np.asarray(steps, dtype=np.float64)
@@ -132,7 +157,7 @@ def episode_metrics(ep: dict, shortest: float | None) -> dict:
     return {
         "spl": spl(ep["success"], shortest, ep["path_length"]),
         "detour": detour(ep["success"], shortest, ep["path_length"]),
-        "ompl_smoothness": ompl_smoothness(ep["trajectory"]),
+        "ompl_smoothness": path_ompl_smoothness(ep["trajectory"]),
         "reference_length": shortest,
     }
 
@@ -255,7 +280,7 @@ SUMMARY_METRICS = (
            label="mapping ratio (%) ↓", digits=1, table1=30, better="min", wins="mapping ratio"),
     Metric("smoothness", "smoothness", "success", doc="mean |heading change| per metre",
            label="smoothness (rad/m) ↓", table1=40, better="min", wins="smoothness"),
-    Metric("ompl_smoothness", "ompl_smoothness", "success"),
+    Metric("ompl_smoothness", "ompl_smoothness", "success", doc="OMPL's smoothness of the path resampled every 0.1 m"),
     Metric("collisions", "collisions", "all", doc="steps in contact per episode"),
     Metric("contact_events", "contact_events", "all", doc="contact onsets per episode"),
     Metric("sensed_penetrations", "sensed_penetrations", "all",

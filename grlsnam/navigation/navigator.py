@@ -302,13 +302,17 @@ class Navigator:
         return inside
 
     # ------------------------------------------------------------------ one episode batch
-    def run(self, progress: bool = False, on_step=None) -> list[dict]:
+    def run(self, progress: bool = False, on_step=None, desc: str = "navigate") -> list[dict]:
         """Run to termination: Algorithm 3's phases per step, sense -> stages -> policies ->
         integrate -> adapt -> terminate (each a method below, timed in ``self.timing``).
         ``on_step(t, navigator, active)``, if given, is called after every step's integration and
-        adaptation (the training dataset records states and weights there)."""
+        adaptation (the training dataset records states and weights there). The progress bar
+        (``desc``) counts one episode's steps, or a batch's ended episodes (its total known from the
+        start: a step limit that the batch ends before would make it jump)."""
         loop = _Loop.start(self.B, self.cfg.stuck_window)
-        bar = tqdm(total=self.t_max, desc="navigate", unit="step", disable=not progress)
+        batch = self.B > 1
+        bar = tqdm(total=self.B if batch else self.t_max, desc=desc, unit="episode" if batch else "step",
+                   disable=not progress)
         while loop.t < self.t_max and not loop.done.all():
             active = ~loop.done
             st = self.sim.state
@@ -322,12 +326,18 @@ class Navigator:
             self._timed("bookkeeping", self._terminate_and_log, loop, active, center, goals, step)
             if on_step is not None:
                 on_step(loop.t, self, active)
-            bar.update(1)
+            if batch:
+                bar.update(int(loop.done.sum()) - bar.n)
+                bar.set_postfix_str(f"step {loop.t}", refresh=False)
+            else:
+                bar.update(1)
         for b in range(self.B):
             if loop.termination[b] is None:
                 loop.termination[b], loop.end_step[b] = "timeout", loop.t
-        # an episode that ends early ends its bar at 100 %: the total becomes the steps taken
-        bar.total = loop.t
+        if batch:
+            bar.update(self.B - bar.n)   # the timeouts
+        else:   # an episode that ends early ends its bar at 100 %: the total becomes the steps taken
+            bar.total = loop.t
         counts = {k: loop.termination.count(k) for k in dict.fromkeys(loop.termination)}
         bar.set_postfix_str(", ".join(f"{k}: {v}" if self.B > 1 else k for k, v in counts.items()), refresh=True)
         bar.close()
@@ -561,6 +571,8 @@ class Navigator:
         )
 
 
-def navigate(scenes, config: NavigatorConfig = NavigatorConfig(), meta_policy=None, seeds=None, progress=False):
-    """Run Algorithm 3 on a list of scenes (one batch); returns one episode dict per scene."""
-    return Navigator(list(scenes), config, meta_policy, seeds).run(progress)
+def navigate(scenes, config: NavigatorConfig = NavigatorConfig(), meta_policy=None, seeds=None, progress=False,
+             desc: str = "navigate"):
+    """Run Algorithm 3 on a list of scenes (one batch); returns one episode dict per scene
+    (``progress``: a bar labelled ``desc``)."""
+    return Navigator(list(scenes), config, meta_policy, seeds).run(progress, desc=desc)

@@ -1,7 +1,7 @@
 """T-step rollouts of the ring dynamics (paper Algorithm 1 iterated; Sec. 3's differentiable
 rollouts): :class:`RingRollout`, one preallocated state per step on a ``wp.Tape``, and
-:class:`RingSimulator`, forward-only stepping between two states (DESIGN.md: a taped rollout never
-reuses a buffer)."""
+:class:`RingSimulator`, forward-only stepping between two states (docs/physics.md, "Rollouts and
+the tape": a taped rollout never reuses a buffer)."""
 
 from __future__ import annotations
 

@@ -59,3 +59,25 @@ def scene_figure(scene: Scene, out, path=None, title=None) -> Path:
     ax.set_title(title or scene.name)
     ax.legend(loc="upper right", fontsize=8)
     return save_figure(fig, out)
+
+
+def loss_curve_figure(steps, loss, val, out) -> Path:
+    """Training's loss curve (``loss_curve.png``): the loss of each batch, its running mean when
+    there are enough steps for one (a 1-step mean is the batch line itself, drawn over it), and
+    the held-out loss; a log y axis, the legend below the axes (inside, it covered the curves)."""
+    steps, loss = np.asarray(steps), np.asarray(loss, dtype=np.float64)
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    ax.plot(steps, loss, color="tab:blue", lw=0.9, alpha=0.55, zorder=2, label="train (batch)")
+    k = max(1, len(loss) // 30)
+    if k > 1:
+        ax.plot(steps[k - 1:], np.convolve(loss, np.ones(k) / k, mode="valid"), color="tab:orange", lw=1.6,
+                zorder=3, label=f"train ({k}-step mean)")
+    if val:
+        vs, vl = zip(*val)
+        ax.plot(vs, vl, "o-", color="tab:green", lw=1.5, ms=4, zorder=4,
+                label="held-out (validation scenes, without the random L_multi)")
+    ax.set_yscale("log")
+    ax.set_xlabel("step")
+    ax.set_ylabel("loss (eq. 48 + coefficient terms)")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=2, frameon=False)
+    return save_figure(fig, out)

@@ -23,6 +23,12 @@ from ..robot import RingParams
 
 FORMAT = "grlsnam-scene/1"
 MAX_GRID_CELLS = 20_000_000  # rasters (world grids, maps): about 160 MB per float64 map
+# every coordinate (bounds, obstacle centres and radii, the raster origin) within +-MAX_COORD m, and
+# a raster cell at least MIN_RESOLUTION m wide: a world that overflows float64 arithmetic (bounds near
+# 1e308) or a cell so small that world positions are 1e300 cells from the raster origin is refused
+# with one line instead of failing deep in numpy or matplotlib
+MAX_COORD = 1e9
+MIN_RESOLUTION = 1e-6
 
 
 def _number(value, fieldname: str) -> float:
@@ -210,6 +216,12 @@ class Scene:
                               "origin": [float(v) for v in self.occupancy.origin]}
         return d
 
+    @classmethod
+    def load(cls, path) -> "Scene":
+        """Read a scene file written by :meth:`save` (or by hand: docs/scene-format.md); the same as
+        :func:`load_scene`. Bad content is refused with one line naming the field."""
+        return load_scene(path)
+
     def save(self, path) -> Path:
         """Write the scene (and its raster as ``<stem>.png`` beside it, if any) atomically."""
         path = Path(path)
@@ -225,6 +237,8 @@ def validate_scene(scene: Scene) -> None:
     b = scene.bounds
     if b.shape != (4,) or not np.all(np.isfinite(b)):
         raise GrlsnamInputError("bounds", b.tolist(), "must be 4 finite numbers [xmin, ymin, xmax, ymax]")
+    if np.any(np.abs(b) > MAX_COORD):
+        raise GrlsnamInputError("bounds", b.tolist(), f"every coordinate must be within +-{MAX_COORD:.0e} m")
     if not (b[0] < b[2] and b[1] < b[3]):
         raise GrlsnamInputError("bounds", b.tolist(), "need xmin < xmax and ymin < ymax")
     for i, (x, y, r) in enumerate(scene.obstacles):
@@ -232,6 +246,11 @@ def validate_scene(scene: Scene) -> None:
             raise GrlsnamInputError(f"obstacles[{i}]", [x, y, r], "must be finite")
         if r <= 0:
             raise GrlsnamInputError(f"obstacles[{i}].radius", float(r), "must be > 0")
+        if max(abs(x), abs(y), r) > MAX_COORD:
+            raise GrlsnamInputError(f"obstacles[{i}]", [float(x), float(y), float(r)],
+                                    f"centre and radius must be within +-{MAX_COORD:.0e} m")
+    if scene.occupancy is not None:
+        _check_raster_geometry(scene.occupancy.resolution, scene.occupancy.origin)
     for name in ("start", "goal"):
         p = getattr(scene, name)
         if p.shape != (2,) or not np.all(np.isfinite(p)):
@@ -245,6 +264,16 @@ def validate_scene(scene: Scene) -> None:
                 raise GrlsnamInputError(name, p.tolist(), f"is inside obstacle {k}")
         if scene.occupancy is not None and scene.occupancy.occupied_at(p)[0]:
             raise GrlsnamInputError(name, p.tolist(), "is inside an occupied raster cell")
+
+
+def _check_raster_geometry(resolution, origin) -> None:
+    """The occupancy raster's cell size and origin (MIN_RESOLUTION, MAX_COORD)."""
+    if not (is_number(resolution) and resolution >= MIN_RESOLUTION):
+        raise GrlsnamInputError("occupancy.resolution", resolution,
+                                f"must be a finite number >= {MIN_RESOLUTION:.0e} m per pixel")
+    o = np.asarray(origin, dtype=np.float64)
+    if o.shape != (2,) or not np.all(np.isfinite(o)) or np.any(np.abs(o) > MAX_COORD):
+        raise GrlsnamInputError("occupancy.origin", o.tolist(), f"must be 2 numbers within +-{MAX_COORD:.0e} m")
 
 
 # ----------------------------------------------------------------------------- PNG rasters
@@ -346,6 +375,7 @@ def scene_from_dict(data, base_dir: Path | None = None) -> Scene:
         if res <= 0:
             raise GrlsnamInputError("occupancy.resolution", res, "must be > 0")
         origin = _point(occ["origin"], "occupancy.origin")
+        _check_raster_geometry(res, origin)   # before the image is read
         png = Path(occ["png"])
         if not png.is_absolute() and base_dir is not None:
             png = base_dir / png
@@ -366,6 +396,8 @@ def scene_from_dict(data, base_dir: Path | None = None) -> Scene:
 
 
 def load_scene(path) -> Scene:
+    """A scene file (``grlsnam-scene/1``, docs/scene-format.md); a raster's relative PNG path is
+    relative to the file. The same as :meth:`Scene.load`."""
     from ..jsonio import read
 
     path = Path(path)

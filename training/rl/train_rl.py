@@ -9,7 +9,9 @@ a kill between files leaves the previous checkpoint whole; ``--resume`` continue
 policy with the best evaluation success, then SPL, and its record:
 command, seed, time, environment settings, curve, sample-efficiency numbers of paper I.2),
 ``learning_curve.png`` and SB3's own ``sb3_log/progress.csv`` (a resumed run's in
-``sb3_log/resumed-N/``).
+``sb3_log/resumed-N/``). With ``"tensorboard_log": "DIR"`` in the config (a folder relative to the
+output folder, or absolute; the ``[tensorboard]`` extra), SB3's log also goes to TensorBoard, in
+``DIR/ALGO-CONTROL_N`` (SB3's naming: a fresh run takes the next N, a resumed run continues its own).
 """
 
 from __future__ import annotations
@@ -41,6 +43,9 @@ FORMAT = "grlsnam-rl/1"
 CURVE_FIELDS = ("timesteps", "success_rate", "collision_rate", "mean_spl", "mean_steps", "wall_s")
 SUCCESS_THRESHOLD = 0.5   # steps-to-threshold of I.2: first evaluation with >= 50 % success
 KEYS = {"format", "total_timesteps", "n_envs", "seed", "scenes", "eval", "env", "algo_kwargs", "checkpoint_every"}
+OPTIONAL_KEYS = {"tensorboard_log"}   # TensorBoard folder (relative to the output folder); absent or null: none
+RESUME_FREE_KEYS = ("total_timesteps", "tensorboard_log")   # may change on --resume (they change no result)
+TENSORBOARD_EXTRA = "pip install 'grlsnam[tensorboard]'"
 
 
 def default_config(algo: str) -> Path:
@@ -58,11 +63,18 @@ def validate_config(cfg) -> dict:
     """Every field checked, one line naming the first bad one."""
     if not isinstance(cfg, dict):
         raise GrlsnamInputError("config", type(cfg).__name__, "must be a JSON object")
-    unknown = sorted(set(cfg) - KEYS)
+    # the format first: a config of another version is refused as such, not by its first new key
+    if "format" not in cfg:
+        raise GrlsnamInputError("format", None, f"missing: an RL config says \"format\": {FORMAT!r}")
+    if cfg["format"] != FORMAT:
+        raise GrlsnamInputError("format", cfg["format"], f"this grlsnam reads RL configs of format {FORMAT!r} only")
+    unknown = sorted(set(cfg) - KEYS - OPTIONAL_KEYS)
     if unknown:
-        raise GrlsnamInputError(unknown[0], cfg[unknown[0]], f"unknown key; choose from {sorted(KEYS)}")
-    if cfg.get("format") != FORMAT:
-        raise GrlsnamInputError("format", cfg.get("format"), f"must be {FORMAT!r}")
+        raise GrlsnamInputError(unknown[0], cfg[unknown[0]], f"unknown key; choose from {sorted(KEYS | OPTIONAL_KEYS)}")
+    missing = sorted(KEYS - set(cfg))
+    if missing:
+        raise GrlsnamInputError(missing[0], None, "missing")
+    check_tensorboard_log(cfg.get("tensorboard_log"))
     _int(cfg, "total_timesteps", 1, 10**9)
     _int(cfg, "n_envs", 1, 256)
     _int(cfg, "seed", 0, 2**31 - 1)
@@ -92,6 +104,32 @@ def validate_config(cfg) -> dict:
     if not isinstance(cfg.get("algo_kwargs"), dict):
         raise GrlsnamInputError("algo_kwargs", cfg.get("algo_kwargs"), "must be an object of SB3 constructor arguments")
     return cfg
+
+
+def check_tensorboard_log(value):
+    """``tensorboard_log``: null (no TensorBoard) or a folder path, with the tensorboard package
+    installed (SB3 writes it through torch's SummaryWriter)."""
+    if value is None:
+        return
+    if not isinstance(value, str) or not value.strip():
+        raise GrlsnamInputError("tensorboard_log", value, "must be a folder path (relative to the output folder) or null")
+    from stable_baselines3.common import logger as sb3_logger
+
+    if sb3_logger.SummaryWriter is None:   # SB3's own test of whether TensorBoard can be written
+        raise GrlsnamInputError("tensorboard_log", value, f"needs the tensorboard package: {TENSORBOARD_EXTRA}")
+
+
+def tensorboard_run_dir(out: Path, cfg: dict, algo: str, control: str, resumed: bool) -> Path | None:
+    """Where this run's TensorBoard events go (None: no TensorBoard): SB3's ``NAME_N`` below the
+    config's folder, a new N for a fresh run, the latest one for a resumed run."""
+    if not cfg.get("tensorboard_log"):
+        return None
+    from stable_baselines3.common.utils import get_latest_run_id
+
+    root = out / cfg["tensorboard_log"]   # an absolute path stays as it is
+    name = f"{algo}-{control}"
+    latest = get_latest_run_id(str(root), name)
+    return root / f"{name}_{max(latest, 1) if resumed else latest + 1}"
 
 
 def check_algo_kwargs(algo: str, kwargs: dict):
@@ -313,9 +351,10 @@ def train_rl(algo: str, control: str, config: dict, out_dir, resume: bool = Fals
         if (state.get("algo"), state.get("control")) != (algo, control):
             raise GrlsnamInputError("--resume", str(out), f"holds a {state.get('algo')}-{state.get('control')} run, "
                                                           f"not {algo}-{control}")
-        same = {k: v for k, v in json.loads(json.dumps(cfg)).items() if k != "total_timesteps"}
-        if {k: v for k, v in (state.get("config") or {}).items() if k != "total_timesteps"} != same:
-            raise GrlsnamInputError("--resume", str(out), "was written with another config (only total_timesteps may change)")
+        same = {k: v for k, v in json.loads(json.dumps(cfg)).items() if k not in RESUME_FREE_KEYS}
+        if {k: v for k, v in (state.get("config") or {}).items() if k not in RESUME_FREE_KEYS} != same:
+            raise GrlsnamInputError("--resume", str(out), "was written with another config (only total_timesteps "
+                                                          "and tensorboard_log may change)")
         model = cls.load(str(out / state["files"]["model"]), env=env, device="cpu")
         if "replay" in state["files"]:
             model.load_replay_buffer(str(out / state["files"]["replay"]))
@@ -336,10 +375,14 @@ def train_rl(algo: str, control: str, config: dict, out_dir, resume: bool = Fals
         for stale in STALE:
             (out / stale).unlink(missing_ok=True)
         run.prune()
-    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.logger import Logger, make_output_format
 
     log_dir = out / "sb3_log" / (f"resumed-{int(model.num_timesteps)}" if state is not None else "")
-    model.set_logger(configure(str(log_dir), ["csv"]))
+    formats = [make_output_format("csv", str(log_dir))]
+    tb_dir = tensorboard_run_dir(out, cfg, algo, control, resumed=state is not None)
+    if tb_dir is not None:
+        formats.append(make_output_format("tensorboard", str(tb_dir)))
+    model.set_logger(Logger(str(log_dir), formats))
     remaining = cfg["total_timesteps"] - int(model.num_timesteps)
     try:
         if state is None:   # the untrained policy is the curve's first point: what training adds starts there
@@ -351,10 +394,12 @@ def train_rl(algo: str, control: str, config: dict, out_dir, resume: bool = Fals
     except KeyboardInterrupt:
         run.checkpoint(model)
         run.bar.close()
+        model.logger.close()   # flushes the TensorBoard events (and the CSV)
         raise RunInterrupted(int(model.num_timesteps), out) from None
     run.checkpoint(model)
     run.publish_best()
     run.bar.close()
+    model.logger.close()
     plot_learning_curve(run.rows, out / "learning_curve.png", f"{algo.upper()}-{control}")
     summary = run.record()
     return {k: summary[k] for k in ("method", "timesteps", "wall_s", "best", "sample_efficiency")}

@@ -1,0 +1,47 @@
+"""How a meta-policy is named wherever one is chosen (``navigate --meta-policy``, ``eval
+--meta-policy``, a suite's ``"meta_policy"``): ``constant`` (the E.2 coefficients, the default),
+``learned`` (the shipped checkpoint) or the path of a checkpoint file (a training run's
+``meta_policy.pt``); one resolver, so every place accepts the same names with the same errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import GrlsnamInputError
+
+NAMES = ("constant", "learned")
+
+
+def meta_policy_path(value, field: str, base: Path | None = None) -> Path | None:
+    """None for ``constant``; the shipped checkpoint for ``learned``; else ``value`` as a checkpoint
+    path (relative to ``base``, a suite's folder, when given), loaded once so that a bad file is
+    refused now (a one-line error naming ``field``), not in every episode."""
+    from .meta_policy_net import default_checkpoint, load_checkpoint
+
+    if value == "constant":
+        return None
+    if not isinstance(value, str) or not value:
+        raise GrlsnamInputError(field, value, f"must be {' or '.join(repr(n) for n in NAMES)} or a checkpoint path")
+    p = default_checkpoint() if value == "learned" else Path(value)
+    if value != "learned" and not p.is_absolute() and base is not None:
+        p = (base / p).resolve()
+    if not p.is_file():
+        raise GrlsnamInputError(field, value, f"neither {' nor '.join(repr(n) for n in NAMES)} nor an existing "
+                                "checkpoint file")
+    try:
+        load_checkpoint(p)
+    except GrlsnamInputError as exc:
+        raise GrlsnamInputError(field, value, f"{exc.field}: {exc.reason}") from None
+    return p
+
+
+def load_meta_policy(path: Path | str | None):
+    """The navigator's meta-policy for a resolved :func:`meta_policy_path` (None: the constant one)."""
+    from ..navigation.meta_policy import ConstantMetaPolicy
+
+    if path is None:
+        return ConstantMetaPolicy()
+    from .meta_policy_net import LearnedMetaPolicy, load_checkpoint
+
+    net, _ = load_checkpoint(path)
+    return LearnedMetaPolicy(net, name=Path(path).stem)
