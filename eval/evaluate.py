@@ -94,7 +94,10 @@ def run_eval(suite: Suite, out_dir, workers: int = 2, resume: bool = False, prog
         figures.fig4(scene, out)
     from .html_report import write_html
 
-    write_html(out)   # report.html: the tables, the figures and each trial-0 episode's replay, one page
+    try:   # report.html: the tables, the figures and each trial-0 episode's replay, one page
+        write_html(out)
+    except Exception as exc:  # noqa: BLE001 - the episodes and report.md stand; the page is an extra
+        print(f"grlsnam: warning: report.html not written ({type(exc).__name__}: {exc})", file=sys.stderr)
     return rows
 
 

@@ -55,7 +55,7 @@ class RunFolder:
     def find(self, scene: str, method: str, trial: int = 0, split: str | None = None,
              perturbation: str | None = None) -> dict:
         """The record of one episode; an unknown value is a one-line error listing what is there."""
-        recs = self.records
+        recs = [r for r in self.records if r.get("error") is None and "scene" in r]   # an error record has no episode
         here = list(dict.fromkeys(r["scene"] for r in recs))
         recs = [r for r in recs if r["scene"] == scene]
         if not recs:

@@ -70,8 +70,9 @@ def quality_metrics() -> list:
 
 def paired_difference(records: list[dict], method: str, reference: str, metric, perturbation) -> dict:
     """``metric`` of ``method`` minus the reference's on the episodes (split, scene, trial) both
-    solved: n, the mean difference, its 95 % bootstrap interval and the two-sided Wilcoxon
-    signed-rank p (1 where every difference is 0; None below MIN_PAIRS)."""
+    solved: n, the mean and median difference, the mean's 95 % bootstrap interval and the two-sided
+    Wilcoxon signed-rank p (1 where every difference is 0; None below MIN_PAIRS non-zero
+    differences: the signed-rank test drops the zeros)."""
     from scipy.stats import wilcoxon
 
     d = []
@@ -80,9 +81,12 @@ def paired_difference(records: list[dict], method: str, reference: str, metric, 
             a, b = v[method].get(metric.field), v[reference].get(metric.field)
             if a is not None and b is not None and np.isfinite(a) and np.isfinite(b):
                 d.append((a - b) * metric.scale)
-    out = {"n": len(d), "mean": float(np.mean(d)) if d else None, "interval": bootstrap_mean(d), "p": None}
-    if len(d) >= MIN_PAIRS:
-        out["p"] = 1.0 if not np.any(d) else float(wilcoxon(d).pvalue)
+    out = {"n": len(d), "mean": float(np.mean(d)) if d else None, "median": float(np.median(d)) if d else None,
+           "interval": bootstrap_mean(d), "p": None}
+    if np.count_nonzero(d) >= MIN_PAIRS:
+        out["p"] = float(wilcoxon(d).pvalue)
+    elif len(d) >= MIN_PAIRS and not np.any(d):
+        out["p"] = 1.0
     return out
 
 
@@ -170,8 +174,10 @@ def winner_lines(records: list[dict], methods: list, reference: str, perturbatio
     rows = [("success rate", "max", lambda o: paired_success(records, o, reference, perturbation),
              lambda d: d["only_method"] - d["only_reference"], lambda d: f"{d['only_method']}:{d['only_reference']} discordant")]
     for m in quality_metrics():
+        # the direction is the median difference's, the one the signed-rank test weighs (an outlier
+        # can turn the mean's sign)
         rows.append((m.wins, m.better, lambda o, m=m: paired_difference(records, o, reference, m, perturbation),
-                     lambda d: d["mean"], lambda d, m=m: f"Δ {d['mean']:+.{m.digits + 1}f}, n = {d['n']}"))
+                     lambda d: d["median"], lambda d, m=m: f"median Δ {d['median']:+.{m.digits + 1}f}, n = {d['n']}"))
     for label, better, test, effect, show in rows:
         up, down, same, few = [], [], [], []
         for o in others:

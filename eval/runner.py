@@ -132,7 +132,8 @@ def _finish(job, scene, ep, trace_dir, wall):
     ep.update(paper_metrics(ep, scene))
     trace = None
     if trace_dir and "log" in ep and job["trial"] == 0:
-        trace = {k: ep[k] for k in ("scene", "method", "termination", "steps", "log", "mapping_ratio")}
+        trace = {k: ep[k] for k in ("scene", "method", "termination", "steps", "log", "mapping_ratio", "rings",
+                                    "stage_frames") if k in ep}
         if trace_dir != RETURN_TRACES:
             write_trace(trace_dir, job["key"], trace)
     rec = {k: v for k, v in ep.items() if k not in HEAVY}

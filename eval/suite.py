@@ -208,7 +208,7 @@ def suite_from_dict(d: dict, base: Path) -> Suite:
     if reference is not None and reference not in [m["name"] for m in methods]:
         raise GrlsnamInputError("reference", reference, f"must name one of the suite's methods {[m['name'] for m in methods]}")
     paper = d.get("paper_tables", [])
-    if not isinstance(paper, list) or not set(paper) <= set(PAPER_TABLES):
+    if not isinstance(paper, list) or not all(isinstance(x, str) for x in paper) or not set(paper) <= set(PAPER_TABLES):
         raise GrlsnamInputError("paper_tables", paper, f"must be a list of {list(PAPER_TABLES)} (for a suite run on the "
                                 "paper's protocol)")
     return Suite(d["name"], splits, methods, trials, float(jitter), perts, desc, reference, tuple(paper))
@@ -241,14 +241,15 @@ def _file_digest(path, cache: dict) -> str:
 def job_digest(job: dict, files: dict) -> str:
     """A digest of everything that determines an episode: the scene (its file's bytes, or family,
     generators and index), the method's configuration (a meta-policy checkpoint's bytes too), the
-    perturbation, trial, start jitter, seed and the package version."""
+    perturbation, trial, start jitter, seed, the package version and the metrics' version."""
     from grlsnam import __version__
+    from grlsnam.navigation.metrics import METRICS_VERSION
 
     ref = job["scene_ref"]
     method = {k: v for k, v in job["method"].items() if k != "meta_policy"}  # the checkpoint counts by its bytes
     parts = {"scene": ref, "method": method, "perturbation": job["perturbation"], "trial": job["trial"],
              "start_jitter": job["start_jitter"], "seed": job["seed"], "start_seed": job["start_seed"],
-             "version": __version__}
+             "version": __version__, "metrics": METRICS_VERSION}
     for k in ("scene_file", "dungeon"):
         if k in ref:
             parts["scene"] = {k: _file_digest(ref[k], files)} | {a: b for a, b in ref.items() if a != k}

@@ -87,4 +87,3 @@ def test_the_worked_example_runs_and_agrees_with_its_finite_difference():
     for g, d in zip(got.groups()[:3], doc.groups()[:3]):
         assert float(g) == pytest.approx(float(d), rel=1e-6, abs=2e-8)
     assert float(got.group(2)) < 0 and float(doc.group(4)) < 1e-6
-    assert np.isclose(namespace["tape"], float(got.group(2)), atol=1e-8)

@@ -164,7 +164,7 @@ GOOD = {"format": "grlsnam-suite/1", "name": "ok", "splits": [{"name": "s", "fam
     ({"perturbations": {"noise": 0.1}}, "perturbations"), ({"perturbations": [{"name": "p", "noise": "high"}]}, "perturbations[0]"),
     ({"name": "../../etc"}, "name"), ({"colour": "red"}, "colour"),
     ({"reference": "dwa"}, "reference"), ({"paper_tables": ["table2"]}, "paper_tables"),
-    ({"paper_tables": "table1"}, "paper_tables"),
+    ({"paper_tables": "table1"}, "paper_tables"), ({"paper_tables": [["table1"]]}, "paper_tables"),
 ])
 def test_every_malformed_suite_field_is_named(change, field):
     from eval.suite import SUITE_DIR
@@ -206,7 +206,9 @@ def test_method_params_reach_the_controller_and_the_digest():
     same = suite_from_dict(dict(base, methods=["cbf"]), base=None)
     jp, jt = jobs(plain)[0], jobs(tuned)[0]
     assert jp["key"] != jt["key"]
-    assert jp["digest"] == "766aa31ec63d"  # the digest this job had before suites took params
+    # the digest without params is the one a job had before suites took params (766aa31ec63d), but for
+    # the metrics version it carries since OMPL smoothness was resampled (grlsnam.navigation.metrics)
+    assert jp["digest"] == "2c8dd8c5f0cc"
     assert jobs(same)[0]["method"] == {"name": "cbf", "method": "cbf", "navigator": {}, "meta_policy": None}
     rp, rt = run_job(jp), run_job(jt)
     assert rp["error"] is None and rt["error"] is None and rp["trajectory"] != rt["trajectory"]

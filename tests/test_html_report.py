@@ -94,13 +94,29 @@ def test_the_page_holds_the_tables_figures_and_every_episode_offline(results, pa
     assert len(labels) == len([r for r in records(results) if r["trial"] == 0]) == 3, labels
 
 
-def test_the_page_writes_nothing_half(results, tmp_path):
-    from eval.html_report import write_html
+def test_the_page_writes_nothing_half(results, tmp_path, monkeypatch):
+    """A folder without episodes is refused before anything is written; a write that fails half way
+    (the disk full at the rename) leaves neither a page nor its temporary file."""
+    import os
+    import shutil
+
+    from eval import html_report
     from grlsnam.errors import GrlsnamInputError
 
     with pytest.raises(GrlsnamInputError, match="episodes.jsonl"):
-        write_html(tmp_path)
+        html_report.write_html(tmp_path)
     assert not (tmp_path / "report.html").exists()
+    run = tmp_path / "run"
+    shutil.copytree(results, run)
+    (run / "report.html").unlink(missing_ok=True)
+
+    def full(src, dst):
+        raise OSError("no space left on device")
+
+    monkeypatch.setattr(os, "replace", full)
+    with pytest.raises(OSError, match="no space"):
+        html_report.write_html(run)
+    assert not (run / "report.html").exists() and not list(run.glob("*.tmp"))
 
 
 def _index(results, page, method):

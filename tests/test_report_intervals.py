@@ -76,7 +76,7 @@ def test_who_wins_names_a_winner_only_where_the_paired_test_says_so():
     from eval.report import winner_lines
 
     text = "\n".join(winner_lines(_pair_recs(20, 0.05), ["ref", "new"], "ref", "nominal"))
-    assert "SPL (successful runs): better: new (Δ +0.060" in text        # 20 pairs, all higher: p < 0.001
+    assert "SPL (successful runs): better: new (median Δ +0.06" in text   # 20 pairs, all higher: p < 0.001
     noisy = _pair_recs(20, 0.0)
     ref = [x["spl"] for x in noisy if x["method"] == "ref"]
     for i, r in enumerate(x for x in noisy if x["method"] == "new"):
@@ -98,3 +98,17 @@ def test_the_papers_printed_tables_only_where_the_suite_declares_its_protocol(tm
     sev = [_rec("grlsnam", lvl, True, False) for lvl in ("nominal", "severe") for _ in range(3)]
     assert not any("as printed" in line for line in table6_lines(sev, ["grlsnam"], ["nominal", "severe"], printed=False))
     assert any("as printed" in line for line in table6_lines(sev, ["grlsnam"], ["nominal", "severe"], printed=True))
+
+
+def test_who_wins_takes_the_direction_the_signed_rank_test_weighs():
+    """One large outlier turns the mean's sign: 19 pairs a little worse, one far better. The line
+    must not call the method better (the mean says so; the ranks say worse)."""
+    from eval.report import winner_lines
+
+    recs = _pair_recs(20, 0.0)
+    ref = [x["spl"] for x in recs if x["method"] == "ref"]
+    for i, r in enumerate(x for x in recs if x["method"] == "new"):
+        r["spl"] = ref[i] + (1.0 if i == 0 else -0.01 - 0.001 * i)
+    text = "\n".join(winner_lines(recs, ["ref", "new"], "ref", "nominal"))
+    line = next(x for x in text.splitlines() if x.startswith("- SPL"))
+    assert "worse: new" in line and "better" not in line

@@ -111,6 +111,9 @@ def ompl_smoothness(points) -> float:
 
 
 OMPL_SPACING = 0.1   # m: the arc-length spacing the reported OMPL smoothness resamples a path at
+# the version of the metrics a record carries: part of each job's digest, so that --resume never
+# mixes records measured by two definitions (2: OMPL smoothness on the resampled path)
+METRICS_VERSION = 2
 
 
 def resample_by_arc_length(points, spacing: float) -> np.ndarray:

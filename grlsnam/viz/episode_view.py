@@ -91,7 +91,11 @@ class Timeline:
         self.ring_t = np.array([int(g["t"]) for g in self.rings], dtype=np.int64)
         scale = None
         if self.log.get("scale") and len(self.log["scale"]) == len(self.traj) - 1:
-            scale = np.concatenate([[self.log["scale"][0]], self.log["scale"]])
+            s = np.array([np.nan if v is None else v for v in self.log["scale"]], dtype=np.float64)
+            for i in range(1, len(s)):   # a numerical ending's NaN (strict JSON: null): the last finite scale
+                if not np.isfinite(s[i]):
+                    s[i] = s[i - 1]
+            scale = np.concatenate([[s[0]], s])
         elif isinstance(self.ep.get("scale"), list) and len(self.ep["scale"]) == len(self.traj):
             scale = np.asarray(self.ep["scale"], dtype=np.float64)
         if robot == "point":
