@@ -90,17 +90,18 @@ def paired_difference(records: list[dict], method: str, reference: str, metric, 
     return out
 
 
-def paired_success(records: list[dict], method: str, reference: str, perturbation) -> dict:
-    """Success of ``method`` against the reference on the same episodes: the pairs, those only one
-    of the two solved, and the exact two-sided sign test on those (McNemar's exact test)."""
+def paired_success(records: list[dict], method: str, reference: str, perturbation, split: str | None = None) -> dict:
+    """Success of ``method`` against the reference on the same episodes (of one split, or all): the
+    pairs, those only one of the two solved, the exact two-sided sign test on those (McNemar's exact
+    test) as ``sign_p``, and ``p`` the same where there are MIN_PAIRS pairs (else None)."""
     from scipy.stats import binomtest
 
-    pairs = [v for v in episodes_by_pair(records, None, perturbation).values() if method in v and reference in v]
+    pairs = [v for v in episodes_by_pair(records, split, perturbation).values() if method in v and reference in v]
     only_m = sum(v[method]["success"] and not v[reference]["success"] for v in pairs)
     only_ref = sum(v[reference]["success"] and not v[method]["success"] for v in pairs)
-    p = binomtest(only_m, only_m + only_ref).pvalue if only_m + only_ref else 1.0
-    return {"n": len(pairs), "only_method": only_m, "only_reference": only_ref,
-            "p": float(p) if len(pairs) >= MIN_PAIRS else None}
+    p = float(binomtest(only_m, only_m + only_ref).pvalue) if only_m + only_ref else 1.0
+    return {"n": len(pairs), "only_method": only_m, "only_reference": only_ref, "sign_p": p,
+            "p": p if len(pairs) >= MIN_PAIRS else None}
 
 
 def _p(p) -> str:
@@ -140,8 +141,6 @@ def discordant_lines(records: list[dict], methods: list, reference: str, splits:
     """Success on the same episodes: per split, each method against the reference, the (scene, trial)
     pairs that one of the two solved and the other did not, and the exact two-sided sign test on
     them (McNemar's exact test: the concordant pairs carry no information on which succeeds more)."""
-    from scipy.stats import binomtest
-
     others = [m for m in methods if m != reference]
     if not others:
         return []
@@ -149,13 +148,9 @@ def discordant_lines(records: list[dict], methods: list, reference: str, splits:
          "| split | method | pairs | solved by it only | solved by the reference only | sign test p (two-sided) |",
          "|---|---|---|---|---|---|"]
     for sp in splits:
-        by = episodes_by_pair(records, sp, perturbation)
         for m in others:
-            pairs = [v for v in by.values() if m in v and reference in v]
-            only_m = sum(v[m]["success"] and not v[reference]["success"] for v in pairs)
-            only_ref = sum(v[reference]["success"] and not v[m]["success"] for v in pairs)
-            p = binomtest(only_m, only_m + only_ref).pvalue if only_m + only_ref else 1.0
-            L.append(f"| {sp} | {m} | {len(pairs)} | {only_m} | {only_ref} | {p:.2g} |")
+            d = paired_success(records, m, reference, perturbation, sp)
+            L.append(f"| {sp} | {m} | {d['n']} | {d['only_method']} | {d['only_reference']} | {d['sign_p']:.2g} |")
     return L + ["", "A p well below 0.05 is a difference in success the episodes show; near 1, none.", ""]
 
 
