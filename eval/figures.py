@@ -27,14 +27,15 @@ def fig9(records, out: Path):
     ok = [r for r in records if r.get("error") is None]
     fig, ax = plt.subplots(figsize=(1.3 * len(methods) + 2, 4))
     w = 0.8 / max(1, len(splits))
+    aggs = {(s, m): aggregate(ok, s, m) for s in splits for m in methods}
     for k, s in enumerate(splits):
-        groups = [aggregate(ok, s, m) for m in methods]
+        groups = [aggs[s, m] for m in methods]
         vals = [a["success_rate"] or 0.0 for a in groups]
         cis = [wilson(a["successes"], a["episodes"] - a["errors"]) or (v, v) for a, v in zip(groups, vals)]
         x = np.arange(len(methods)) + k * w
         ax.bar(x, vals, w, label=s, yerr=np.array([[v - lo for (lo, _), v in zip(cis, vals)],
                                                     [hi - v for (_, hi), v in zip(cis, vals)]]), capsize=2)
-    ns = ["/".join(str(a["episodes"] - a["errors"]) for a in (aggregate(ok, s, m) for s in splits)) for m in methods]
+    ns = ["/".join(str(aggs[s, m]["episodes"] - aggs[s, m]["errors"]) for s in splits) for m in methods]
     ax.set_xticks(np.arange(len(methods)) + w * (len(splits) - 1) / 2, [f"{m}\n(n={n})" for m, n in zip(methods, ns)],
                   rotation=20, fontsize=8)
     ax.set_ylabel("success rate (95 % Wilson interval)")

@@ -18,13 +18,13 @@ import dataclasses
 import html
 import io
 import json
-import os
 import re
 import shlex
 from pathlib import Path
 
 import numpy as np
 
+from grlsnam import jsonio
 from grlsnam.errors import GrlsnamInputError
 
 
@@ -37,15 +37,9 @@ class RunFolder:
         episodes = self.path / "episodes.jsonl"
         if not episodes.is_file():
             raise GrlsnamInputError(field, str(out_dir), "has no episodes.jsonl: not a grlsnam eval output folder")
-        self.records = []
-        for line in episodes.read_text().splitlines():
-            line = line.strip()
-            if not line:
-                continue
-            try:
-                self.records.append(json.loads(line))
-            except json.JSONDecodeError:
-                continue   # a line cut by a kill (the runner skips it too)
+        from .runner import read_done
+
+        self.records = list(read_done(episodes).values())   # the runner's own reader (a line cut by a kill skipped)
         if not self.records:
             raise GrlsnamInputError(field, str(out_dir), "episodes.jsonl holds no episode")
         self._refs = None
@@ -247,15 +241,7 @@ def write_html(out_dir, max_frames: int = 300) -> Path:
     skipped_html = ("<p>Not replayed: " + "; ".join(html.escape(s) for s in skipped) + "</p>") if skipped else ""
     page = PAGE.format(title=html.escape(title), report=body, figures="\n".join(figs) or "<p>(no figures)</p>",
                        data=data, skipped=skipped_html, n=len(replays))
-    path = out / "report.html"
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        tmp.write_text(page, encoding="utf-8")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
+    return jsonio.write_text(out / "report.html", page, encoding="utf-8")   # atomic: nothing half-written
 
 
 PAGE = """<!doctype html>

@@ -90,6 +90,13 @@ def paired_difference(records: list[dict], method: str, reference: str, metric, 
     return out
 
 
+def paired_differences(records: list[dict], methods: list, reference: str, perturbation) -> dict:
+    """{(method, column): :func:`paired_difference`} for every other method and quality metric: the
+    paired tests a report's quality table and "who wins" both read (computed once)."""
+    return {(o, m.column): paired_difference(records, o, reference, m, perturbation)
+            for o in methods if o != reference for m in quality_metrics()}
+
+
 def paired_success(records: list[dict], method: str, reference: str, perturbation, split: str | None = None) -> dict:
     """Success of ``method`` against the reference on the same episodes (of one split, or all): the
     pairs, those only one of the two solved, the exact two-sided sign test on those (McNemar's exact
@@ -113,10 +120,12 @@ def _p_is(p) -> str:
     return "p < 0.001" if p < 0.001 else f"p = {p:.2g}"
 
 
-def paired_lines(records: list[dict], methods: list, reference: str, perturbation) -> list[str]:
+def paired_lines(records: list[dict], methods: list, reference: str, perturbation,
+                 diffs: dict | None = None) -> list[str]:
     """Quality on the same episodes: each method against the reference on the (split, scene, trial)
     episodes both solved, per quality metric the mean difference (method - reference) with its 95 %
     bootstrap interval and the Wilcoxon signed-rank p."""
+    diffs = diffs if diffs is not None else paired_differences(records, methods, reference, perturbation)
     others = [m for m in methods if m != reference]
     if not others:
         return []
@@ -128,7 +137,7 @@ def paired_lines(records: list[dict], methods: list, reference: str, perturbatio
         cells = []
         n = 0
         for m in ms:
-            d = paired_difference(records, o, reference, m, perturbation)
+            d = diffs[o, m.column]
             n = max(n, d["n"])
             cells.append("—" if d["mean"] is None else f"{fmt_interval(d['mean'], d['interval'], m.digits + 1)} ({_p(d['p'])})")
         L.append(f"| {o} | {n} | " + " | ".join(cells) + " |")
@@ -154,10 +163,12 @@ def discordant_lines(records: list[dict], methods: list, reference: str, splits:
     return L + ["", "A p well below 0.05 is a difference in success the episodes show; near 1, none.", ""]
 
 
-def winner_lines(records: list[dict], methods: list, reference: str, perturbation) -> list[str]:
+def winner_lines(records: list[dict], methods: list, reference: str, perturbation,
+                 diffs: dict | None = None) -> list[str]:
     """Who wins where, only where a paired test says so: per metric, the methods better and worse
     than the reference at p < ALPHA on the same episodes, and those whose difference the episodes
     do not show."""
+    diffs = diffs if diffs is not None else paired_differences(records, methods, reference, perturbation)
     others = [m for m in methods if m != reference]
     L = [f"## Who wins where (paired tests against {reference})", ""]
     if not others:
@@ -171,7 +182,7 @@ def winner_lines(records: list[dict], methods: list, reference: str, perturbatio
     for m in quality_metrics():
         # the direction is the median difference's, the one the signed-rank test weighs (an outlier
         # can turn the mean's sign)
-        rows.append((m.wins, m.better, lambda o, m=m: paired_difference(records, o, reference, m, perturbation),
+        rows.append((m.wins, m.better, lambda o, m=m: diffs[o, m.column],
                      lambda d: d["median"], lambda d, m=m: f"median Δ {d['median']:+.{m.digits + 1}f}, n = {d['n']}"))
     for label, better, test, effect, show in rows:
         up, down, same, few = [], [], [], []
@@ -407,9 +418,10 @@ def write_tables(records: list[dict], out_dir, suite_name: str, command: str, re
         L.append("")
 
     L += rl_lines(records, methods, nominal)
-    L += paired_lines(records, methods, reference, nominal)
+    diffs = paired_differences(records, methods, reference, nominal)   # read by both sections
+    L += paired_lines(records, methods, reference, nominal, diffs)
     L += discordant_lines(records, methods, reference, splits, nominal)
-    L += winner_lines(records, methods, reference, nominal)
+    L += winner_lines(records, methods, reference, nominal, diffs)
 
     if len(perts) > 1:
         L += table6_lines(records, methods, perts, printed="table6" in paper_tables)

@@ -126,10 +126,9 @@ def write_trace(trace_dir, key: str, trace: dict):
 
 def _finish(job, scene, ep, trace_dir, wall):
     from grlsnam.world.grid_path import reference_length
-    from grlsnam.navigation.metrics import episode_metrics, paper_metrics
+    from grlsnam.navigation.metrics import add_record_metrics
 
-    ep.update(episode_metrics(ep, reference_length(scene)))
-    ep.update(paper_metrics(ep, scene))
+    add_record_metrics(ep, scene, reference_length(scene))
     trace = None
     if trace_dir and "log" in ep and job["trial"] == 0:
         trace = {k: ep[k] for k in ("scene", "method", "termination", "steps", "log", "mapping_ratio", "rings",
@@ -227,16 +226,24 @@ def run_task(task: list[dict], trace_dir: str | None = None) -> list[dict]:
     return [run_job(task[0], trace_dir)]
 
 
-def progress_line(records) -> str:
-    """The eval bar's running count: successes of the episodes so far, overall and per method
-    (the first few), e.g. ``41/60 solved (grlsnam 20/20, cbf 4/20, ...)``."""
-    by: dict = {}
-    for r in records:
-        s, n = by.get(r["method"], (0, 0))
-        by[r["method"]] = (s + bool(r.get("success")), n + 1)
-    total = sum(s for s, _ in by.values()), sum(n for _, n in by.values())
-    per = ", ".join(f"{m} {s}/{n}" for m, (s, n) in list(by.items())[:4]) + (", ..." if len(by) > 4 else "")
-    return f"{total[0]}/{total[1]} solved ({per})"
+class SuccessTally:
+    """The eval bar's running count, kept as episodes end (not recounted over every record at each
+    one): successes so far, overall and per method (the first few), e.g.
+    ``41/60 solved (grlsnam 20/20, cbf 4/20, ...)``."""
+
+    def __init__(self, records=()):
+        self.by: dict = {}
+        for r in records:
+            self.add(r)
+
+    def add(self, rec: dict):
+        s, n = self.by.get(rec["method"], (0, 0))
+        self.by[rec["method"]] = (s + bool(rec.get("success")), n + 1)
+
+    def __str__(self) -> str:
+        total = sum(s for s, _ in self.by.values()), sum(n for _, n in self.by.values())
+        per = ", ".join(f"{m} {s}/{n}" for m, (s, n) in list(self.by.items())[:4]) + (", ..." if len(self.by) > 4 else "")
+        return f"{total[0]}/{total[1]} solved ({per})"
 
 
 def read_done(path: Path) -> dict:
@@ -322,6 +329,7 @@ def run_jobs(jobs: list[dict], out_dir, workers: int = 2, resume: bool = False, 
             if f.stem not in keep:
                 f.unlink()
     bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="eval", unit="ep", disable=not progress)
+    tally = SuccessTally(done.values())   # the episodes a --resume reuses count too
     with open(path, "a") as fh:
         def write(rec):
             trace = rec.pop("_trace", None)
@@ -331,8 +339,9 @@ def run_jobs(jobs: list[dict], out_dir, workers: int = 2, resume: bool = False, 
             fh.write(jsonio.dumps(rec) + "\n")
             fh.flush()
             done[rec["key"]] = rec
+            tally.add(rec)
             bar.update(1)
-            bar.set_postfix_str(progress_line(done.values()) + f"; last: {rec['method']} {rec['termination']}")
+            bar.set_postfix_str(f"{tally}; last: {rec['method']} {rec['termination']}")
 
         tasks = plan_tasks(todo, batch_size)
         try:

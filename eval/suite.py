@@ -17,7 +17,7 @@ from pathlib import Path
 
 from grlsnam import jsonio
 from grlsnam import methods as registry
-from grlsnam.methods.base import resolve_path as _resolve
+from grlsnam.jsonio import resolve_path as _resolve
 from grlsnam.errors import GrlsnamInputError, is_int, is_number
 from grlsnam.world.families import FAMILIES
 

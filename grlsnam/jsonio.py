@@ -40,12 +40,12 @@ def write(path, obj, **kw) -> Path:
     return write_text(path, dumps(obj, **kw) + "\n")
 
 
-def write_text(path, text: str) -> Path:
+def write_text(path, text: str, encoding: str | None = None) -> Path:
     """Write ``text`` to ``path`` atomically (a temporary file, then a rename)."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     try:
-        tmp.write_text(text)
+        tmp.write_text(text, encoding=encoding)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)   # nothing half-written stays behind
@@ -73,3 +73,8 @@ def read(path, field: str):
         raise GrlsnamInputError(field, str(p), "JSON nested too deeply") from None
     except OSError as exc:
         raise GrlsnamInputError(field, str(p), f"cannot read ({exc.strerror or type(exc).__name__})") from None
+
+
+def resolve_path(path: str, base: Path | None) -> Path:
+    """A path named in a JSON file (a suite): relative paths are relative to its folder ``base``."""
+    return Path(path) if Path(path).is_absolute() or base is None else (base / path).resolve()

@@ -395,10 +395,13 @@ def test_a_meta_policy_is_named_alike_everywhere(tmp_path):
 
 
 def test_the_eval_bar_counts_successes_as_they_come():
-    from eval.runner import progress_line
+    from eval.runner import SuccessTally
 
     recs = [{"method": "grlsnam", "success": True}, {"method": "cbf", "success": False},
             {"method": "grlsnam", "success": True}, {"method": "cbf", "success": True, "termination": "success"}]
-    assert progress_line(recs) == "3/4 solved (grlsnam 2/2, cbf 1/2)"
+    assert str(SuccessTally(recs)) == "3/4 solved (grlsnam 2/2, cbf 1/2)"
+    tally = SuccessTally(recs[:3])
+    tally.add(recs[3])                                    # as episodes end
+    assert str(tally) == "3/4 solved (grlsnam 2/2, cbf 1/2)"
     many = [{"method": f"m{i}", "success": i % 2 == 0} for i in range(6)]
-    assert progress_line(many) == "3/6 solved (m0 1/1, m1 0/1, m2 1/1, m3 0/1, ...)"
+    assert str(SuccessTally(many)) == "3/6 solved (m0 1/1, m1 0/1, m2 1/1, m3 0/1, ...)"

@@ -39,12 +39,11 @@ from grlsnam.coefficients import BOX, E2_DEFAULTS, box_width
 from grlsnam.errors import GrlsnamInputError, is_int, is_number
 from grlsnam.learning.meta_policy_net import MetaPolicyConfig, SetEncoderMetaPolicy, save_checkpoint, tokens_to_tensors
 
-from . import dataset as ds
+from . import TENSORBOARD_EXTRA, dataset as ds
 from .teacher import WindowBatch, soft_clearance
 
 FORMAT = "grlsnam-train/2"
 TENSORBOARD_DIR = "tensorboard"   # OUT/tensorboard: the SummaryWriter's folder
-TENSORBOARD_EXTRA = "pip install 'grlsnam[tensorboard]'"
 WEIGHT_KEYS = ("q", "v", "beta", "lam", "alpha", "mu", "port", "multi")
 LOG_FIELDS = ["step", "loss", *WEIGHT_KEYS, "val_loss"]
 CONFIG_KEYS = {"format", "dataset", "validation", "network", "steps", "batch_size", "lr", "seed", "weights",

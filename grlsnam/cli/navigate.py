@@ -32,7 +32,7 @@ def robot_kind(method) -> str:
 
 
 def cmd_navigate(args) -> int:
-    from ..navigation.metrics import episode_metrics, paper_metrics
+    from ..navigation.metrics import add_record_metrics
     from ..navigation.sensing import SensingNoise
     from ..viz.render_nav import rollout_figure, rollout_gif, trace_figure
     from ..world.grid_path import reference_length
@@ -66,8 +66,7 @@ def cmd_navigate(args) -> int:
     ep = method.run_one(scene, args.seed, settings)
     # the metrics an evaluation adds to each record (eval.runner._finish): SPL against the
     # shortest feasible path, detour, OMPL smoothness, the authors' definitions
-    ep.update(episode_metrics(ep, shortest))
-    ep.update(paper_metrics(ep, scene))
+    add_record_metrics(ep, scene, shortest)
     out.mkdir(parents=True, exist_ok=True)
     for stale in ("trace.png", "rollout.gif"):  # an earlier episode's figures must not pass for this one's
         (out / stale).unlink(missing_ok=True)

@@ -8,6 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import GrlsnamInputError
+from ..jsonio import resolve_path
 
 NAMES = ("constant", "learned")
 
@@ -22,9 +23,7 @@ def meta_policy_path(value, field: str, base: Path | None = None) -> Path | None
         return None
     if not isinstance(value, str) or not value:
         raise GrlsnamInputError(field, value, f"must be {' or '.join(repr(n) for n in NAMES)} or a checkpoint path")
-    p = default_checkpoint() if value == "learned" else Path(value)
-    if value != "learned" and not p.is_absolute() and base is not None:
-        p = (base / p).resolve()
+    p = default_checkpoint() if value == "learned" else resolve_path(value, base)
     if not p.is_file():
         raise GrlsnamInputError(field, value, f"neither {' nor '.join(repr(n) for n in NAMES)} nor an existing "
                                 "checkpoint file")

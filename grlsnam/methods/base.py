@@ -28,11 +28,6 @@ class EpisodeSettings:
     progress: bool = False
 
 
-def resolve_path(path: str, base: Path | None) -> Path:
-    """A path from a suite file: relative paths are relative to the suite's folder ``base``."""
-    return Path(path) if Path(path).is_absolute() or base is None else (base / path).resolve()
-
-
 class Method:
     """One method. Subclasses set the class attributes and write :meth:`run`."""
 

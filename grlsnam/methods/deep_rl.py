@@ -4,7 +4,8 @@ is the policy zip (default: the shipped one), whose bytes and record count in a 
 
 from __future__ import annotations
 
-from .base import EpisodeSettings, Method, resolve_path
+from ..jsonio import resolve_path
+from .base import EpisodeSettings, Method
 from ..errors import GrlsnamInputError
 
 

@@ -206,6 +206,15 @@ def paper_mapping_ratio(scene, trajectory) -> float:
     return float(np.mean(d <= PAPER_SENSE))
 
 
+def add_record_metrics(ep: dict, scene, shortest: float | None) -> dict:
+    """``ep`` with the metrics every evaluated record carries (``eval.runner`` and ``grlsnam
+    navigate`` alike): :func:`episode_metrics` against the shortest feasible path ``shortest``
+    (``grlsnam.world.grid_path.reference_length``) and the authors' :func:`paper_metrics`."""
+    ep.update(episode_metrics(ep, shortest))
+    ep.update(paper_metrics(ep, scene))
+    return ep
+
+
 def paper_metrics(ep: dict, scene) -> dict:
     """The authors' definitions for one episode record (``paper_`` fields). Their episode ends when
     the centre first comes within PAPER_REACH of the goal: path length, clearance and mapping are

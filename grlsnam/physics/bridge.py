@@ -135,13 +135,9 @@ def initial_from_state(state: ph.RingState, requires_grad: bool = False, device=
     """The bridge's ``initial`` dict from a :class:`~grlsnam.physics.RingState`: one tensor per
     STATE_INPUTS entry, a copy of the state's values in its dtype (float64 for a float64 model),
     each a leaf with ``requires_grad`` as asked."""
-    out = {}
-    for name in STATE_INPUTS:
-        t = torch.from_numpy(getattr(state, name).numpy().copy())   # vec2 arrays come as (..., 2)
-        if device is not None:
-            t = t.to(device)
-        out[name] = t.requires_grad_(requires_grad)
-    return out
+    values = state.numpy()   # copies, keyed by STATE_FIELDS (STATE_INPUTS is that list); vec2 as (..., 2)
+    return {name: (torch.from_numpy(values[name]) if device is None else torch.from_numpy(values[name]).to(device))
+            .requires_grad_(requires_grad) for name in STATE_INPUTS}
 
 
 class WarpRollout(torch.autograd.Function):

@@ -31,13 +31,10 @@ EPS = 1e-6
 # energy, force and Jacobian check; "rollout": the T-step rollout loss)
 TOLERANCES = {"float64": {"energy": 1e-6, "rollout": 1e-5},
               "float32": {"energy": 1e-5, "rollout": 1e-4}}
-ENERGY_TOL = TOLERANCES["float64"]["energy"]
-ROLLOUT_TOL = TOLERANCES["float64"]["rollout"]
 CHECK_GOALS = np.array([[2.0, 0.4], [0.2, -0.1]])  # robot 0 on the Huber tail, robot 1 in the quadratic core
 DEFAULT_STEPS = 6
 MAX_STEPS = 500   # the T-step check runs 2 x 196 rollouts of T steps: about 0.045 s per step on a 2-core CPU
 DTYPE_CHOICES = {"float64": ("float64",), "float32": ("float32",), "both": ("float64", "float32")}
-WP_DTYPES = {"float64": wp.float64, "float32": wp.float32}
 
 
 @dataclass
@@ -103,14 +100,20 @@ def compare(name: str, arrays: list[wp.array], ad: list[np.ndarray], evaluate: C
 
 
 def _dtype_name(dtype) -> str:
-    return {wp.float64: "float64", wp.float32: "float32"}[ph.DTYPES.get(dtype, dtype)]
+    """"float64" / "float32" of a Warp scalar type or of its name (ph.DTYPES read backwards)."""
+    return {v: k for k, v in ph.DTYPES.items()}[ph.DTYPES.get(dtype, dtype)]
+
+
+def _check_steps(steps):
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or not 1 <= steps <= MAX_STEPS:
+        raise GrlsnamInputError("steps", steps, f"must be an integer in [1, {MAX_STEPS}]")
 
 
 def run_check(name: str, build: Callable[[object], Problem], dtype, kind: str) -> CheckResult:
     """The tape gradient of ``build(dtype)`` against the float64 build's central differences."""
     dname = _dtype_name(dtype)
     tolerance = TOLERANCES[dname][kind]
-    checked = build(WP_DTYPES[dname])
+    checked = build(ph.DTYPES[dname])
     ad = [np.asarray(a, dtype=np.float64) for a in checked.tape_gradient()]
     reference = checked if dname == "float64" else build(wp.float64)
     return compare(name, reference.inputs, ad, reference.evaluate, tolerance, EPS, dname)
@@ -162,7 +165,7 @@ def check_barrier(dtype=wp.float64) -> CheckResult:
     eps = 1e-7
     bp, _ = ph.ipc_barrier(d + eps)
     bm, _ = ph.ipc_barrier(d - eps)
-    db = _barrier_derivative(d, WP_DTYPES[dname])
+    db = _barrier_derivative(d, ph.DTYPES[dname])
     fd = (bp - bm) / (2 * eps)
     rel = float(np.linalg.norm(db - fd) / max(np.linalg.norm(fd), 1e-12))
     return CheckResult("ipc_barrier b'(d)", rel, TOLERANCES[dname]["energy"], d.size, float(np.linalg.norm(fd)), dname)
@@ -304,8 +307,7 @@ def _rollout_problem(horizon: int):
 
 def check_rollout(horizon: int = DEFAULT_STEPS, dtype=wp.float64) -> CheckResult:
     """d loss / d (initial state, beta, lambda, alpha, mu, port, goal) of a T-step rollout."""
-    if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or not 1 <= horizon <= MAX_STEPS:
-        raise GrlsnamInputError("steps", horizon, f"must be an integer in [1, {MAX_STEPS}]")
+    _check_steps(horizon)
     return run_check(f"rollout loss, T={horizon}", _rollout_problem(int(horizon)), dtype, "rollout")
 
 
@@ -313,13 +315,12 @@ def run_all(dtypes=("float64",), steps: int = DEFAULT_STEPS) -> list[CheckResult
     """Every check, for each scalar type in ``dtypes`` ("float64", "float32"), the rollout of
     ``steps`` steps."""
     for d in dtypes:
-        if d not in WP_DTYPES:
-            raise GrlsnamInputError("dtype", d, f"must be one of {sorted(WP_DTYPES)}")
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or not 1 <= steps <= MAX_STEPS:
-        raise GrlsnamInputError("steps", steps, f"must be an integer in [1, {MAX_STEPS}]")
+        if d not in ph.DTYPES:
+            raise GrlsnamInputError("dtype", d, f"must be one of {sorted(ph.DTYPES)}")
+    _check_steps(steps)
     results = []
     for name in dtypes:
-        dtype = WP_DTYPES[name]
+        dtype = ph.DTYPES[name]
         results.append(check_barrier(dtype))
         for term in ENERGY_TERMS:
             results.append(check_energy_term(term, dtype=dtype))

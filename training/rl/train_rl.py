@@ -38,6 +38,8 @@ from grlsnam.world.families import family_scenes
 from grlsnam.world.grid_path import reference_length
 from grlsnam.navigation.metrics import normalised_auc, steps_to_threshold, success_summary
 
+from .. import TENSORBOARD_EXTRA
+
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs" / "rl"
 FORMAT = "grlsnam-rl/1"
 CURVE_FIELDS = ("timesteps", "success_rate", "collision_rate", "mean_spl", "mean_steps", "wall_s")
@@ -45,7 +47,6 @@ SUCCESS_THRESHOLD = 0.5   # steps-to-threshold of I.2: first evaluation with >= 
 KEYS = {"format", "total_timesteps", "n_envs", "seed", "scenes", "eval", "env", "algo_kwargs", "checkpoint_every"}
 OPTIONAL_KEYS = {"tensorboard_log"}   # TensorBoard folder (relative to the output folder); absent or null: none
 RESUME_FREE_KEYS = ("total_timesteps", "tensorboard_log")   # may change on --resume (they change no result)
-TENSORBOARD_EXTRA = "pip install 'grlsnam[tensorboard]'"
 
 
 def default_config(algo: str) -> Path:
