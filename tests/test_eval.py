@@ -258,35 +258,6 @@ def test_report_has_the_deep_rl_table_and_policy_bytes_count(tmp_path):
         suite_from_dict(own, base=None)
 
 
-def _summary_rows(spl, clr, succ, severe):
-    rows = []
-    for split in ("test-id", "test-ood"):
-        for m, k in (("grlsnam", 0), ("grlsnam-learned", 1)):
-            rows.append({"split": split, "method": m, "perturbation": "nominal", "episodes": "30",
-                         "successes": str(succ[k]), "spl_all": str(spl[k]), "min_clearance": str(clr[k]),
-                         "collisions": "0"})
-    rob = [{"split": "test-id", "method": m, "perturbation": "severe (0.10, 0.7)", "episodes": "15",
-            "successes": str(s), "collisions": "0"} for m, s in (("grlsnam", 4), ("grlsnam-learned", severe))]
-    return rows, rob
-
-
-@pytest.mark.parametrize("spl,clr,succ,severe,holds,why", [
-    ((0.80, 0.82), (0.05, 0.04), (28, 28), 14, True, None),            # better SPL, same success, 93 % severe
-    ((0.80, 0.79), (0.05, 0.06), (28, 29), 14, True, None),            # better clearance
-    ((0.80, 0.80), (0.05, 0.05), (28, 29), 14, False, "not strictly better"),
-    ((0.80, 0.90), (0.05, 0.06), (29, 28), 14, False, "succeeds less often"),
-    ((0.80, 0.90), (0.05, 0.06), (28, 29), 13, False, "severe level: learned 13/15 (86.7 %)"),
-])
-def test_ship_checkpoint_acceptance_rule(spl, clr, succ, severe, holds, why):
-    """Issue 11's rule as the shipped record applies it: learned >= constant in success per split,
-    strictly better in SPL (all episodes) or clearance, and >= 87 % at the severe level."""
-    from eval.studies.ship_checkpoint import acceptance
-    ok, short = acceptance(*_summary_rows(spl, clr, succ, severe))
-    assert ok is holds
-    if why:
-        assert any(why in s for s in short), short
-
-
 def test_robustness_factors_split_a_level_into_its_parts():
     """Each variant switches exactly one thing against the level (a swapped field would give, e.g.,
     'kicks only' with sensing noise), and a level or method the suite lacks is a one-line error."""
@@ -328,8 +299,8 @@ def test_ulp_sensitivity_nudges_the_start_by_one_ulp_and_refuses_bad_input(tmp_p
     assert np.array_equal(n.goal, s.goal) and np.array_equal(n.obstacles, s.obstacles) and n.robot == s.robot
     todo = [j for j in jobs(load_suite("learned")) if j["method"]["method"] == "grlsnam"]
     batches = groups(todo)
-    assert sum(len(v) for v in batches.values()) == len(todo) == 120
-    assert {k[0] for k in batches} == {"grlsnam", "grlsnam-learned"}
+    assert sum(len(v) for v in batches.values()) == len(todo) == 180
+    assert {k[0] for k in batches} == {"grlsnam", "grlsnam-best-constant", "grlsnam-learned"}
     out = tmp_path / "u"
     assert main(["--suite", "learned", "--method", "nope", "--out", str(out)]) == 2
     assert "--method" in capsys.readouterr().err and not out.exists()

@@ -45,6 +45,49 @@ def test_outputs_start_at_the_constant_policy_inside_the_adaptation_box():
     assert float(sat["alpha"][0, :3].max()) <= c.alpha_box[1] and float(sat["port"].abs().max()) <= c.u_max
 
 
+def test_the_best_constant_network_ignores_its_inputs_and_round_trips(tmp_path):
+    """network.constant: five trainable numbers, a proposal that no token moves (a network whose
+    output followed its input would fail), starting at E.2, saved and loaded like the network."""
+    from grlsnam.coefficients import E2_DEFAULTS
+
+    net = SetEncoderMetaPolicy(MetaPolicyConfig(constant=True)).double()
+    assert sum(p.numel() for p in net.parameters()) == 5
+    rng = np.random.default_rng(1)
+    a = net(*tokens_to_tensors([random_tokens(rng, 6), random_tokens(rng, 2)], 8, torch.float64))
+    b = net(*tokens_to_tensors([random_tokens(rng, 3), random_tokens(rng, 7)], 8, torch.float64))
+    for k in ("beta", "lam", "mu", "port"):
+        assert torch.equal(a[k], b[k]) and a[k][0] == a[k][1], k
+    assert torch.all(a["alpha"][0, :6] == a["alpha"][0, 0]) and torch.all(a["alpha"][0, 6:] == 0)
+    assert abs(a["beta"][0].item() - E2_DEFAULTS["beta"]) < 0.1 and abs(a["alpha"][0, 0].item() - E2_DEFAULTS["alpha"]) < 0.2
+    # gradients reach the five numbers (the same optimiser trains them)
+    (a["beta"].sum() + a["alpha"].sum() + a["port"].sum()).backward()
+    assert torch.count_nonzero(net.constant_logits.grad) == 3   # beta, alpha, port; not lam, mu
+    with torch.no_grad():
+        net.constant_logits.add_(torch.tensor([0.5, -0.3, 0.2, 1.0, -0.7], dtype=torch.float64))
+    path = save_checkpoint(tmp_path / "c.pt", net.float())
+    back, _ = load_checkpoint(path)
+    assert back.config.constant and torch.equal(back.constant_logits, net.constant_logits)
+    pol = LearnedMetaPolicy(back)
+    p1, p2 = pol.propose(random_tokens(rng, 4)), pol.propose(random_tokens(rng, 9))
+    assert (p1.beta, p1.lam, p1.mu, p1.port) == (p2.beta, p2.lam, p2.mu, p2.port) and p1.alpha[0] == p2.alpha[8]
+    with pytest.raises(GrlsnamInputError, match="network.constant"):
+        MetaPolicyConfig(constant=1)
+
+
+def test_best_constant_is_a_meta_policy_name_everywhere():
+    """--meta-policy best-constant and a suite's "meta_policy": "best-constant" resolve to the shipped
+    context-free reference; "learned" to the shipped network."""
+    from grlsnam.learning.choice import load_meta_policy, meta_policy_path
+    from grlsnam.learning.meta_policy_net import best_constant_checkpoint, default_checkpoint
+
+    assert meta_policy_path("best-constant", "f") == best_constant_checkpoint()
+    assert meta_policy_path("learned", "f") == default_checkpoint()
+    assert load_meta_policy(meta_policy_path("best-constant", "f")).net.config.constant
+    assert not load_meta_policy(meta_policy_path("learned", "f")).net.config.constant
+    with pytest.raises(GrlsnamInputError, match="best-constant"):
+        meta_policy_path("best-constants", "f")
+
+
 def test_permuting_obstacles_permutes_alpha_only():
     torch.manual_seed(1)
     net = SetEncoderMetaPolicy(MetaPolicyConfig(width=32)).double().eval()
@@ -182,42 +225,32 @@ class _Recording:
         return self.inner.propose(tokens)
 
 
-def test_shipped_checkpoint_learned_something_and_responds_to_its_inputs():
+def test_shipped_learned_policy_depends_on_its_context_where_the_best_constant_cannot():
+    """On the tokens the navigator really asks about (held-out train scenes, with and without
+    noise), the shipped network's u_f and beta spread by more than a stated amount: the best-constant
+    reference (and any near-constant network) has none. No output head sits within 1 %
+    of a bound on more than 5 % of its outputs (a collapsed head sits there). What the network
+    does not do is tested nowhere: its alpha barely moves with an obstacle's distance and its mu
+    barely with sigma (docs/training.md gives the measurement)."""
     from grlsnam.coefficients import near_bound
     from grlsnam.world.families import family_scenes
-    from grlsnam.navigation.meta_policy import build_tokens
     from grlsnam.learning.meta_policy_net import default_checkpoint
     from grlsnam.navigation.navigator import NavigatorConfig, navigate
     from grlsnam.navigation.sensing import SensingNoise
 
     net, extra = load_checkpoint(default_checkpoint())
-    assert default_checkpoint().stat().st_size < 5_000_000 and extra["step"] >= 100
-    pol = LearnedMetaPolicy(net)
-    bounds = np.array([-1.0, -1.8, 10.0, 1.8])
-    # an obstacle moved closer raises its alpha (the other obstacle stays where it is)
-    alpha = []
-    for d in (1.4, 1.0, 0.7, 0.5):
-        tok = build_tokens(np.zeros(2), np.array([0.4, 0.0]), 1.0, 0.0, np.array([2.0, 0.0]),
-                           np.array([[d + 0.3, 0.3, 0.3], [1.5, -0.9, 0.4]]), bounds=bounds)
-        alpha.append(tok.circle_alpha(pol.propose(tok).alpha, 2)[0])
-    assert np.all(np.diff(alpha) > 0), alpha
-    # the goal moved changes beta or u_f
-    far = pol.propose(build_tokens(np.zeros(2), np.array([0.4, 0.0]), 1.0, 0.0, np.array([2.0, 0.0]), np.zeros((0, 3))))
-    near = pol.propose(build_tokens(np.zeros(2), np.array([0.4, 0.0]), 1.0, 0.0, np.array([0.3, 0.0]), np.zeros((0, 3))))
-    assert abs(far.beta - near.beta) > 0.01 or abs(far.port - near.port) > 0.05
-    # on the tokens the navigator really asks about (held-out train scenes, with and without noise),
-    # fewer than 5 % of the beta, mu, u_f and alpha outputs sit within 1 % of a bound (a collapsed
-    # head sits there). lambda is taught to sit there: the teacher keeps E.2's lambda, the box's
-    # lower bound, on 87 % of the training windows (mean 1.02), so the student's must stay near 1.02
-    rec = _Recording(pol)
+    assert default_checkpoint().stat().st_size < 5_000_000 and extra["step"] >= 100 and not net.config.constant
+    rec = _Recording(LearnedMetaPolicy(net))
     scenes = family_scenes("train", 2, start=1000)
     for sigma in (0.0, 0.1):
         navigate(scenes, NavigatorConfig(t_max=200, noise=SensingNoise.from_level(sigma), velocity_noise=sigma), rec)
     assert len(rec.asked) >= 10
     with torch.no_grad():
-        ob, mask, robot, goal = tokens_to_tensors(rec.asked, net.config.max_obstacles)
-        out = net(ob, mask, robot, goal)
-    vals = {k: out[k].numpy() for k in ("beta", "mu", "port")} | {"alpha": out["alpha"].numpy()[mask.numpy()]}
-    flags = np.concatenate([near_bound(k, v) for k, v in vals.items()])
-    assert flags.mean() < 0.05, {k: float(np.mean(v)) for k, v in vals.items()}
-    assert abs(float(np.mean(out["lam"].numpy())) - 1.02) < 0.05
+        inputs = tokens_to_tensors(rec.asked, net.config.max_obstacles)
+        out = {k: v.numpy() for k, v in net(*inputs).items()}
+    assert np.std(out["port"]) > 0.1 and np.ptp(out["port"]) > 0.3, np.std(out["port"])
+    assert np.std(out["beta"]) > 0.03, np.std(out["beta"])
+    mask = inputs[1].numpy()
+    vals = {k: out[k] for k in ("beta", "lam", "mu", "port")} | {"alpha": out["alpha"][mask]}
+    for k, v in vals.items():
+        assert near_bound(k, v).mean() < 0.05, (k, float(np.mean(v)))

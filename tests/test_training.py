@@ -144,6 +144,75 @@ def test_training_lowers_the_held_out_loss(tmp_path):
     assert (tmp_path / "t" / "loss_curve.png").stat().st_size > 1000
 
 
+def test_the_task_term_is_the_teachers_objective_of_the_students_rollout(small_dataset):
+    """weights.task: J (the teacher's objective) of the rollout the network's coefficients drive, and
+    its gradient reaches every head of the network through the Warp tape; under task_kicks the
+    noisy windows' J changes and the noise-free ones' does not."""
+    from grlsnam.learning.meta_policy_net import MetaPolicyConfig, SetEncoderMetaPolicy
+    from training.teacher import TeacherConfig, WindowBatch, objective
+    from training.train import DTYPE, batch_loss, student_zeta, task_objective
+
+    model = ph.RingModel(ph.RingParams(), wp.float64)
+    samples = [s for s in small_dataset["samples"] if s["T"] == FAST_TEACHER["horizon"]]
+    noisy = [s for s in samples if s["noise"] > 0][:3]
+    calm = [s for s in samples if s["noise"] == 0][:3]
+    assert noisy and calm
+    part = calm + noisy
+    rasters = small_dataset["rasters"]
+    tcfg = TeacherConfig(**FAST_TEACHER)
+    torch.manual_seed(0)
+    net = SetEncoderMetaPolicy(MetaPolicyConfig(width=16, layers=1, heads=2, max_obstacles=8)).to(DTYPE)
+    loss, parts = batch_loss(net, part, rasters, {"task": 1.0}, model, 0, np.random.default_rng(0), tcfg)
+    batch = WindowBatch(model, part, rasters, FAST_TEACHER["horizon"])
+    with torch.no_grad():
+        zeta = student_zeta(net, part, batch)[0]
+        J = objective(model, batch, zeta, batch.rollout(zeta), tcfg)["J"]
+    assert abs(parts["task"] - float(J.mean())) < 1e-12 and abs(loss.item() - parts["task"]) < 1e-12
+    loss.backward()
+    for head in (net.head_robot, net.head_alpha, net.head_port):
+        assert torch.count_nonzero(head.weight.grad) > 0
+    with torch.no_grad():
+        kicked = task_objective(model, part, rasters, zeta, tcfg, 2, seed=5)
+    n = len(calm)
+    assert torch.allclose(kicked[:n], J[:n], rtol=0, atol=1e-12) and torch.all(kicked[n:] != J[n:])
+
+
+def test_the_best_constant_config_is_the_default_with_a_constant_network():
+    """training/configs/best_constant.json trains the context-free reference by the same optimiser on
+    the same windows and objective as the default config: only network.constant and the learning
+    rate (five numbers, not 68 k) differ."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent / "training" / "configs"
+    default, const = load_config(root / "default.json"), load_config(root / "best_constant.json")
+    assert const["network"] == {**default["network"], "constant": True}
+    assert {k for k in default if default[k] != const[k]} == {"network", "lr"}
+    assert default["weights"]["task"] >= 5 * max(v for k, v in default["weights"].items() if k not in ("task", "multi"))
+
+
+def test_training_the_constant_on_the_task_lowers_the_held_out_objective(tmp_path, small_dataset):
+    """The best-constant reference's training: Adam on the five numbers, the task term alone; J on the
+    training windows (here the validation set is the training set: the optimiser is tested, not
+    generalisation) falls, as val_task logs it, and the five numbers leave E.2."""
+    from grlsnam.coefficients import E2_DEFAULTS
+    from grlsnam.learning.meta_policy_net import load_checkpoint, tokens_to_tensors
+
+    cfg = dict(copy.deepcopy(CONFIG), steps=16, batch_size=8, lr=0.05, validate_every=16, checkpoint_every=16,
+               weights={"task": 1.0}, network=dict(CONFIG["network"], constant=True),
+               validation=dict(CONFIG["dataset"], seed=0))
+    for part in ("dataset", "validation"):   # the module's dataset, saved where train() reuses it
+        ds.save(small_dataset, tmp_path / "c" / part)
+    train(cfg, tmp_path / "c", progress=False)
+    with open(tmp_path / "c" / "train_log.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    val = [float(r["val_task"]) for r in rows if r["val_task"]]
+    assert len(val) == 2 and val[-1] < val[0] - 0.005, val
+    net, _ = load_checkpoint(tmp_path / "c" / "meta_policy.pt")
+    sample = ds.load(tmp_path / "c" / "validation")["samples"][0]
+    out = net(*tokens_to_tensors([ds.sample_tokens(sample)], 8))
+    assert abs(out["beta"][0].item() - E2_DEFAULTS["beta"]) > 0.05
+
+
 def test_training_runs_and_resume_is_bit_for_bit(tmp_path):
     full = train(CONFIG, tmp_path / "full", progress=False)
     assert np.isfinite(full["last"]["loss"]) and full["last"]["val_loss"] != ""
@@ -164,6 +233,43 @@ def test_training_runs_and_resume_is_bit_for_bit(tmp_path):
     (tmp_path / "split" / "checkpoint.pt").write_bytes(b"garbage")
     with pytest.raises(GrlsnamInputError, match="checkpoint"):
         train(CONFIG, tmp_path / "split", resume=True, progress=False)
+
+
+def test_resume_is_bit_for_bit_with_the_task_term_kicks_and_a_cosine_schedule(tmp_path, monkeypatch, small_dataset):
+    """The keys issue 27 added (a task weight, task_kicks, lr_schedule cosine) keep --resume bit for
+    bit: a run stopped after its step-2 checkpoint and resumed ends with the uninterrupted run's
+    weights (the learning rate comes from the step, the kicks from (seed, step))."""
+    import training.train as tt
+
+    cfg = dict(copy.deepcopy(CONFIG), weights={"task": 1.0, "q": 0.1, "multi": 0.5}, task_kicks=2,
+               lr_schedule="cosine")
+    for run in ("full", "split"):   # the module's dataset, saved where train() reuses it
+        ds.save(small_dataset, tmp_path / run / "dataset")
+    train(cfg, tmp_path / "full", progress=False)
+    real = tt.draw_batch
+
+    def draw(*args):
+        if args[4] == 2:   # (samples, by_T, batch_size, seed, step): stop after the step-2 checkpoint
+            raise KeyboardInterrupt
+        return real(*args)
+
+    monkeypatch.setattr(tt, "draw_batch", draw)
+    with pytest.raises(tt.TrainInterrupted):
+        train(cfg, tmp_path / "split", progress=False)
+    monkeypatch.setattr(tt, "draw_batch", real)
+    train(cfg, tmp_path / "split", resume=True, progress=False)
+    a = torch.load(tmp_path / "full" / "checkpoint.pt", weights_only=True)
+    b = torch.load(tmp_path / "split" / "checkpoint.pt", weights_only=True)
+    for k in a["state_dict"]:
+        assert torch.equal(a["state_dict"][k], b["state_dict"][k]), k
+    assert a["optimizer"]["param_groups"][0]["lr"] == tt.learning_rate(cfg, 3) < CONFIG["lr"]
+
+
+def test_a_config_with_no_positive_weight_is_refused():
+    with pytest.raises(GrlsnamInputError, match="weights"):
+        validate_config(dict(CONFIG, weights={"q": 0.0}))
+    with pytest.raises(GrlsnamInputError, match="lr_schedule"):
+        validate_config(dict(CONFIG, lr_schedule="linear"))
 
 
 def test_ctrl_c_names_the_saved_step_and_the_command_that_continues(tmp_path, monkeypatch, capsys):
@@ -328,14 +434,16 @@ def test_the_teacher_under_kicks_rolls_each_noisy_window_out_several_times(small
     assert torch.all(sol["J"] <= sol["J_constant"]) and sol["zeta"]["beta"].shape == (6,)
 
 
-def test_experiment_configs_are_the_default_but_for_their_one_change():
-    """The configs docs/training.md's experiments cite validate and differ from the default config
-    in just what the docs say (a stray edit would make their numbers another experiment's); a
-    negative kick count is a one-line error naming the field."""
+def test_experiment_configs_are_the_imitation_config_but_for_their_one_change():
+    """The configs docs/training.md's experiments cite validate and differ from the imitation config
+    they were run against (the default before issue 27, experiments/imitation.json) in just what the
+    docs say (a stray edit would make their numbers another experiment's); a negative kick count is
+    a one-line error naming the field."""
     from pathlib import Path
 
     root = Path(__file__).resolve().parent.parent / "training" / "configs"
-    default = load_config(root / "default.json")
+    default = load_config(root / "experiments" / "imitation.json")
+    assert "task" not in default["weights"] and load_config(root / "default.json")["weights"]["task"] > 0
     kicks = load_config(root / "experiments" / "teacher-kicks.json")
     big = load_config(root / "experiments" / "scenes-72.json")
     assert kicks["dataset"]["teacher"] == {"kick_samples": 4}
@@ -414,11 +522,13 @@ def test_progress_names_each_phase_and_shows_the_held_out_loss(progress_run):
     bars = [line for line in lines if line.startswith("[3/3] training:")]
     assert bars and {re.search(r"\| *\d+/(\d+) ", line).group(1) for line in bars} == {str(CONFIG["steps"])}
     with open(out / "train_log.csv", newline="") as fh:
-        logged = {(int(r["step"]), f"{float(r['val_loss']):.4f}") for r in csv.DictReader(fh) if r["val_loss"]}
-    shown = {(int(step), value) for value, step in re.findall(r"val_loss=([0-9.]+) \(step (\d+)\)", err)}
+        logged = {(int(r["step"]), f"{float(r['val_loss']):.4f}", f"{float(r['val_task']):.4f}")
+                  for r in csv.DictReader(fh) if r["val_loss"]}
+    shown = {(int(step), loss, task) for loss, task, step in
+             re.findall(r"val_loss=([0-9.]+), val_J=([0-9.]+) \(step (\d+)\)", err)}
     assert len(logged) >= 2 and shown == logged
-    last_step, last_val = max(logged)
-    assert f"val_loss={last_val} (step {last_step})" in bars[-1]
+    last_step, last_val, last_task = max(logged)
+    assert f"val_loss={last_val}, val_J={last_task} (step {last_step})" in bars[-1]
 
 
 def test_train_without_tensorboard_says_so_once(progress_run):
@@ -484,3 +594,55 @@ def test_every_shipped_config_names_its_format():
     assert len(rl) == 3 and len(train_configs) >= 3
     assert all(load_config(p)["format"] == FORMAT for p in train_configs)
     assert all(load_rl_config(p)["format"] == RL_FORMAT for p in rl)
+
+
+def test_held_out_scores_reproduce_the_manifest_and_the_teacher_never_loses(small_dataset):
+    """training.held_out rolls E.2 and the teacher's own coefficients out again: their mean J is the
+    one the dataset's manifest recorded when it was built (a wrong alpha-to-circle mapping would
+    move the teacher's), and per window the teacher's J is never above E.2's (its best iterate)."""
+    from training.held_out import report, scores
+
+    res = scores(small_dataset, ["constant", "teacher"])
+    man = small_dataset["manifest"]["scores_on_windows"]
+    assert abs(res["constant"]["J"].mean() - man["constant"]["objective"]) < 1e-9
+    assert abs(res["teacher"]["J"].mean() - man["teacher"]["objective"]) < 1e-9
+    assert np.all(res["teacher"]["J"] <= res["constant"]["J"] + 1e-12)
+    rep = report(res, "teacher")
+    assert rep["constant"]["vs_teacher"]["worse_windows"] > 0 and rep["constant"]["vs_teacher"]["better_windows"] == 0
+    lo, hi = rep["constant"]["J_95ci"]
+    assert lo <= rep["constant"]["J"] <= hi and lo < hi
+
+
+def test_the_rollout_gradient_of_the_task_matches_finite_differences(small_dataset):
+    """training.gradient_stats' per-window dJ/dz (five unconstrained coefficients, through the Warp
+    tape) against central differences of J, window by window, in float64."""
+    from training.gradient_stats import constant_point, window_gradients
+    from training.teacher import TeacherConfig, WindowBatch, objective
+    from grlsnam.coefficients import E2_DEFAULTS
+    from grlsnam.learning.meta_policy_net import CONSTANT_ORDER
+
+    model = ph.RingModel(ph.RingParams(), wp.float64)
+    samples = small_dataset["samples"][:4]
+    rasters = small_dataset["rasters"]
+    tcfg = TeacherConfig(**FAST_TEACHER)
+    z = constant_point("constant")
+    g = window_gradients(model, samples, rasters, z, 12, tcfg)
+
+    def J(zz):
+        batch = WindowBatch(model, samples, rasters, 12)
+        zeta = {k: from_unconstrained(k, zz[i].expand(len(samples))) for i, k in enumerate(CONSTANT_ORDER) if k != "alpha"}
+        alpha = torch.full((len(samples), batch.world.n_max), E2_DEFAULTS["alpha"], dtype=torch.float64)
+        for b, s in enumerate(samples):   # the sensed circles take z's alpha, as in training
+            for _, k in ds.circle_token_pairs(s, 16):
+                alpha[b, k] = from_unconstrained("alpha", zz[CONSTANT_ORDER.index("alpha")])
+        zeta["alpha"] = alpha
+        with torch.no_grad():
+            return objective(model, batch, zeta, batch.rollout(zeta), tcfg)["J"].numpy()
+
+    h = 1e-5
+    for i in range(5):
+        e = torch.zeros(5, dtype=torch.float64)
+        e[i] = h
+        fd = (J(z + e) - J(z - e)) / (2 * h)
+        assert np.allclose(g[:, i], fd, rtol=1e-4, atol=1e-7), (CONSTANT_ORDER[i], g[:, i], fd)
+    assert np.abs(g).max() > 1e-4 and np.abs(g[:, CONSTANT_ORDER.index("alpha")]).max() > 0

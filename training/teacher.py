@@ -48,6 +48,9 @@ from grlsnam.errors import require_ints, require_numbers
 
 DTYPE = torch.float64
 SCALAR_COEFFS = ("beta", "lam", "mu", "port")
+# the settings that define the objective J (the rest are the solver's): training's task term and
+# the held-out J must use one J, so the dataset's and the validation set's must agree on these
+OBJECTIVE_FIELDS = ("w_goal", "w_clear", "w_pen", "w_smooth", "w_prior", "m_safe", "d_pen", "noise_margin")
 
 
 @dataclass(frozen=True)

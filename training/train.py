@@ -2,10 +2,15 @@
 
 For a batch (one horizon T per batch): g_xi proposes (beta, lambda, alpha_i, mu, u_f) from the
 tokens; the T-step port-Hamiltonian rollout runs in Warp through :mod:`grlsnam.physics.bridge` (the
-physics has no torch copy); the loss is eq. 48:
-  w_q ||q - q_ref||^2 + w_v ||v - v_ref||^2 + w_mu (mu - mu_ref)^2 + w_d L_multi,
-where L_multi re-rolls M perturbed starts next to the nearest obstacle with momentum towards it
-and adds softplus((r_min - clr)/d_hat), clr = the soft minimum clearance along the re-roll
+physics has no torch copy); the loss is
+  w_task J(rollout of g_xi(tokens)) + w_q ||q - q_ref||^2 + w_v ||v - v_ref||^2
+  + sum_k w_k ((zeta_k - zeta_k,ref) / width_k)^2 + w_d L_multi,
+where J is the task objective itself (the teacher's, ``training.teacher.objective``: progress,
+clearance, penetration, smoothness, prior) of the rollout the student's coefficients drive, its
+gradient reaching xi through the Warp tape (issue 27); with ``task_kicks`` K > 0 a window at
+sensing-noise level sigma is rolled out K times under that level's velocity kicks and J is their
+mean. The imitation terms (eq. 48 and the coefficient supervision) stay as minor terms. L_multi
+re-rolls M perturbed starts next to the nearest obstacle with momentum towards it and adds softplus((r_min - clr)/d_hat), clr = the soft minimum clearance along the re-roll
 (Algorithm 2 lines 7-14). Adam. Checkpoints are atomic and carry the config and version;
 ``--resume`` continues bit for bit (batches are drawn from an RNG seeded by (seed, step)).
 
@@ -40,15 +45,20 @@ from grlsnam.errors import GrlsnamInputError, is_int, is_number
 from grlsnam.learning.meta_policy_net import MetaPolicyConfig, SetEncoderMetaPolicy, save_checkpoint, tokens_to_tensors
 
 from . import TENSORBOARD_EXTRA, dataset as ds
-from .teacher import WindowBatch, soft_clearance
+from .teacher import OBJECTIVE_FIELDS, TeacherConfig, WindowBatch, objective, soft_clearance
 
 FORMAT = "grlsnam-train/2"
 TENSORBOARD_DIR = "tensorboard"   # OUT/tensorboard: the SummaryWriter's folder
-WEIGHT_KEYS = ("q", "v", "beta", "lam", "alpha", "mu", "port", "multi")
-LOG_FIELDS = ["step", "loss", *WEIGHT_KEYS, "val_loss"]
+WEIGHT_KEYS = ("task", "q", "v", "beta", "lam", "alpha", "mu", "port", "multi")
+LOG_FIELDS = ["step", "loss", *WEIGHT_KEYS, "val_loss", "val_task"]
 CONFIG_KEYS = {"format", "dataset", "validation", "network", "steps", "batch_size", "lr", "seed", "weights",
                "multi_starts", "checkpoint_every", "validate_every"}
-OPTIONAL_KEYS = {"snapshot_every"}   # keep snapshots/step-N.pt (step 0 included) every N steps: a learning curve
+# snapshot_every: keep snapshots/step-N.pt (step 0 included) every N steps, a learning curve;
+# task_kicks: rollouts per noisy window under its level's velocity kicks in the task term (0: none);
+# lr_schedule: "constant" (the default) or "cosine" (lr * (1 + cos(pi step / steps)) / 2, from the step:
+# a resumed run continues on the same curve)
+OPTIONAL_KEYS = {"snapshot_every", "task_kicks", "lr_schedule"}
+LR_SCHEDULES = ("constant", "cosine")
 DTYPE = torch.float64
 
 
@@ -66,13 +76,16 @@ def validate_config(cfg) -> dict:
     unknown = sorted(set(cfg) - CONFIG_KEYS - OPTIONAL_KEYS)
     if unknown:
         raise GrlsnamInputError(unknown[0], cfg[unknown[0]], "unknown key")
-    for key in ("steps", "batch_size", "checkpoint_every", "validate_every", "multi_starts", "seed", "snapshot_every"):
+    for key in ("steps", "batch_size", "checkpoint_every", "validate_every", "multi_starts", "seed", "snapshot_every",
+                "task_kicks"):
         if key not in cfg:   # only an optional key can be absent here
             continue
         v = cfg[key]
-        low = 0 if key in ("multi_starts", "seed") else 1
+        low = 0 if key in ("multi_starts", "seed", "task_kicks") else 1
         if not is_int(v) or v < low:
             raise GrlsnamInputError(key, v, f"must be an integer >= {low}")
+    if cfg.get("lr_schedule", "constant") not in LR_SCHEDULES:
+        raise GrlsnamInputError("lr_schedule", cfg["lr_schedule"], f"choose from {list(LR_SCHEDULES)}")
     if not (is_number(cfg["lr"]) and 0 < cfg["lr"] <= 1):
         raise GrlsnamInputError("lr", cfg["lr"], "must be a finite number in (0, 1]")
     w = cfg["weights"]
@@ -83,6 +96,8 @@ def validate_config(cfg) -> dict:
             raise GrlsnamInputError(f"weights.{k}", v, f"unknown loss term; choose from {list(WEIGHT_KEYS)}")
         if not (is_number(v) and v >= 0):
             raise GrlsnamInputError(f"weights.{k}", v, "must be a finite number >= 0")
+    if not any(v > 0 for v in w.values()):
+        raise GrlsnamInputError("weights", w, "needs at least one loss term with a weight > 0")
     if not isinstance(cfg["network"], dict):
         raise GrlsnamInputError("network", cfg["network"], "must be an object")
     unknown = sorted(set(cfg["network"]) - set(MetaPolicyConfig.__dataclass_fields__))
@@ -94,6 +109,11 @@ def validate_config(cfg) -> dict:
         if d.max_obstacles != net.max_obstacles:
             raise GrlsnamInputError(f"{name}.max_obstacles", d.max_obstacles,
                                     f"must equal network.max_obstacles {net.max_obstacles}")
+    train_j, val_j = (TeacherConfig(**ds.dataset_config(cfg[n], n).teacher) for n in ("dataset", "validation"))
+    for f in OBJECTIVE_FIELDS:   # one objective J: the task term's and the held-out one's
+        if getattr(train_j, f) != getattr(val_j, f):
+            raise GrlsnamInputError(f"validation.teacher.{f}", getattr(val_j, f),
+                                    f"must equal dataset.teacher.{f} {getattr(train_j, f)} (one objective J for both)")
     return cfg
 
 
@@ -175,24 +195,50 @@ def _multi_start_loss(model, batch: WindowBatch, zeta, multi_starts: int, rng: n
     return l_multi
 
 
-def batch_loss(net, samples, rasters, weights, model, multi_starts: int, rng: np.random.Generator) -> tuple[torch.Tensor, dict]:
-    """Eq. 48 with coefficient supervision, on one batch of teacher-solved windows:
-      w_q ||q - q_ref||^2 + w_v ||v - v_ref||^2 + sum_k w_k ((zeta_k - zeta_k,ref) / width_k)^2 + w_d L_multi,
-    k in beta, lambda, alpha (log space), mu, u_f; the rollout is Warp's, on the teacher's world."""
+def task_objective(model, samples, rasters, zeta: dict, teacher: TeacherConfig, kicks: int, seed: int) -> torch.Tensor:
+    """J per window (B,) of the rollouts the student's ``zeta`` drives on the windows' true world:
+    the teacher's objective, under ``kicks`` velocity-kick draws per noisy window (0: nominal)."""
+    batch = WindowBatch(model, samples, rasters, int(samples[0]["T"]), kicks, seed)
+    return objective(model, batch, zeta, batch.rollout(zeta), teacher)["J"]
+
+
+def batch_loss(net, samples, rasters, weights, model, multi_starts: int, rng: np.random.Generator,
+               teacher: TeacherConfig = TeacherConfig(), task_kicks: int = 0) -> tuple[torch.Tensor, dict]:
+    """The task objective plus eq. 48 with coefficient supervision, on one batch of teacher-solved windows:
+      w_task mean J + w_q ||q - q_ref||^2 + w_v ||v - v_ref||^2 + sum_k w_k ((zeta_k - zeta_k,ref) / width_k)^2
+      + w_d L_multi,
+    k in beta, lambda, alpha (log space), mu, u_f; the rollouts are Warp's, on the teacher's world.
+    ``rng`` (seeded by the step) draws the task term's kick seed first, then L_multi's starts: with
+    ``task_kicks`` > 0 the multi-start draws are others than without (the shipped checkpoint was
+    trained so; a separate stream would not reproduce it)."""
     T = int(samples[0]["T"])
     batch = WindowBatch(model, samples, rasters, T)
     zeta, out = student_zeta(net, samples, batch)
     traj = batch.rollout(zeta)
+    if task_kicks > 0 and weights.get("task", 0) > 0:   # kicked rollouts: their own batch, seeded by the draw
+        task = task_objective(model, samples, rasters, zeta, teacher, task_kicks, int(rng.integers(2 ** 31)))
+    else:   # the nominal rollout above is the task's
+        task = objective(model, batch, zeta, traj, teacher)["J"]
     q_ref = {k: _stack(samples, lambda s, k=k: s["q_ref"][k]).transpose(0, 1) for k in ("center", "theta", "scale")}
     v_ref = _stack(samples, lambda s: s["v_ref"]).transpose(0, 1)
-    parts = {"q": ((traj["center"][1:] - q_ref["center"]) ** 2).sum(-1).mean()
+    parts = {"task": task.mean(),
+             "q": ((traj["center"][1:] - q_ref["center"]) ** 2).sum(-1).mean()
              + ((traj["theta"][1:] - q_ref["theta"]) ** 2).mean() + ((traj["scale"][1:] - q_ref["scale"]) ** 2).mean(),
              "v": ((traj["p_center"][1:] / model.params.mass_center - v_ref) ** 2).sum(-1).mean()}
     parts |= _coefficient_losses(out, samples, net.config.max_obstacles)
     parts["multi"] = _multi_start_loss(model, batch, zeta, multi_starts, rng) if weights.get("multi", 0) > 0 \
         else torch.zeros((), dtype=DTYPE)
-    loss = sum(float(weights.get(k, 0.0)) * parts[k] for k in WEIGHT_KEYS)
+    # terms without weight stay out of the sum (so out of the backward): a non-finite term the
+    # config does not ask for must not turn the loss or its gradient into NaN
+    loss = sum(float(weights[k]) * parts[k] for k in WEIGHT_KEYS if float(weights.get(k, 0.0)) > 0)
     return loss, {"loss": float(loss.detach())} | {k: float(v.detach()) for k, v in parts.items()}
+
+
+def learning_rate(config: dict, step: int) -> float:
+    """The step's learning rate under the config's ``lr_schedule``."""
+    if config.get("lr_schedule", "constant") == "cosine":
+        return float(config["lr"] * 0.5 * (1.0 + np.cos(np.pi * step / config["steps"])))
+    return float(config["lr"])
 
 
 def _batches_by_T(samples):
@@ -203,6 +249,7 @@ def _batches_by_T(samples):
 
 
 def draw_batch(samples, by_T, batch_size, seed, step):
+    """The step's windows and the RNG of its random terms (kicks, L_multi), both from (seed, step)."""
     rng = np.random.default_rng([seed, step])
     T = sorted(by_T)[int(rng.integers(len(by_T)))]
     idx = rng.choice(by_T[T], size=min(batch_size, len(by_T[T])), replace=False)
@@ -228,7 +275,8 @@ def plot_loss_curve(log_path: Path, out_png: Path) -> Path:
     with open(log_path, newline="") as fh:
         rows = list(csv.DictReader(fh))
     val = [(int(r["step"]), float(r["val_loss"])) for r in rows if r["val_loss"] not in ("", None)]
-    return loss_curve_figure([int(r["step"]) for r in rows], [float(r["loss"]) for r in rows], val, out_png)
+    task = [(int(r["step"]), float(r["val_task"])) for r in rows if r.get("val_task") not in ("", None)]
+    return loss_curve_figure([int(r["step"]) for r in rows], [float(r["loss"]) for r in rows], val, out_png, task)
 
 
 class TrainInterrupted(KeyboardInterrupt):
@@ -308,6 +356,7 @@ def _train(config: dict, out: Path, resume: bool, progress: bool, saved: dict) -
     samples, vsamples = data["samples"], vdata["samples"]
     if not samples:
         raise GrlsnamInputError("dataset", str(out / "dataset"), "no windows (no navigator state to start from)")
+    teacher = TeacherConfig(**ds.dataset_config(config["dataset"]).teacher)   # J: the training windows' objective
     net_cfg = MetaPolicyConfig(**config["network"])
     net = SetEncoderMetaPolicy(net_cfg).to(DTYPE)
     opt = torch.optim.Adam(net.parameters(), lr=config["lr"])
@@ -366,20 +415,23 @@ def _train(config: dict, out: Path, resume: bool, progress: bool, saved: dict) -
         snapshot(0)
     for step in bar:
         batch, rng = draw_batch(samples, by_T, config["batch_size"], config["seed"], step)
-        loss, parts = batch_loss(net, batch, data["rasters"], config["weights"], model, config["multi_starts"], rng)
+        loss, parts = batch_loss(net, batch, data["rasters"], config["weights"], model, config["multi_starts"], rng,
+                                 teacher, config.get("task_kicks", 0))
         opt.zero_grad()
         loss.backward()
         finite = torch.isfinite(loss) and all(p.grad is None or bool(torch.isfinite(p.grad).all()) for p in net.parameters())
         if finite:
             torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
+            for group in opt.param_groups:
+                group["lr"] = learning_rate(config, step)
             opt.step()
         else:  # a rollout that blew up moves nothing (the step is logged with its non-finite loss)
             skipped += 1
-        row = {"step": step, **parts, "val_loss": ""}
+        row = {"step": step, **parts, "val_loss": "", "val_task": ""}
         if vsamples and ((step + 1) % config["validate_every"] == 0 or step + 1 == config["steps"] or step == 0):
             bar.set_postfix_str(f"loss={parts['loss']:.4f}{val_shown}, validating on {len(vsamples)} windows")
-            row["val_loss"] = validate(net, vsamples, vdata["rasters"], config, model)
-            val_shown = f", val_loss={row['val_loss']:.4f} (step {step})"
+            row["val_loss"], row["val_task"] = validate(net, vsamples, vdata["rasters"], config, model, teacher)
+            val_shown = f", val_loss={row['val_loss']:.4f}, val_J={row['val_task']:.4f} (step {step})"
         writer.writerow(row)
         fh.flush()
         if tb is not None:
@@ -413,16 +465,18 @@ def _train(config: dict, out: Path, resume: bool, progress: bool, saved: dict) -
             "samples": len(samples), "validation_samples": len(vsamples), **record}
 
 
-def validate(net, vsamples, rasters, config, model) -> float:
-    """The held-out loss (no multi-start term: it is random) over every validation window."""
+def validate(net, vsamples, rasters, config, model, teacher: TeacherConfig = TeacherConfig()) -> tuple[float, float]:
+    """The held-out loss (no multi-start term: it is random; the task term nominal, without kicks)
+    and the held-out task objective J (its mean over every validation window, unweighted)."""
     weights = {k: v for k, v in config["weights"].items() if k != "multi"}
-    losses, sizes = [], []
+    losses, tasks, sizes = [], [], []
     net.eval()  # no dropout in the held-out loss
     with torch.no_grad():
         for i in range(0, len(vsamples), 64):
             batch = vsamples[i:i + 64]
-            loss, _ = batch_loss(net, batch, rasters, weights, model, 0, np.random.default_rng(0))
+            loss, parts = batch_loss(net, batch, rasters, weights, model, 0, np.random.default_rng(0), teacher)
             losses.append(float(loss))
+            tasks.append(parts["task"])
             sizes.append(len(batch))
     net.train()
-    return float(np.average(losses, weights=sizes))
+    return float(np.average(losses, weights=sizes)), float(np.average(tasks, weights=sizes))

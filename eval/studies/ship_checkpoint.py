@@ -1,21 +1,24 @@
-"""Ship a trained meta-policy: write the record ``meta_policy_default.json`` of the checkpoint
-``grlsnam/checkpoints/meta_policy_default.pt`` from the files the commands wrote, so that no number
-in the record is typed by hand. The order: copy the training run's ``meta_policy.pt`` there, run the
-three suites (they evaluate the shipped file), then run this tool.
+"""Ship a trained meta-policy and its best-constant reference: write the records
+``meta_policy_default.json`` and ``meta_policy_best_constant.json`` of the checkpoints in
+``grlsnam/checkpoints/`` from the files the commands wrote, so that no number in a record is typed
+by hand. The order: train both (``training/configs/default.json`` to ``results/train``,
+``training/configs/best_constant.json`` to ``results/train-best-constant``), copy each run's
+``meta_policy.pt`` there, run the four suites (they evaluate the shipped files), then run this tool.
 
-    python -m eval.studies.ship_checkpoint [--train results/train] [--learned results/learned]
-        [--learned-train results/learned-train] [--robustness results/robustness] [--evaluation-only]
+    python -m eval.studies.ship_checkpoint [--train results/train] [--best-constant results/train-best-constant]
+        [--learned results/learned] [--learned-train results/learned-train] [--robustness results/robustness]
+        [--learned-large results/learned-large] [--evaluation-only]
 
-It refuses (exit 2) unless the shipped file has the training run's bytes and every episode of the
-three suites was run on them (each record's key carries a digest of the checkpoint's bytes).
-The record holds the training command, seed, times and data, the teacher against the constant
-policy on its windows, the held-out loss, the ``learned`` / ``learned-train`` / ``robustness``
-suites' success, SPL and clearance, and whether issue 11's acceptance rule makes the learned policy
-the default (both numbers must hold: learned >= constant in success on each split of ``learned``
-and strictly better there in SPL over all episodes or in minimum clearance; and >= 87 % at the
-robustness suite's severe level under the first-contact rule). ``--evaluation-only`` keeps the
-training fields and makes the suite fields anew, for when the navigator changed and the checkpoint
-did not.
+It refuses (exit 2) unless each shipped file has its training run's bytes and every episode of the
+four suites was run on them (each record's key carries a digest of the checkpoint's bytes).
+The learned record holds the training command, seed, times and data, the teacher against the
+constant policy on its windows, the held-out loss and task objective, the suites' success, SPL and
+clearance for E.2, the best constant and the learned policy, and whether issue 27's acceptance rule
+makes the learned policy the default: on ``learned-large`` (300 unseen scenes) strictly better in
+SPL over all episodes than both the best constant and E.2 (paired Wilcoxon p < 0.05) and no worse
+in success or collisions, and at the robustness suite's severe level >= 60 % under the
+first-contact rule and >= 93 % under the paper's rule. ``--evaluation-only`` keeps the training
+fields and makes the suite fields anew, for when the navigator changed and the checkpoints did not.
 """
 
 from __future__ import annotations
@@ -26,17 +29,26 @@ import hashlib
 import sys
 from pathlib import Path
 
+import numpy as np
+import torch
+
 from grlsnam import jsonio
 from grlsnam.errors import GrlsnamInputError
-from grlsnam.learning.meta_policy_net import load_checkpoint
+from grlsnam.learning.meta_policy_net import load_checkpoint, tokens_to_tensors
+from grlsnam.navigation.meta_policy import Tokens
 
 from ..runner import read_done
 from ..suite import jobs, load_suite
+from .learning_claims import compare
 
 ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = ROOT / "grlsnam" / "checkpoints" / "meta_policy_default.pt"
+BEST_CONSTANT = SHIPPED.with_name("meta_policy_best_constant.pt")
 TRAIN_COMMAND = "grlsnam train --config training/configs/default.json --out results/train"
-SEVERE_TARGET = 0.87
+BEST_CONSTANT_COMMAND = "grlsnam train --config training/configs/best_constant.json --out results/train-best-constant"
+SEVERE_STRICT_TARGET = 0.60        # issue 27: the severe level under the first-contact rule
+SEVERE_PAPER_RULE_TARGET = 0.93    # ... and under the paper's rule (contacts counted, the run goes on)
+LEARNED, BEST, CONSTANT = "grlsnam-learned", "grlsnam-best-constant", "grlsnam"
 
 
 def _sha256(path: Path) -> str:
@@ -95,41 +107,53 @@ def _num(r: dict, key: str, digits: int = 3):
     return None if r.get(key) in ("", None) else round(float(r[key]), digits)
 
 
-def _above(a: dict, b: dict, key: str) -> bool:
-    """a's value is strictly above b's (False where either is missing)."""
-    x, y = _num(a, key, 12), _num(b, key, 12)
-    return x is not None and y is not None and x > y
+def _episodes(folder: Path) -> list[dict]:
+    return list(read_done(folder / "episodes.jsonl").values())
 
 
-def acceptance(learned_rows, robustness_rows) -> tuple[bool, list[str]]:
-    """Issue 11's rule on the suites' summaries: (holds, the reasons it does not)."""
-    short = []
-    for split in ("test-id", "test-ood"):
-        c, m = _row(learned_rows, split, "grlsnam"), _row(learned_rows, split, "grlsnam-learned")
-        if int(m["successes"]) < int(c["successes"]):
-            short.append(f"{split}: learned succeeds less often ({_count(m)} against {_count(c)})")
-        better = _above(m, c, "spl_all") or _above(m, c, "min_clearance")
-        if not better:
-            short.append(f"{split}: not strictly better in SPL over all episodes ({_num(m, 'spl_all')} against "
-                         f"{_num(c, 'spl_all')}) or minimum clearance ({_num(m, 'min_clearance')} against "
-                         f"{_num(c, 'min_clearance')} m)")
-    severe = _row(robustness_rows, _only_split(robustness_rows), "grlsnam-learned", "severe")
-    rate = int(severe["successes"]) / max(int(severe["episodes"]), 1)   # an error counts as a failure
-    if rate < SEVERE_TARGET:
-        short.append(f"robustness severe level: learned {severe['successes']}/{severe['episodes']} "
-                     f"({100 * rate:.1f} %) against the {100 * SEVERE_TARGET:.0f} % asked")
-    return not short, short
+def acceptance(large_records: list[dict], robustness_rows) -> tuple[bool, list[str], dict]:
+    """Issue 27's rule: (holds, the reasons it does not, the paired comparisons on learned-large)."""
+    short, paired = [], {}
+    for ref in (BEST, CONSTANT):
+        c = compare(large_records, LEARNED, ref, None)
+        paired[ref] = c
+        spl = c["spl_all"]
+        if not spl["strictly_better"]:
+            short.append(f"learned-large: not strictly better in SPL over all episodes than {ref} ({spl['method']} "
+                         f"against {spl['reference']}, mean paired difference {spl['mean_difference']}, "
+                         f"Wilcoxon p = {spl['wilcoxon_p']:.2g})" if spl["wilcoxon_p"] is not None else
+                         f"learned-large: too few pairs against {ref}")
+        if c["success"]["method"] < c["success"]["reference"]:
+            short.append(f"learned-large: fewer successes than {ref} ({c['success']['method']} against "
+                         f"{c['success']['reference']} of {c['pairs']})")
+        if c["collisions"]["method"] > c["collisions"]["reference"]:
+            short.append(f"learned-large: more collisions than {ref} ({c['collisions']['method']} against "
+                         f"{c['collisions']['reference']})")
+    split = _only_split(robustness_rows)
+    for method, target, rule in ((LEARNED, SEVERE_STRICT_TARGET, "first-contact rule"),
+                                 (LEARNED + " (through contact)", SEVERE_PAPER_RULE_TARGET, "paper's rule")):
+        severe = _row(robustness_rows, split, method, "severe")
+        rate = int(severe["successes"]) / max(int(severe["episodes"]), 1)   # an error counts as a failure
+        if rate < target:
+            short.append(f"robustness severe level, {rule}: learned {severe['successes']}/{severe['episodes']} "
+                         f"({100 * rate:.1f} %) against the {100 * target:.0f} % asked")
+    return not short, short, paired
 
 
-def evaluation_part(learned: Path, learned_train: Path, robustness: Path) -> dict:
-    """The record's fields that the three suites give: episodes, success, SPL, clearance, the
-    robustness levels and the acceptance rule's verdict (each suite checked to be the shipped file's)."""
+POLICIES = (("constant", CONSTANT), ("best_constant", BEST), ("learned", LEARNED))
+
+
+def evaluation_part(learned: Path, learned_train: Path, robustness: Path, learned_large: Path) -> dict:
+    """The record's fields that the four suites give: episodes, success, SPL, clearance of E.2, the
+    best constant and the learned policy, the robustness levels, the paired comparisons on
+    learned-large and the acceptance rule's verdict (each suite checked to be the shipped files')."""
     episodes = {name: check_evaluated(folder, name) for name, folder in
-                (("learned", learned), ("learned-train", learned_train), ("robustness", robustness))}
+                (("learned", learned), ("learned-train", learned_train), ("robustness", robustness),
+                 ("learned-large", learned_large))}
     lr, lt, rb = _summary(learned), _summary(learned_train), _summary(robustness)
-    holds, short = acceptance(lr, rb)
-    split_pair = lambda key, fn: {s: {"constant": fn(_row(lr, s, "grlsnam"), key), "learned": fn(_row(lr, s, "grlsnam-learned"), key)}
-                                  for s in ("test-id", "test-ood")}
+    holds, short, paired = acceptance(_episodes(learned_large), rb)
+    per_policy = lambda rows, split, key, fn: {name: fn(_row(rows, split, m), key) for name, m in POLICIES}
+    split_pair = lambda key, fn: {s: per_policy(lr, s, key, fn) for s in ("test-id", "test-ood")}
 
     def level(name, method, contact=False):
         row = _row(rb, _only_split(rb), method + (" (through contact)" if contact else ""), name)
@@ -137,12 +161,8 @@ def evaluation_part(learned: Path, learned_train: Path, robustness: Path) -> dic
 
     robust = {"command": f"grlsnam eval --suite robustness --out {robustness.as_posix()}"}
     for name in ("mild", "severe"):
-        robust[f"{name}_success"] = {"constant": level(name, "grlsnam"), "learned": level(name, "grlsnam-learned")}
-        try:
-            robust[f"{name}_success_through_contact"] = {"constant": level(name, "grlsnam", True),
-                                                         "learned": level(name, "grlsnam-learned", True)}
-        except GrlsnamInputError:
-            pass
+        robust[f"{name}_success"] = {k: level(name, m) for k, m in POLICIES}
+        robust[f"{name}_success_through_contact"] = {k: level(name, m, True) for k, m in POLICIES}
     return {
         "evaluated_episodes": episodes,
         "evaluation": {
@@ -151,30 +171,35 @@ def evaluation_part(learned: Path, learned_train: Path, robustness: Path) -> dic
             "spl_all_episodes": split_pair("spl_all", _num),
             "min_clearance_successful": split_pair("min_clearance", _num),
             "held_out_train": {"command": f"grlsnam eval --suite learned-train --out {learned_train.as_posix()}",
-                               "success": {"constant": _count(_row(lt, _only_split(lt), "grlsnam")),
-                                           "learned": _count(_row(lt, _only_split(lt), "grlsnam-learned"))}},
+                               "success": per_policy(lt, _only_split(lt), None, lambda r, _: _count(r)),
+                               "spl_all_episodes": per_policy(lt, _only_split(lt), "spl_all", _num)},
         },
+        "learned_large_paired": {"command": f"python -m eval.studies.learning_claims {learned_large.as_posix()}",
+                                 **{ref: v for ref, v in paired.items()}},
         "robustness": robust,
         "default_for_eval": holds,
-        "why_not_default": None if holds else "issue 11's rule (both acceptance numbers must hold): " + "; ".join(short),
+        "why_not_default": None if holds else "issue 27's rule (every number must hold): " + "; ".join(short),
     }
 
 
-def build_record(train: Path, learned: Path, learned_train: Path, robustness: Path, shipped: Path = SHIPPED) -> dict:
+def _held_out(log_path: Path, column: str) -> dict:
+    with open(log_path, newline="") as fh:
+        return {f"step_{int(r['step'])}": round(float(r[column]), 4) for r in csv.DictReader(fh)
+                if r.get(column) not in ("", None)}
+
+
+def _training_fields(train: Path, command: str, shipped: Path) -> dict:
+    """The fields a training run's files give (the shipped file checked to be the run's bytes)."""
     for f in (train / "meta_policy.pt", train / "train_log.csv", shipped):
         if not f.exists():
             raise GrlsnamInputError("file", str(f), "not found")
     if _sha256(train / "meta_policy.pt") != _sha256(shipped):
         raise GrlsnamInputError("checkpoint", str(shipped), f"is not {train / 'meta_policy.pt'}: copy it there, "
-                                "rerun the learned, learned-train and robustness suites, then ship")
-    evaluated = evaluation_part(learned, learned_train, robustness)
+                                "rerun the learned, learned-train, robustness and learned-large suites, then ship")
     _, extra = load_checkpoint(train / "meta_policy.pt")
-    with open(train / "train_log.csv", newline="") as fh:
-        log = list(csv.DictReader(fh))
-    held = {f"step_{int(r['step'])}": round(float(r["val_loss"]), 4) for r in log if r.get("val_loss") not in ("", None)}
     return {
-        "checkpoint": SHIPPED.name,
-        "command": TRAIN_COMMAND,
+        "checkpoint": shipped.name,
+        "command": command,
         "seed": extra.get("seed"),
         "steps": extra.get("step"),
         "skipped_steps": extra.get("skipped_steps"),
@@ -182,33 +207,62 @@ def build_record(train: Path, learned: Path, learned_train: Path, robustness: Pa
                    "training": round(float(extra.get("train_wall_s", 0.0)), 1)},
         "sha256": _sha256(shipped),
         "machine": extra.get("machine"),
-        "evaluated_episodes": evaluated.pop("evaluated_episodes"),
         "dataset_windows": extra.get("dataset_windows"),
         "validation_windows": extra.get("validation_windows"),
+        "held_out_loss": _held_out(train / "train_log.csv", "val_loss"),
+        "held_out_task_objective": _held_out(train / "train_log.csv", "val_task"),
+    }
+
+
+def best_constant_record(train: Path, dest: Path = BEST_CONSTANT) -> dict:
+    """The best-constant reference's record: its training fields and the five numbers it found."""
+    rec = _training_fields(train, BEST_CONSTANT_COMMAND, dest)
+    net, _ = load_checkpoint(dest)
+    if not net.config.constant:
+        raise GrlsnamInputError("checkpoint", str(dest), "is not a constant (network.constant) checkpoint")
+    tok = Tokens(np.zeros((1, 5)), np.zeros(5), np.ones(3))
+    with torch.no_grad():
+        out = net(*tokens_to_tensors([tok], net.config.max_obstacles))
+    rec["coefficients"] = {k: round(float(v.reshape(-1)[0]), 4) for k, v in out.items()}
+    return rec
+
+
+def build_record(train: Path, learned: Path, learned_train: Path, robustness: Path, learned_large: Path,
+                 shipped: Path = SHIPPED) -> dict:
+    rec = _training_fields(train, TRAIN_COMMAND, shipped)
+    evaluated = evaluation_part(learned, learned_train, robustness, learned_large)
+    _, extra = load_checkpoint(train / "meta_policy.pt")
+    held = {k: rec.pop(k) for k in ("held_out_loss", "held_out_task_objective")}
+    return {
+        **rec,
+        "evaluated_episodes": evaluated.pop("evaluated_episodes"),
         "teacher_on_training_windows": extra.get("teacher_on_windows", {}),
         "teacher_on_validation_windows": jsonio.read(train / "validation" / "manifest.json",
                                                      "validation manifest").get("scores_on_windows"),
-        "held_out_loss": held,
+        **held,
         **evaluated,
     }
 
 
-def reevaluate(learned: Path, learned_train: Path, robustness: Path, dest: Path = SHIPPED) -> dict:
-    """``--evaluation-only``: the shipped record's suite fields made anew from the three suites (run
+def reevaluate(learned: Path, learned_train: Path, robustness: Path, learned_large: Path, dest: Path = SHIPPED) -> dict:
+    """``--evaluation-only``: the shipped record's suite fields made anew from the four suites (run
     with today's code on the shipped file), its training fields kept as that training run wrote them
     (its ``machine`` field dates it): the suites say how today's navigator runs the same network."""
     record_path = dest.with_suffix(".json")
     record = jsonio.read(record_path, "checkpoint record")
     if record.get("sha256") != _sha256(dest):
         raise GrlsnamInputError("checkpoint", str(dest), f"is not the file {record_path.name} records: ship it with --train")
-    record.update(evaluation_part(learned, learned_train, robustness))
+    record.update(evaluation_part(learned, learned_train, robustness, learned_large))
     jsonio.write(record_path, record, indent=1)
     return record
 
 
-def ship(train: Path, learned: Path, learned_train: Path, robustness: Path, dest: Path = SHIPPED) -> dict:
-    record = build_record(train, learned, learned_train, robustness, dest)
+def ship(train: Path, best: Path, learned: Path, learned_train: Path, robustness: Path, learned_large: Path,
+         dest: Path = SHIPPED, best_dest: Path = BEST_CONSTANT) -> dict:
+    best_rec = best_constant_record(best, best_dest)
+    record = build_record(train, learned, learned_train, robustness, learned_large, dest)
     load_checkpoint(dest)   # what is shipped loads
+    jsonio.write(best_dest.with_suffix(".json"), best_rec, indent=1)
     jsonio.write(dest.with_suffix(".json"), record, indent=1)
     return record
 
@@ -219,14 +273,18 @@ def main(argv=None) -> int:
     ap.add_argument("--learned", default="results/learned", help="grlsnam eval --suite learned output")
     ap.add_argument("--learned-train", default="results/learned-train", help="grlsnam eval --suite learned-train output")
     ap.add_argument("--robustness", default="results/robustness", help="grlsnam eval --suite robustness output")
+    ap.add_argument("--learned-large", default="results/learned-large", help="grlsnam eval --suite learned-large output")
+    ap.add_argument("--best-constant", default="results/train-best-constant",
+                    help="the best-constant reference's training run (training/configs/best_constant.json)")
     ap.add_argument("--evaluation-only", action="store_true",
                     help="keep the shipped record's training fields, make its suite fields anew (no --train needed)")
     args = ap.parse_args(argv)
     try:
         if args.evaluation_only:
-            rec = reevaluate(Path(args.learned), Path(args.learned_train), Path(args.robustness))
+            rec = reevaluate(Path(args.learned), Path(args.learned_train), Path(args.robustness), Path(args.learned_large))
         else:
-            rec = ship(Path(args.train), Path(args.learned), Path(args.learned_train), Path(args.robustness))
+            rec = ship(Path(args.train), Path(args.best_constant), Path(args.learned), Path(args.learned_train),
+                       Path(args.robustness), Path(args.learned_large))
     except GrlsnamInputError as exc:
         print(f"python -m eval.studies.ship_checkpoint: error: {exc}", file=sys.stderr)
         return 2

@@ -9,7 +9,8 @@
 * Table 2: stage-level tasks, one per stage entry on held-out ``train`` scenes and dungeon test
   maps: the coefficients a policy proposes at the entry, held for the whole window, drive the Warp
   rollout (true map) towards the stage exit; success %, mean state error against the teacher's
-  rollout, final distance to the exit, for the constant policy, the learned one and the teacher.
+  rollout, final distance to the exit, for the constant policy, the best constant, the learned one,
+  the deep-RL coeff policies and the teacher.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ def _train_variant(args):
 
 
 TABLE2_TEACHER = {"horizon": 150, "iterations": 30, "reach_tolerance": 0.25}
-TABLE2_SCENES = {"family": "train", "first_scene": 3000, "n_scenes": 9}     # held out from training (0-23, 1000-1005)
+TABLE2_SCENES = {"family": "train", "first_scene": 3000, "n_scenes": 9}     # held out from training (0-31, 1000-1007)
 TABLE2_DUNGEONS = ("test/1.png", "test/2.png")                               # shipped maps of the test split
 
 
@@ -220,7 +221,8 @@ def rl_policies(specs) -> dict:
 def _make_tables(a) -> int:
     from grlsnam.errors import GrlsnamInputError, check_output_folder
     from grlsnam.navigation.meta_policy import ConstantMetaPolicy
-    from grlsnam.learning.meta_policy_net import LearnedMetaPolicy, default_checkpoint, load_checkpoint
+    from grlsnam.learning.meta_policy_net import (LearnedMetaPolicy, best_constant_checkpoint, default_checkpoint,
+                                                  load_checkpoint)
     from training.train import load_config
 
     for field, v in (("--workers", a.workers), ("--scenes", a.scenes)):
@@ -229,14 +231,15 @@ def _make_tables(a) -> int:
     out = check_output_folder("--out", a.out)
     base = load_config(a.config)  # every input is checked before the long work (and before mkdir)
     net, _ = load_checkpoint(a.meta_policy or default_checkpoint())
+    best, _ = load_checkpoint(best_constant_checkpoint())
     rl = rl_policies(a.rl)
     out.mkdir(parents=True, exist_ok=True)
     lines = []
     if "5" in a.tables:
         lines += table5_lines(base, out, a.workers, a.scenes) + [""]
     if "2" in a.tables:
-        lines += table2_lines({"constant (E.2)": ConstantMetaPolicy(), "learned": LearnedMetaPolicy(net), **rl},
-                              progress=True)
+        lines += table2_lines({"constant (E.2)": ConstantMetaPolicy(), "best constant": LearnedMetaPolicy(best),
+                               "learned": LearnedMetaPolicy(net), **rl}, progress=True)
     tmp = out / "tables.md.tmp"
     tmp.write_text("\n".join(lines) + "\n")
     os.replace(tmp, out / "tables.md")

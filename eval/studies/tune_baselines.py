@@ -21,7 +21,7 @@ GRIDS = {
     "cbf": {"k_nom": [1.0, 1.5, 3.0], "gamma": [1.0, 2.0, 5.0], "margin": [0.02, 0.05]},
     "dwa": {"w_heading": [0.5, 1.0, 2.0], "w_speed": [0.1, 0.3, 0.6], "horizon": [1.2, 2.0]},
 }
-FIRST_SCENE = 4000  # train indices 4000+: held out from training (0-23, 1000-1005) and its checks (2000+, 3000+)
+FIRST_SCENE = 4000  # train indices 4000+: held out from training (0-31, 1000-1007) and its checks (2000+, 3000+)
 
 
 def sweep_suite(n_scenes: int) -> dict:

@@ -56,7 +56,7 @@ def scene_from_args(args):
 
 
 def meta_policy_from_arg(value):
-    """The meta-policy ``--meta-policy`` names: constant (the default), learned or a checkpoint file."""
+    """The meta-policy ``--meta-policy`` names: constant (the default), learned, best-constant or a checkpoint file."""
     from ..learning.choice import load_meta_policy, meta_policy_path
 
     return load_meta_policy(meta_policy_path("constant" if value is None else value, "--meta-policy"))

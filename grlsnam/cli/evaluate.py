@@ -23,8 +23,8 @@ def add_parser(sub):
     p.add_argument("--scenes", nargs="+", help="scene JSON files instead of a suite")
     p.add_argument("--methods", help="comma-separated method names")
     p.add_argument("--meta-policy", help="with --scenes or --methods: the meta-policy of every method that takes one "
-                                         "(grlsnam): 'constant' (E.2, the default), 'learned' (the shipped checkpoint) "
-                                         "or a checkpoint file")
+                                         "(grlsnam): 'constant' (E.2, the default), 'learned' (the shipped checkpoint), "
+                                         "'best-constant' (the shipped context-free reference) or a checkpoint file")
     p.add_argument("--trials", type=int, help="trials per scene (trial 0 keeps the start; later ones jitter it)")
     p.add_argument("--out", help="output folder (default results/<suite name>)")
     p.add_argument("--workers", type=int, default=2,

@@ -94,8 +94,8 @@ def add_parser(sub):
     p.add_argument("--method", default="grlsnam", choices=list(methods.names()),
                    help="navigator or baseline, any registered method (default: %(default)s)")
     p.add_argument("--meta-policy",
-                   help="grlsnam only: 'constant' (E.2, the default), 'learned' (the shipped checkpoint) or a "
-                        "checkpoint file")
+                   help="grlsnam only: 'constant' (E.2, the default), 'learned' (the shipped checkpoint), "
+                        "'best-constant' (the shipped context-free reference) or a checkpoint file")
     p.add_argument("--episode-seed", dest="seed", type=int, default=0, help="seed of the sensing noise")
     p.add_argument("--rl-checkpoint", help="a deep-RL method's policy zip (default: the shipped grlsnam/checkpoints/rl/METHOD.zip)")
     p.add_argument("--t-max", type=int, default=None,

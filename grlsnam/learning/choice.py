@@ -1,7 +1,9 @@
 """How a meta-policy is named wherever one is chosen (``navigate --meta-policy``, ``eval
 --meta-policy``, a suite's ``"meta_policy"``): ``constant`` (the E.2 coefficients, the default),
-``learned`` (the shipped checkpoint) or the path of a checkpoint file (a training run's
-``meta_policy.pt``); one resolver, so every place accepts the same names with the same errors."""
+``learned`` (the shipped checkpoint), ``best-constant`` (the shipped best-constant reference: the
+context-free coefficients that the same optimiser found on the same training windows and
+objective, issue 27) or the path of a checkpoint file (a training run's ``meta_policy.pt``); one
+resolver, so every place accepts the same names with the same errors."""
 
 from __future__ import annotations
 
@@ -10,23 +12,25 @@ from pathlib import Path
 from ..errors import GrlsnamInputError
 from ..jsonio import resolve_path
 
-NAMES = ("constant", "learned")
+NAMES = ("constant", "learned", "best-constant")
 
 
 def meta_policy_path(value, field: str, base: Path | None = None) -> Path | None:
-    """None for ``constant``; the shipped checkpoint for ``learned``; else ``value`` as a checkpoint
+    """None for ``constant``; the shipped checkpoints for ``learned`` and ``best-constant``; else ``value`` as a checkpoint
     path (relative to ``base``, a suite's folder, when given), loaded once so that a bad file is
     refused now (a one-line error naming ``field``), not in every episode."""
-    from .meta_policy_net import default_checkpoint, load_checkpoint
+    from .meta_policy_net import best_constant_checkpoint, default_checkpoint, load_checkpoint
 
     if value == "constant":
         return None
     if not isinstance(value, str) or not value:
         raise GrlsnamInputError(field, value, f"must be {' or '.join(repr(n) for n in NAMES)} or a checkpoint path")
-    p = default_checkpoint() if value == "learned" else resolve_path(value, base)
+    shipped = {"learned": default_checkpoint, "best-constant": best_constant_checkpoint}
+    p = shipped[value]() if value in shipped else resolve_path(value, base)
     if not p.is_file():
-        raise GrlsnamInputError(field, value, f"neither {' nor '.join(repr(n) for n in NAMES)} nor an existing "
-                                "checkpoint file")
+        what = "the shipped checkpoint is missing" if value in shipped else \
+            f"neither {', '.join(repr(n) for n in NAMES)} nor an existing checkpoint file"
+        raise GrlsnamInputError(field, value, what)
     try:
         load_checkpoint(p)
     except GrlsnamInputError as exc:

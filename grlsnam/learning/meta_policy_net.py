@@ -11,6 +11,11 @@ each squashed by a sigmoid into the adaptation's box (``grlsnam.coefficients.BOX
 space), so no proposal is clipped by the adaptation and none can sit beyond a bound.
 Permuting the obstacle tokens permutes the alpha_i and changes nothing else (no positions, and
 attention is permutation-equivariant). The authors used 2 layers, 4 heads, width 64.
+
+With ``constant=True`` the same class is the *best-constant* reference (issue 27): five learned
+numbers (the heads' unconstrained outputs, one alpha for every obstacle) and no encoder, so its
+proposal ignores the tokens. Trained by the same optimiser on the same windows and objective as the
+network (``training/configs/best_constant.json``), it is what a context-dependent g_xi must beat.
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ class MetaPolicyConfig:
     heads: int = 4
     max_obstacles: int = 16
     dropout: float = 0.0
+    constant: bool = False   # the best-constant reference: outputs that ignore the tokens
 
     def __post_init__(self):
         for name, top in (("width", 1024), ("layers", 16), ("heads", 64), ("max_obstacles", 256)):
@@ -49,12 +55,22 @@ class MetaPolicyConfig:
             raise GrlsnamInputError("network.heads", self.heads, f"must divide width {self.width}")
         if not is_number(self.dropout) or not 0 <= self.dropout < 1:
             raise GrlsnamInputError("network.dropout", self.dropout, "must be in [0, 1)")
+        if not isinstance(self.constant, bool):
+            raise GrlsnamInputError("network.constant", self.constant, "must be true or false")
+
+
+CONSTANT_ORDER = ("beta", "lam", "mu", "alpha", "port")   # the constant reference's five numbers
 
 
 class SetEncoderMetaPolicy(nn.Module):
     def __init__(self, config: MetaPolicyConfig = MetaPolicyConfig()):
         super().__init__()
         self.config = config
+        # start near the constant policy of E.2
+        init = {k: float(to_unconstrained(k, E2_DEFAULTS[k], INIT_MARGIN)) for k in E2_DEFAULTS}
+        if config.constant:
+            self.constant_logits = nn.Parameter(torch.tensor([init[k] for k in CONSTANT_ORDER]))
+            return
         d = config.width
         self.embed_obstacle = nn.Linear(OBSTACLE_FEATURES, d)
         self.embed_robot = nn.Linear(ROBOT_FEATURES, d)
@@ -66,8 +82,7 @@ class SetEncoderMetaPolicy(nn.Module):
         self.head_robot = nn.Linear(d, 3)     # beta, lambda, mu
         self.head_alpha = nn.Linear(d, 1)
         self.head_port = nn.Linear(d, 1)
-        with torch.no_grad():  # start near the constant policy of E.2
-            init = {k: float(to_unconstrained(k, E2_DEFAULTS[k], INIT_MARGIN)) for k in E2_DEFAULTS}
+        with torch.no_grad():
             self.head_robot.bias.copy_(torch.tensor([init["beta"], init["lam"], init["mu"]]))
             self.head_alpha.bias.fill_(init["alpha"])
             self.head_port.bias.fill_(init["port"])
@@ -76,6 +91,12 @@ class SetEncoderMetaPolicy(nn.Module):
 
     def forward(self, obstacles: torch.Tensor, mask: torch.Tensor, robot: torch.Tensor, goal: torch.Tensor) -> dict:
         """obstacles (B, N, 5), mask (B, N) True where a token exists, robot (B, 5), goal (B, 3)."""
+        if self.config.constant:
+            z = dict(zip(CONSTANT_ORDER, self.constant_logits))
+            B = robot.shape[0]
+            out = {k: from_unconstrained(k, z[k]).expand(B) for k in ("beta", "lam", "mu", "port")}
+            out["alpha"] = from_unconstrained("alpha", z["alpha"]) * mask.to(self.constant_logits.dtype)
+            return out
         ob = self.embed_obstacle(obstacles) + self.type_embedding[0]
         rb = (self.embed_robot(robot) + self.type_embedding[1])[:, None]
         gl = (self.embed_goal(goal) + self.type_embedding[2])[:, None]
@@ -124,6 +145,12 @@ class LearnedMetaPolicy(MetaPolicy):
 def default_checkpoint() -> Path:
     """The shipped checkpoint (``grlsnam/checkpoints/meta_policy_default.pt``)."""
     return Path(__file__).resolve().parent.parent / "checkpoints" / "meta_policy_default.pt"
+
+
+def best_constant_checkpoint() -> Path:
+    """The shipped best-constant reference (``grlsnam/checkpoints/meta_policy_best_constant.pt``),
+    trained by ``training/configs/best_constant.json``."""
+    return default_checkpoint().with_name("meta_policy_best_constant.pt")
 
 
 def save_checkpoint(path, net: SetEncoderMetaPolicy, extra: dict | None = None) -> Path:

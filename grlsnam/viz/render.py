@@ -61,10 +61,11 @@ def scene_figure(scene: Scene, out, path=None, title=None) -> Path:
     return save_figure(fig, out)
 
 
-def loss_curve_figure(steps, loss, val, out) -> Path:
+def loss_curve_figure(steps, loss, val, out, val_task=None) -> Path:
     """Training's loss curve (``loss_curve.png``): the loss of each batch, its running mean when
-    there are enough steps for one (a 1-step mean is the batch line itself, drawn over it), and
-    the held-out loss; a log y axis, the legend below the axes (inside, it covered the curves)."""
+    there are enough steps for one (a 1-step mean is the batch line itself, drawn over it), the
+    held-out loss and, where the log has it, the held-out task objective J alone; a log y axis, the
+    legend below the axes (inside, it covered the curves)."""
     steps, loss = np.asarray(steps), np.asarray(loss, dtype=np.float64)
     fig, ax = plt.subplots(figsize=(7, 4.2))
     ax.plot(steps, loss, color="tab:blue", lw=0.9, alpha=0.55, zorder=2, label="train (batch)")
@@ -75,9 +76,13 @@ def loss_curve_figure(steps, loss, val, out) -> Path:
     if val:
         vs, vl = zip(*val)
         ax.plot(vs, vl, "o-", color="tab:green", lw=1.5, ms=4, zorder=4,
-                label="held-out (validation scenes, without the random L_multi)")
+                label="held-out loss (validation scenes, without the random L_multi)")
+    if val_task:
+        vs, vj = zip(*val_task)
+        ax.plot(vs, vj, "s-", color="tab:red", lw=1.5, ms=4, zorder=5,
+                label="held-out task objective J (the teacher's, nominal rollout)")
     ax.set_yscale("log")
     ax.set_xlabel("step")
-    ax.set_ylabel("loss (eq. 48 + coefficient terms)")
+    ax.set_ylabel("loss (task J + imitation terms + L_multi)")
     ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=2, frameon=False)
     return save_figure(fig, out)

@@ -1,0 +1,159 @@
+"""The task objective J of meta-policies on a dataset's held-out windows (issue 27's first measure).
+
+    python -m training.held_out results/train/validation [--policy constant --policy best-constant
+        --policy learned --policy PATH ...] [--kicks K] [--json OUT]
+
+For every window of the dataset (built by ``grlsnam train``: ``OUT/validation`` holds train-family
+scenes the training never drew a batch from), each policy's coefficients drive the same T-step Warp
+rollout on the window's true world, and J is the teacher's objective (``training.teacher.objective``)
+of that rollout; ``teacher`` is the offline solver's own coefficients for the window (its J is the
+room a policy can reach). Printed per policy: mean J with a 95 % bootstrap interval, the windows
+solved (x* reached, no penetration), and against the ``--reference`` policy (default
+``best-constant``) the per-window difference with a paired Wilcoxon signed-rank test and the share
+of the gap between the reference and the teacher that the policy closes. ``--kicks K`` scores each
+noisy window as the mean over K rollouts under its level's velocity kicks (seeded), as the
+training's task term does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+import torch
+import warp as wp
+from scipy.stats import wilcoxon
+
+from grlsnam import physics as ph
+from grlsnam.coefficients import E2_DEFAULTS
+from grlsnam.errors import GrlsnamInputError
+from grlsnam.learning.choice import meta_policy_path
+from grlsnam.learning.meta_policy_net import load_checkpoint
+
+from . import dataset as ds
+from .teacher import SCALAR_COEFFS, TeacherConfig, WindowBatch, constant_zeta, evaluate, objective
+from .train import DTYPE, student_zeta
+
+BATCH = 64
+BOOTSTRAP = 2000
+
+
+def teacher_zeta(samples: list, batch: WindowBatch) -> dict:
+    """The teacher's solved coefficients of each window (alpha per true circle, E.2's beyond)."""
+    z = {k: torch.as_tensor([float(s["coeff_ref"][k]) for s in samples], dtype=DTYPE) for k in SCALAR_COEFFS}
+    alpha = torch.full((len(samples), batch.world.n_max), E2_DEFAULTS["alpha"], dtype=DTYPE)
+    for b, s in enumerate(samples):
+        a = np.asarray(s["coeff_ref"]["alpha"], dtype=np.float64)
+        alpha[b, : len(a)] = torch.as_tensor(a)
+    z["alpha"] = alpha
+    return z
+
+
+def policy_zeta(name: str, net, samples: list, batch: WindowBatch) -> dict:
+    if name == "teacher":
+        return teacher_zeta(samples, batch)
+    if net is None:   # constant: E.2
+        return constant_zeta(batch)
+    with torch.no_grad():
+        return student_zeta(net, samples, batch)[0]
+
+
+def scores(data: dict, policies: list[str], kicks: int = 0, seed: int = 0) -> dict:
+    """Per policy: J per window (nominal, and under ``kicks`` kick draws if > 0) and success."""
+    samples, rasters = data["samples"], data["rasters"]
+    if not samples:
+        raise GrlsnamInputError("dataset", "samples", "no windows")
+    tcfg = TeacherConfig(**data["manifest"]["config"].get("teacher", {}))
+    model = ph.RingModel(ph.RingParams(), wp.float64)
+    nets = {}
+    for p in policies:
+        if p == "teacher":
+            nets[p] = None
+            continue
+        path = meta_policy_path(p, "--policy")
+        nets[p] = None if path is None else load_checkpoint(path)[0].to(DTYPE).eval()
+    out = {p: {"J": [], "success": [], "J_kicked": []} for p in policies}
+    by_T = {}
+    for i, s in enumerate(samples):   # one rollout horizon per batch
+        by_T.setdefault(int(s["T"]), []).append(i)
+    chunks = [(T, ids[k:k + BATCH]) for T, ids in sorted(by_T.items()) for k in range(0, len(ids), BATCH)]
+    for T, idx in chunks:
+        part = [samples[i] for i in idx]
+        batch = WindowBatch(model, part, rasters, T)
+        kicked = WindowBatch(model, part, rasters, T, kicks, seed, first=idx[0]) if kicks > 0 else None
+        for p in policies:
+            zeta = policy_zeta(p, nets[p], part, batch)
+            ev = evaluate(model, batch, zeta, tcfg)
+            out[p]["J"].append(ev["J"])
+            out[p]["success"].append(ev["success"])
+            if kicked is not None:
+                with torch.no_grad():
+                    out[p]["J_kicked"].append(objective(model, kicked, zeta, kicked.rollout(zeta), tcfg)["J"].numpy())
+    return {p: {k: np.concatenate(v) if v else None for k, v in r.items()} for p, r in out.items()}
+
+
+def _interval(x: np.ndarray, rng: np.random.Generator) -> list[float]:
+    means = x[rng.integers(0, len(x), (BOOTSTRAP, len(x)))].mean(axis=1)
+    return [round(float(v), 4) for v in np.percentile(means, [2.5, 97.5])]
+
+
+def report(res: dict, reference: str | None) -> dict:
+    """Means with intervals, success, and against ``reference`` (and the teacher, if scored) the gap closed."""
+    rng = np.random.default_rng(0)
+    rep = {}
+    for p, r in res.items():
+        row = {"windows": int(len(r["J"])), "J": round(float(r["J"].mean()), 4), "J_95ci": _interval(r["J"], rng),
+               "solved": round(float(r["success"].mean()), 4)}
+        if r["J_kicked"] is not None:
+            row["J_under_kicks"] = round(float(r["J_kicked"].mean()), 4)
+            row["J_under_kicks_95ci"] = _interval(r["J_kicked"], rng)
+        rep[p] = row
+    if reference in res:
+        ref = res[reference]["J"]
+        for p, r in res.items():
+            if p in (reference, "teacher"):
+                continue
+            d = r["J"] - ref
+            row = rep[p]
+            row[f"vs_{reference}"] = {"mean_difference": round(float(d.mean()), 4),
+                                      "median_difference": round(float(np.median(d)), 4),
+                                      "difference_95ci": _interval(d, rng),
+                                      "better_windows": int((d < 0).sum()), "worse_windows": int((d > 0).sum()),
+                                      "wilcoxon_p": float(wilcoxon(d).pvalue) if np.any(d != 0) else 1.0}
+            if "teacher" in res:
+                room = float(ref.mean() - res["teacher"]["J"].mean())
+                row[f"gap_closed_vs_{reference}"] = round(float(ref.mean() - r["J"].mean()) / room, 3) if room > 0 else None
+    return rep
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m training.held_out", description=__doc__.split("\n\n")[0])
+    ap.add_argument("folder", help="a dataset folder, e.g. results/train/validation")
+    ap.add_argument("--policy", action="append",
+                    help="constant, learned, best-constant, teacher or a checkpoint path (repeatable; default: "
+                         "constant, best-constant, learned, teacher)")
+    ap.add_argument("--reference", default="best-constant", help="the policy the gap is measured from (default: %(default)s)")
+    ap.add_argument("--kicks", type=int, default=0, help="also score noisy windows under K velocity-kick draws")
+    ap.add_argument("--json", help="also write the report here")
+    a = ap.parse_args(argv)
+    policies = a.policy or ["constant", "best-constant", "learned", "teacher"]
+    try:
+        if a.kicks < 0:
+            raise GrlsnamInputError("--kicks", a.kicks, "must be >= 0")
+        rep = report(scores(ds.load(a.folder), policies, a.kicks), a.reference)
+    except GrlsnamInputError as exc:
+        print(f"python -m training.held_out: error: {exc}", file=sys.stderr)
+        return 2
+    text = json.dumps(rep, indent=1)
+    print(text)
+    if a.json:
+        from grlsnam import jsonio
+
+        jsonio.write(a.json, rep, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
