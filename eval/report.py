@@ -48,14 +48,15 @@ def aggregate(records: list[dict], split: str | None, method: str, perturbation:
     return row
 
 
-def episodes_by_pair(records: list[dict], split: str | None, perturbation) -> dict:
-    """The error-free records of one split (all splits with None; and perturbation, unless None) by
-    (split, scene, trial), then by method: the pairing of the paired tables."""
+def episodes_by_pair(records: list[dict], split: str | None, perturbation, errors: bool = False) -> dict:
+    """The records of one split (all splits with None; and perturbation, unless None) by (split,
+    scene, trial, perturbation), then by method: the pairing of the paired tables. An episode that
+    ended in an error is left out unless ``errors`` (then its caller counts it as a failure)."""
     by = {}
     for r in records:
-        if (split is None or r["split"] == split) and r.get("error") is None and \
+        if (split is None or r["split"] == split) and (errors or r.get("error") is None) and \
                 (perturbation is None or r.get("perturbation") == perturbation):
-            by.setdefault((r["split"], r["scene_index"], r["trial"]), {})[r["method"]] = r
+            by.setdefault((r["split"], r["scene_index"], r["trial"], r.get("perturbation")), {})[r["method"]] = r
     return by
 
 

@@ -32,7 +32,7 @@ from grlsnam.learning.meta_policy_net import CONSTANT_ORDER, INIT_MARGIN, load_c
 
 from . import dataset as ds
 from .teacher import TeacherConfig, WindowBatch, objective
-from .train import DTYPE
+from .train import DTYPE, circle_alpha
 
 
 def constant_point(name: str) -> torch.Tensor:
@@ -55,12 +55,8 @@ def window_gradients(model, samples, rasters, z: torch.Tensor, horizon: int, tcf
     B, n = len(samples), batch.world.n_max
     L = z.detach().repeat(B, 1).requires_grad_(True)
     zeta = {k: from_unconstrained(k, L[:, i]) for i, k in enumerate(CONSTANT_ORDER) if k != "alpha"}
-    sensed = torch.zeros(B, n, dtype=torch.bool)
-    for b, s in enumerate(samples):
-        for _, k in ds.circle_token_pairs(s, tokens):
-            sensed[b, k] = True
-    a = from_unconstrained("alpha", L[:, CONSTANT_ORDER.index("alpha")])[:, None].expand(B, n)
-    zeta["alpha"] = torch.where(sensed, a, torch.full_like(a, E2_DEFAULTS["alpha"]))
+    a = from_unconstrained("alpha", L[:, CONSTANT_ORDER.index("alpha")])[:, None].expand(B, tokens)
+    zeta["alpha"] = circle_alpha(samples, a, n, tokens)   # as the student's: E.2's on unsensed circles
     J = objective(model, batch, zeta, batch.rollout(zeta), tcfg)["J"]
     J.sum().backward()
     return L.grad.numpy().copy()

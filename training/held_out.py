@@ -26,6 +26,7 @@ import torch
 import warp as wp
 from scipy.stats import wilcoxon
 
+from grlsnam import jsonio
 from grlsnam import physics as ph
 from grlsnam.coefficients import E2_DEFAULTS
 from grlsnam.errors import GrlsnamInputError
@@ -146,11 +147,8 @@ def main(argv=None) -> int:
     except GrlsnamInputError as exc:
         print(f"python -m training.held_out: error: {exc}", file=sys.stderr)
         return 2
-    text = json.dumps(rep, indent=1)
-    print(text)
+    print(json.dumps(rep, indent=1))
     if a.json:
-        from grlsnam import jsonio
-
         jsonio.write(a.json, rep, indent=1)
     return 0
 

@@ -130,16 +130,22 @@ def student_zeta(net, samples, batch: WindowBatch) -> tuple[dict, dict]:
     alpha of each true circle is the alpha of the token it was sensed as (E.2's where unsensed)."""
     cap = net.config.max_obstacles
     out = net(*tokens_to_tensors([ds.sample_tokens(s) for s in samples], cap, DTYPE))
-    n_max = batch.world.n_max
-    alpha = torch.full((len(samples), n_max), E2_DEFAULTS["alpha"], dtype=DTYPE)
+    zeta = {"beta": out["beta"], "lam": out["lam"], "mu": out["mu"], "port": out["port"],
+            "alpha": circle_alpha(samples, out["alpha"], batch.world.n_max, cap)}
+    return zeta, out
+
+
+def circle_alpha(samples, token_alpha: torch.Tensor, n_max: int, cap: int) -> torch.Tensor:
+    """(B, n_max) alpha of each true circle of the teacher's world from the (B, cap) alpha of the
+    tokens: a circle takes the alpha of the token it was sensed as, E.2's where it was not sensed."""
+    alpha = torch.full((len(samples), n_max), E2_DEFAULTS["alpha"], dtype=token_alpha.dtype)
     rows, cols, src = [], [], []
     for b, s in enumerate(samples):
         for j, k in ds.circle_token_pairs(s, cap):
             rows.append(b), cols.append(k), src.append(j)
     if rows:  # (rows, cols) are unique: a circle sensed as two tokens takes the nearer one's alpha
-        alpha = alpha.index_put((torch.as_tensor(rows), torch.as_tensor(cols)), out["alpha"][rows, src])
-    zeta = {"beta": out["beta"], "lam": out["lam"], "mu": out["mu"], "port": out["port"], "alpha": alpha}
-    return zeta, out
+        alpha = alpha.index_put((torch.as_tensor(rows), torch.as_tensor(cols)), token_alpha[rows, src])
+    return alpha
 
 
 def _coefficient_losses(out, samples, cap: int) -> dict:

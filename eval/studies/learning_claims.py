@@ -25,7 +25,7 @@ from grlsnam import jsonio
 from grlsnam.errors import GrlsnamInputError
 
 from ..intervals import bootstrap_mean
-from ..report import ALPHA, MIN_PAIRS
+from ..report import ALPHA, MIN_PAIRS, episodes_by_pair
 from ..runner import read_done
 
 
@@ -41,18 +41,9 @@ def _collision(r: dict) -> bool:
     return r.get("termination") == "collision"
 
 
-def paired_episodes(records: list[dict], split: str | None, perturbation=None) -> dict:
-    """Every record (errors included: they count as failures) by (split, scene, trial, perturbation),
-    then by method."""
-    by = {}
-    for r in records:
-        if (split is None or r["split"] == split) and (perturbation is None or r.get("perturbation") == perturbation):
-            by.setdefault((r["split"], r["scene_index"], r["trial"], r.get("perturbation")), {})[r["method"]] = r
-    return by
-
-
 def compare(records: list[dict], method: str, reference: str, split: str | None, perturbation=None) -> dict:
-    pairs = [v for v in paired_episodes(records, split, perturbation).values() if method in v and reference in v]
+    pairs = [v for v in episodes_by_pair(records, split, perturbation, errors=True).values()
+             if method in v and reference in v]
     d = np.array([_spl_all(v[method]) - _spl_all(v[reference]) for v in pairs])
     only_m = sum(_solved(v[method]) and not _solved(v[reference]) for v in pairs)
     only_r = sum(_solved(v[reference]) and not _solved(v[method]) for v in pairs)

@@ -55,19 +55,20 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def check_evaluated(folder: Path, suite_name: str) -> int:
+def check_evaluated(folder: Path, suite_name: str) -> dict:
     """The suite's episodes in ``folder`` are exactly this suite's jobs on today's files (the
-    shipped checkpoint's bytes among them); returns how many."""
+    shipped checkpoint's bytes among them); returns them, by key."""
     path = folder / "episodes.jsonl"
     if not path.exists():
         raise GrlsnamInputError("episodes", str(path), f"file not found: run grlsnam eval --suite {suite_name} first")
     want = {j["key"] for j in jobs(load_suite(suite_name))}
-    have = set(read_done(path))   # the runner's own reader (a line cut by a kill counts as missing)
+    done = read_done(path)   # the runner's own reader (a line cut by a kill counts as missing)
+    have = set(done)
     if have != want:
         raise GrlsnamInputError("episodes", str(path), f"not the {suite_name} suite run on the shipped checkpoint "
                                 f"({len(want - have)} of its {len(want)} episodes missing or run on other files): "
                                 f"rerun grlsnam eval --suite {suite_name}")
-    return len(have)
+    return done
 
 
 def _summary(folder: Path) -> list[dict]:
@@ -107,10 +108,6 @@ def _num(r: dict, key: str, digits: int = 3):
     return None if r.get(key) in ("", None) else round(float(r[key]), digits)
 
 
-def _episodes(folder: Path) -> list[dict]:
-    return list(read_done(folder / "episodes.jsonl").values())
-
-
 def acceptance(large_records: list[dict], robustness_rows) -> tuple[bool, list[str], dict]:
     """Issue 27's rule: (holds, the reasons it does not, the paired comparisons on learned-large)."""
     short, paired = [], {}
@@ -147,11 +144,11 @@ def evaluation_part(learned: Path, learned_train: Path, robustness: Path, learne
     """The record's fields that the four suites give: episodes, success, SPL, clearance of E.2, the
     best constant and the learned policy, the robustness levels, the paired comparisons on
     learned-large and the acceptance rule's verdict (each suite checked to be the shipped files')."""
-    episodes = {name: check_evaluated(folder, name) for name, folder in
-                (("learned", learned), ("learned-train", learned_train), ("robustness", robustness),
-                 ("learned-large", learned_large))}
+    done = {name: check_evaluated(folder, name) for name, folder in
+            (("learned", learned), ("learned-train", learned_train), ("robustness", robustness),
+             ("learned-large", learned_large))}
     lr, lt, rb = _summary(learned), _summary(learned_train), _summary(robustness)
-    holds, short, paired = acceptance(_episodes(learned_large), rb)
+    holds, short, paired = acceptance(list(done["learned-large"].values()), rb)
     per_policy = lambda rows, split, key, fn: {name: fn(_row(rows, split, m), key) for name, m in POLICIES}
     split_pair = lambda key, fn: {s: per_policy(lr, s, key, fn) for s in ("test-id", "test-ood")}
 
@@ -164,7 +161,7 @@ def evaluation_part(learned: Path, learned_train: Path, robustness: Path, learne
         robust[f"{name}_success"] = {k: level(name, m) for k, m in POLICIES}
         robust[f"{name}_success_through_contact"] = {k: level(name, m, True) for k, m in POLICIES}
     return {
-        "evaluated_episodes": episodes,
+        "evaluated_episodes": {name: len(d) for name, d in done.items()},
         "evaluation": {
             "command": f"grlsnam eval --suite learned --out {learned.as_posix()}",
             "success": split_pair(None, lambda r, _: _count(r)),
@@ -175,7 +172,7 @@ def evaluation_part(learned: Path, learned_train: Path, robustness: Path, learne
                                "spl_all_episodes": per_policy(lt, _only_split(lt), "spl_all", _num)},
         },
         "learned_large_paired": {"command": f"python -m eval.studies.learning_claims {learned_large.as_posix()}",
-                                 **{ref: v for ref, v in paired.items()}},
+                                 **paired},
         "robustness": robust,
         "default_for_eval": holds,
         "why_not_default": None if holds else "issue 27's rule (every number must hold): " + "; ".join(short),
@@ -188,15 +185,16 @@ def _held_out(log_path: Path, column: str) -> dict:
                 if r.get(column) not in ("", None)}
 
 
-def _training_fields(train: Path, command: str, shipped: Path) -> dict:
-    """The fields a training run's files give (the shipped file checked to be the run's bytes)."""
+def _training_fields(train: Path, command: str, shipped: Path) -> tuple[dict, object, dict]:
+    """The fields a training run's files give (the shipped file checked to be the run's bytes), and
+    the run's network and checkpoint record (loaded once)."""
     for f in (train / "meta_policy.pt", train / "train_log.csv", shipped):
         if not f.exists():
             raise GrlsnamInputError("file", str(f), "not found")
     if _sha256(train / "meta_policy.pt") != _sha256(shipped):
         raise GrlsnamInputError("checkpoint", str(shipped), f"is not {train / 'meta_policy.pt'}: copy it there, "
                                 "rerun the learned, learned-train, robustness and learned-large suites, then ship")
-    _, extra = load_checkpoint(train / "meta_policy.pt")
+    net, extra = load_checkpoint(train / "meta_policy.pt")
     return {
         "checkpoint": shipped.name,
         "command": command,
@@ -211,13 +209,12 @@ def _training_fields(train: Path, command: str, shipped: Path) -> dict:
         "validation_windows": extra.get("validation_windows"),
         "held_out_loss": _held_out(train / "train_log.csv", "val_loss"),
         "held_out_task_objective": _held_out(train / "train_log.csv", "val_task"),
-    }
+    }, net, extra
 
 
 def best_constant_record(train: Path, dest: Path = BEST_CONSTANT) -> dict:
     """The best-constant reference's record: its training fields and the five numbers it found."""
-    rec = _training_fields(train, BEST_CONSTANT_COMMAND, dest)
-    net, _ = load_checkpoint(dest)
+    rec, net, _ = _training_fields(train, BEST_CONSTANT_COMMAND, dest)
     if not net.config.constant:
         raise GrlsnamInputError("checkpoint", str(dest), "is not a constant (network.constant) checkpoint")
     tok = Tokens(np.zeros((1, 5)), np.zeros(5), np.ones(3))
@@ -229,9 +226,8 @@ def best_constant_record(train: Path, dest: Path = BEST_CONSTANT) -> dict:
 
 def build_record(train: Path, learned: Path, learned_train: Path, robustness: Path, learned_large: Path,
                  shipped: Path = SHIPPED) -> dict:
-    rec = _training_fields(train, TRAIN_COMMAND, shipped)
+    rec, _, extra = _training_fields(train, TRAIN_COMMAND, shipped)
     evaluated = evaluation_part(learned, learned_train, robustness, learned_large)
-    _, extra = load_checkpoint(train / "meta_policy.pt")
     held = {k: rec.pop(k) for k in ("held_out_loss", "held_out_task_objective")}
     return {
         **rec,

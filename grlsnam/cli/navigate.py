@@ -34,6 +34,7 @@ def robot_kind(method) -> str:
 def cmd_navigate(args) -> int:
     from ..navigation.metrics import add_record_metrics
     from ..navigation.sensing import SensingNoise
+    from ..viz.episode_view import Timeline
     from ..viz.render_nav import rollout_figure, rollout_gif, trace_figure
     from ..world.grid_path import reference_length
 
@@ -72,11 +73,13 @@ def cmd_navigate(args) -> int:
         (out / stale).unlink(missing_ok=True)
     jsonio.write(out / "episode.json", ep)
     robot = robot_kind(method)
-    wrote = ["episode.json", rollout_figure(scene, ep, out / "rollout.png", robot=robot).name]
+    tl = Timeline(scene, ep, robot)   # one replay of the episode for the still and the GIF
+    wrote = ["episode.json", rollout_figure(scene, ep, out / "rollout.png", robot=robot, timeline=tl).name]
     if "log" in ep:  # the navigator's per-step log (baselines have none)
         wrote.append(trace_figure(ep, out / "trace.png", scene.robot.dt).name)
     if args.animate:  # every method: the ring when its outline is logged, else the disc or point robot
-        wrote.append(rollout_gif(scene, ep, out / "rollout.gif", speed=args.speed or 1.0, robot=robot).name)
+        wrote.append(rollout_gif(scene, ep, out / "rollout.gif", speed=args.speed or 1.0, robot=robot,
+                                 timeline=tl).name)
     keys = ("scene", "method", "success", "termination", "steps", "time_s", "path_length", "min_clearance",
             "mean_clearance", "mapping_ratio", "collisions", "smoothness", "spl", "spl_straight", "detour",
             "ompl_smoothness", "reference_length", "min_scale", "paper_success", "paper_spl", "paper_detour",

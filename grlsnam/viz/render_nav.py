@@ -46,11 +46,13 @@ def _body_handle(tl: Timeline, color=RING):
     return Line2D([], [], color=color, lw=1.5, label=tl.label)
 
 
-def rollout_figure(scene: Scene, episode: dict, out, max_rings: int = 14, robot: str = "disc") -> Path:
+def rollout_figure(scene: Scene, episode: dict, out, max_rings: int = 14, robot: str = "disc",
+                   timeline: Timeline | None = None) -> Path:
     """The whole episode in one figure: the final belief map over the true one, the stage frames,
     the path and the robot (the logged ring outlines, else its disc or the point's margin) at up to
-    ``max_rings`` instants, the last one bold. The legend lists only what is drawn."""
-    tl = Timeline(scene, episode, robot)
+    ``max_rings`` instants, the last one bold. The legend lists only what is drawn. ``timeline``:
+    the episode's :class:`Timeline` when the caller has one already (built here otherwise)."""
+    tl = timeline or Timeline(scene, episode, robot)
     w, h = scene.size
     fig, ax = plt.subplots(figsize=(min(14, 1.2 * w + 3.0), min(10, 1.2 * h + 1.2)))
     draw_scene(ax, scene, obstacle_color="none", ring_start=False)
@@ -255,12 +257,13 @@ def episode_title(scene: Scene, episode: dict, speed: float) -> str:
 
 
 def rollout_gif(scene: Scene, episode: dict, out, speed: float = 1.0, robot: str = "disc",
-                max_frames: int = 300, dpi: int = 80) -> Path:
+                max_frames: int = 300, dpi: int = 80, timeline: Timeline | None = None) -> Path:
     """The episode as a GIF at ``speed`` x real time (each frame lasts its steps' dt / speed; the
-    title states the speed-up the frames really give), for any method's record."""
+    title states the speed-up the frames really give), for any method's record. ``timeline`` as in
+    :func:`rollout_figure`."""
     from PIL import Image
 
-    tl = Timeline(scene, episode, robot)
+    tl = timeline or Timeline(scene, episode, robot)
     steps, ms, real = tl.plan(speed, max_frames)
     anim = EpisodeAnimation(scene, tl, episode_title(scene, episode, real), dpi=dpi)
     try:
