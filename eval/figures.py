@@ -21,6 +21,46 @@ def _methods(records):
     return list(dict.fromkeys(r["method"] for r in records))
 
 
+# the Fig. 9 box plots: (record field, the success field of its population, label, file); ours and
+# the authors' definitions (docs/metrics.md, "Both sets of definitions")
+BOX_PANELS = (
+    ("spl", "success", "SPL, shortest feasible path (successful runs)", "fig9_spl.png"),
+    ("min_clearance", "success", "minimum clearance, ring boundary [m] (successful runs)", "fig9_clearance.png"),
+    ("smoothness", "success", "heading change per metre [rad/m] (successful runs)", "fig9_smoothness.png"),
+    ("paper_spl", "paper_success", "SPL, straight line (authors'; their successful runs)", "fig9_spl_straight.png"),
+    ("paper_min_clearance", "paper_success", "minimum clearance, centre [m] (authors'; their successful runs)",
+     "fig9_clearance_centre.png"),
+)
+
+
+def box_panel(records, methods, splits, key: str, ok_key: str, label: str, path: Path):
+    """One box per method and split (the paper's Fig. 9 keeps test-id and test-ood apart), the
+    episodes behind each box under it."""
+    k = max(1, len(splits))
+    w = 0.8 / k
+    fig, ax = plt.subplots(figsize=(1.2 * len(methods) * max(1, 0.7 * k) + 2.5, 4.2))
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    counts = []
+    for j, sp in enumerate(splits):
+        data = [[r[key] for r in records if r["method"] == m and r["split"] == sp and r.get(ok_key)
+                 and r.get(key) is not None] for m in methods]
+        counts.append([len(d) for d in data])
+        pos = np.arange(len(methods)) + (j - (k - 1) / 2) * w
+        bp = ax.boxplot([d if d else [np.nan] for d in data], positions=pos, widths=0.85 * w, showfliers=True,
+                        patch_artist=True, manage_ticks=False)
+        for patch in bp["boxes"]:
+            patch.set_facecolor(colours[j % len(colours)])
+            patch.set_alpha(0.55)
+        ax.plot([], [], "s", color=colours[j % len(colours)], alpha=0.55, label=sp)
+    ns = ["/".join(str(c[i]) for c in counts) for i in range(len(methods))]
+    ax.set_xticks(np.arange(len(methods)), [f"{m}\n(n={n})" for m, n in zip(methods, ns)], rotation=20, fontsize=8)
+    ax.set_ylabel(label, fontsize=9)
+    ax.set_title(label.split(" (")[0].split(" [")[0] + (" per split" if k > 1 else ""))
+    if k > 1:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
+    save_figure(fig, path)
+
+
 def fig9(records, out: Path):
     methods = _methods(records)
     splits = list(dict.fromkeys(r["split"] for r in records))
@@ -43,16 +83,8 @@ def fig9(records, out: Path):
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
     ax.set_title("Success per method and split")
     save_figure(fig, out / "fig9_success.png")
-    for key, label, fname in (("spl", "SPL (successful runs)", "fig9_spl.png"),
-                              ("min_clearance", "minimum clearance [m] (successful runs)", "fig9_clearance.png"),
-                              ("smoothness", "heading change per metre [rad/m] (successful runs)", "fig9_smoothness.png")):
-        data = [[r[key] for r in ok if r["method"] == m and r["success"] and r.get(key) is not None] for m in methods]
-        fig, ax = plt.subplots(figsize=(1.3 * len(methods) + 2, 4))
-        ax.boxplot([d if d else [np.nan] for d in data], showfliers=True)
-        ax.set_xticks(np.arange(1, len(methods) + 1), [f"{m}\n(n={len(d)})" for m, d in zip(methods, data)], rotation=20)
-        ax.set_ylabel(label)
-        ax.set_title(label.split(" (")[0])
-        save_figure(fig, out / fname)
+    for key, ok_key, label, fname in BOX_PANELS:
+        box_panel(ok, methods, splits, key, ok_key, label, out / fname)
     fig, ax = plt.subplots(figsize=(6, 5))
     pts = []
     for m in methods:
@@ -92,7 +124,9 @@ def fig8(records, scene, split: str, index: int, out: Path):
         draw_scene(ax, scene, ring_start=False)
         t = np.asarray(r["trajectory"])
         ax.plot(t[:, 0], t[:, 1], color="tab:orange", lw=1.5)
-        ax.set_title(f"{r['method']}: {r['termination']}", fontsize=9)
+        sp = "—" if r.get("spl") is None else f"{r['spl']:.2f}"
+        ps = "—" if r.get("paper_spl") is None else f"{r['paper_spl']:.2f}"
+        ax.set_title(f"{r['method']}: {r['termination']}\nSPL {sp} (straight line: {ps})", fontsize=9)
     for ax in axes.ravel()[n:]:
         ax.axis("off")
     fig.suptitle(f"{scene.name}: every method's rollout")

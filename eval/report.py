@@ -383,8 +383,11 @@ def write_tables(records: list[dict], out_dir, suite_name: str, command: str, re
          f"({os.cpu_count()} cores) by `{command}`.",
          f"{len(records)} episodes ({sum(r.get('error') is not None for r in records)} errors); "
          f"splits: {', '.join(splits)}; methods: {', '.join(methods)}.", "",
-         "SPL uses l = the shortest *feasible* path of the ring on the true map (deformable A* without "
-         "penalty); `SPL (straight)` uses the straight line as the authors' code does. Quality columns are "
+         "SPL uses l = the shortest *feasible* path of the ring at its minimum scale on the true map, any-angle "
+         "(a feasible straight line scores 1); `SPL (straight)` uses the straight line as the authors' code does, "
+         "and `SPL bound` = straight line / l is what the shortest path the ring fits through scores by it (by the "
+         "authors' SPL, which stops 0.30 m short of the goal, a ring that keeps clear can score at most l / (l − 0.30) "
+         "times that). Quality columns are "
          "over successful runs only, as in the paper's Table 1. Definitions: `docs/metrics.md`.", ""]
 
     L += ["## Success rate per split", "", "| method | " + " | ".join(splits) + (" | all |" if len(splits) > 1 else " |"),
@@ -433,7 +436,9 @@ def write_tables(records: list[dict], out_dir, suite_name: str, command: str, re
     if errs:
         L += ["## Errors", ""] + [f"- `{r['key']}`: {r['error']}" for r in errs[:20]] + [""]
     L += ["## Figures", "", "- `fig9_success.png`, `fig9_spl.png`, `fig9_clearance.png`, `fig9_smoothness.png`, "
-          "`fig9_pareto.png` — Fig. 9 panels", "- `fig8_rollouts.png` — one scene, every method (Fig. 8)",
+          "`fig9_pareto.png` — Fig. 9 panels (ours), `fig9_spl_straight.png`, `fig9_clearance_centre.png` — the "
+          "authors' definitions; every box per split", "- `fig8_rollouts.png` — one scene, every method, with "
+          "termination and SPL (Fig. 8)",
           "- `fig10_trace.png` — one GRL-SNAM run (Fig. 10)", "- `fig4_field.png` — force fields (Fig. 4)", ""]
     tmp = out / "report.md.tmp"
     tmp.write_text("\n".join(L) + "\n")

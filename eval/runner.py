@@ -46,16 +46,14 @@ def load_scene_ref(ref: dict):
 def jitter_start(scene, trial: int, radius: float, seed: int):
     """Trial 0 keeps the start; later trials move it up to ``radius`` m (seeded, kept feasible)."""
     from grlsnam.world.generators import START_MARGIN
-    from grlsnam.world.scene import Scene
 
     if trial == 0 or radius <= 0:
         return scene
     rng = np.random.default_rng(seed)
     for _ in range(50):
         p = scene.start + rng.uniform(-radius, radius, 2)
-        if scene.clearance(p)[0] - scene.robot.rest_radius > START_MARGIN:
-            return Scene(scene.name, scene.bounds, p, scene.goal, scene.obstacles, scene.occupancy, scene.robot,
-                         meta=dict(scene.meta))
+        if scene.clearance(p)[0] - scene.start_radius > START_MARGIN:
+            return replace(scene, start=p, meta=dict(scene.meta))
     return scene
 
 
@@ -125,7 +123,7 @@ def write_trace(trace_dir, key: str, trace: dict):
 
 
 def _finish(job, scene, ep, trace_dir, wall):
-    from grlsnam.world.grid_path import reference_length
+    from grlsnam.world.any_angle import reference_length
     from grlsnam.navigation.metrics import add_record_metrics
 
     add_record_metrics(ep, scene, reference_length(scene))

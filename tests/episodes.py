@@ -9,6 +9,8 @@ scenario itself forces, or statistics over several starts with a margin (:func:`
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -27,9 +29,8 @@ def jittered(scene: Scene, n: int, radius: float = 1e-3, seed: int = 0) -> list[
     out = [scene]
     while len(out) < n:
         p = scene.start + rng.uniform(-radius, radius, 2)
-        if scene.clearance(p)[0] - scene.robot.rest_radius > START_MARGIN:
-            out.append(Scene(scene.name, scene.bounds, p, scene.goal, scene.obstacles, scene.occupancy, scene.robot,
-                             meta=dict(scene.meta)))
+        if scene.clearance(p)[0] - scene.start_radius > START_MARGIN:
+            out.append(dataclasses.replace(scene, start=p, meta=dict(scene.meta)))
     return out
 
 

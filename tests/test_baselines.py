@@ -5,7 +5,7 @@ import pytest
 
 from grlsnam.methods import EpisodeSettings, names, run_method
 from grlsnam.baselines.astar import run_astar, time_parameterise
-from grlsnam.world.grid_path import reference_length
+from grlsnam.world.any_angle import reference_length
 from grlsnam.baselines.cbf import CBFController, solve_cbf_qp
 from grlsnam.baselines.local import run_local
 from grlsnam.navigation.local_loop import LocalConfig
@@ -32,7 +32,7 @@ def test_reference_length_is_shortest_feasible():
     # start and goal at centres of the 0.05 m cells (not on their edges): the answer holds for
     # any start within the cell, moved by --start-offset too
     scene = Scene("open", [0, 0, 6, 3], [0.525, 1.525], [5.525, 1.525], np.zeros((0, 3)))
-    assert reference_length(scene) == pytest.approx(5.0, abs=0.06)
+    assert reference_length(scene) == pytest.approx(5.0, abs=1e-12)   # any-angle: exactly the line
     wall = doorway_scene(gap=0.5)
     assert reference_length(wall) >= np.linalg.norm(wall.goal - wall.start) - 1e-9
 

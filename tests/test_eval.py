@@ -63,7 +63,8 @@ def test_run_report_and_resume(tmp_path):
     lines = (tmp_path / "episodes.jsonl").read_text().splitlines()
     assert len(lines) == len(jobs(suite)) == 9
     for name in ("summary.csv", "report.md", "fig9_success.png", "fig9_pareto.png", "fig8_rollouts.png",
-                 "fig10_trace.png", "fig4_field.png"):
+                 "fig10_trace.png", "fig4_field.png", "fig9_spl.png", "fig9_spl_straight.png",
+                 "fig9_clearance_centre.png"):
         assert (tmp_path / name).exists(), name
     report = (tmp_path / "report.md").read_text()
     assert "paper's Table 1" in report and "Success rate per split" in report
@@ -207,8 +208,9 @@ def test_method_params_reach_the_controller_and_the_digest():
     jp, jt = jobs(plain)[0], jobs(tuned)[0]
     assert jp["key"] != jt["key"]
     # the digest without params is the one a job had before suites took params (766aa31ec63d), but for
-    # the metrics version it carries since OMPL smoothness was resampled (grlsnam.navigation.metrics)
-    assert jp["digest"] == "2c8dd8c5f0cc"
+    # the metrics version it carries (grlsnam.navigation.metrics: 2 since OMPL smoothness was
+    # resampled, 3 since the SPL reference is any-angle)
+    assert jp["digest"] == "1911a967ff53"
     assert jobs(same)[0]["method"] == {"name": "cbf", "method": "cbf", "navigator": {}, "meta_policy": None}
     rp, rt = run_job(jp), run_job(jt)
     assert rp["error"] is None and rt["error"] is None and rp["trajectory"] != rt["trajectory"]
@@ -376,3 +378,37 @@ def test_the_eval_bar_counts_successes_as_they_come():
     assert str(tally) == "3/4 solved (grlsnam 2/2, cbf 1/2)"
     many = [{"method": f"m{i}", "success": i % 2 == 0} for i in range(6)]
     assert str(SuccessTally(many)) == "3/6 solved (m0 1/1, m1 0/1, m2 1/1, m3 0/1, ...)"
+
+
+def test_path_efficiency_study_refuses_bad_input_and_compares_what_it_says(tmp_path, capsys):
+    from eval.studies import path_efficiency as pe
+
+    assert pe.main(["--n", "1", "--out", str(tmp_path / "x.json")]) == 2
+    assert pe.main(["--generators", "paper,nope", "--out", str(tmp_path / "x.json")]) == 2
+    assert "nope" in capsys.readouterr().err
+    v = pe.variants()
+    assert v["stage margin 5 cm"].stage.margin == 0.05 and v["shipped"].stage.margin == 0.0
+    assert v["whole map sensed"].sensor.h_min == pe.FULL_MAP and v["shipped"].sensor.h_max < pe.FULL_MAP
+
+
+def test_box_panel_draws_one_box_per_method_and_split(tmp_path, monkeypatch):
+    """Fig. 9's box plots keep the splits apart (the paper's Fig. 9 does): one box per method and
+    split, each over that split's successful runs only."""
+    from eval import figures
+
+    recs = [{"method": m, "split": sp, "success": True, "spl": v, "error": None}
+            for m in ("a", "b") for sp, v in (("test-id", 0.9), ("test-ood", 0.5)) for _ in range(3)]
+    recs.append({"method": "a", "split": "test-id", "success": False, "spl": 0.0, "error": None})
+    drawn = []
+    real = figures.plt.Axes.boxplot
+
+    def spy(ax, data, *a, **kw):
+        drawn.append(([list(d) for d in data], list(kw["positions"])))
+        return real(ax, data, *a, **kw)
+
+    monkeypatch.setattr(figures.plt.Axes, "boxplot", spy)
+    figures.box_panel(recs, ["a", "b"], ["test-id", "test-ood"], "spl", "success", "SPL", tmp_path / "x.png")
+    assert (tmp_path / "x.png").exists() and len(drawn) == 2          # one call per split
+    (id_data, id_pos), (ood_data, ood_pos) = drawn
+    assert id_data == [[0.9] * 3, [0.9] * 3] and ood_data == [[0.5] * 3, [0.5] * 3]   # the failure is left out
+    assert all(p < q for p, q in zip(id_pos, ood_pos))               # side by side, not pooled

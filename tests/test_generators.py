@@ -59,27 +59,62 @@ def test_bad_generator_and_seed():
 
 
 def test_paper_world_follows_the_authors_facts():
-    """Start (9, 0.2), goal (-1, -0.5); 12-22 circles of radius 0.25-0.80, 3-5 gates of 0.50-0.59 m
-    across the corridor and 2-4 intruders; clutter centres in x [-0.5, 9], y [-1.8, 1.8]; no walls
-    (bounds = obstacles' extent + 2 m); case 2 (test-ood) has narrower gates and more intruders."""
-    from grlsnam.navigation.metrics import paper_workspace
+    """Their generator's rules (scripts/ring_dataset_maxmin.py): start (9, 0.2), goal (-1, -0.5);
+    circles of radius 0.25-0.80, at most 22 in case 1 and 29 in case 2, each 0.08 m clear of every
+    other and r + 0.9 m clear of the start and the goal; gates of two circles whose surfaces are
+    their target gap + 2 x 0.012 m apart (case 1: 0.70-0.80 x 0.70 + 0.01-0.03 m); clutter only
+    outside the corridor; no walls (bounds = the extent of obstacles, start and goal + 2 m)."""
+    for case, family in ((1, "test-id"), (2, "test-ood")):
+        assert FAMILIES[family]["configs"]["paper"].case == case
+        counts = []
+        for s in family_scenes(family, 6, generators=["paper"]):
+            assert np.allclose(s.start, [9.0, 0.2]) and np.allclose(s.goal, [-1.0, -0.5])
+            c = s.obstacles
+            counts.append(len(c))
+            assert len(c) <= (22 if case == 1 else 29) and np.all((c[:, 2] >= 0.25) & (c[:, 2] <= 0.80))
+            d = np.linalg.norm(c[:, None, :2] - c[None, :, :2], axis=-1) - c[:, None, 2] - c[None, :, 2]
+            assert np.all(d[~np.eye(len(c), dtype=bool)] >= 0.08 - 1e-9)
+            for end in (s.start, s.goal):
+                assert np.all(np.linalg.norm(c[:, :2] - end, axis=1) >= c[:, 2] + 0.9 - 1e-9)
+            lo, hi = (0.524, 0.614) if case == 1 else (0.489, 0.694)
+            posts = np.zeros(len(c), bool)
+            for g in s.meta["gates"]:   # two circles whose surfaces are the gap apart
+                assert lo - 1e-9 <= g["gap"] <= hi + 1e-9
+                at = np.abs(np.linalg.norm(c[:, :2] - [g["x"], g["y"]], axis=1) - c[:, 2] - g["gap"] / 2) < 1e-6
+                assert at.sum() >= 2
+                posts |= at
+            # every circle that is not a gate post keeps out of the corridor
+            line, hw = s.meta["corridor"], s.meta["corridor_half_width"]
+            to_line = np.min(np.linalg.norm(c[~posts, None, :2] - line[None], axis=-1), axis=1) - c[~posts, 2]
+            assert np.all(to_line >= hw - 1e-9)
+            ext = np.vstack([c[:, :2] - c[:, 2:3], c[:, :2] + c[:, 2:3], [s.start], [s.goal]])
+            assert np.allclose(s.bounds, np.concatenate([ext.min(0) - 2.0, ext.max(0) + 2.0]))
+        assert min(counts) >= (12 if case == 1 else 16)
 
-    for seed in range(4):
-        s = generate("paper", seed)
-        assert np.allclose(s.start, [9.0, 0.2]) and np.allclose(s.goal, [-1.0, -0.5])
-        c = s.obstacles
-        assert 12 <= len(c) <= 22 and np.all((c[:, 2] >= 0.25) & (c[:, 2] <= 0.80))
-        gates = s.meta["gates"]
-        assert 3 <= len(gates) <= 5 and all(0.50 <= g["gap"] <= 0.59 for g in gates)
-        assert 2 <= s.meta["n_intruders"] <= 4
-        clutter = c[2 * len(gates) + s.meta["n_intruders"]:]
-        assert np.all((clutter[:, 0] >= -0.5) & (clutter[:, 0] <= 9.0) & (np.abs(clutter[:, 1]) <= 1.8))
-        lo, hi = paper_workspace(s)
-        assert np.allclose(np.concatenate([lo, hi]), s.bounds)  # no walls: the bounds are extent + 2 m
-        for g in gates:  # each gate is two circles whose surfaces are the stated gap apart
-            d = np.linalg.norm(c[:, :2] - [g["x"], g["y"]], axis=1) - c[:, 2]
-            assert np.sum(np.abs(d - g["gap"] / 2) < 1e-9) >= 2
-    ood = [g["gap"] for s in family_scenes("test-ood", 3, generators=["paper"]) for g in s.meta["gates"]]
-    case2 = FAMILIES["test-ood"]["configs"]["paper"]
-    assert case2.gap == (0.42, 0.50) and case2.n_intruders == (4, 6) and max(ood) <= 0.50
-    assert min(s.meta["n_intruders"] for s in family_scenes("test-ood", 3, generators=["paper"])) >= 4
+
+def test_paper_e1_placement():
+    """e1.py's draw: start in x [0, 8], y [-3, -2], goal in x [0, 8], y [2, 3] on case-2 worlds;
+    the ring starts as large as fits (start_scale), clear of everything by START_MARGIN, and where
+    it does not fit at rest it starts squeezed instead of the scene being refused."""
+    from grlsnam.world.generators import START_MARGIN
+
+    scenes = family_scenes("test-id", 12, generators=["paper-e1"])
+    for s in scenes:
+        assert s.meta["case"] == 2 and s.meta["placement"] == "e1"
+        assert 0 <= s.start[0] <= 8 and -3 <= s.start[1] <= -2 and 0 <= s.goal[0] <= 8 and 2 <= s.goal[1] <= 3
+        assert s.robot.s_min <= s.start_scale <= 1.0
+        clear = float(s.clearance(s.start)[0])
+        assert clear >= s.start_radius + START_MARGIN - 1e-9
+        if s.start_scale < 1.0:   # as large as fits: no larger start would keep the margin
+            assert clear == pytest.approx(s.start_radius + START_MARGIN, abs=1e-9)
+    assert any(s.start_scale < 1.0 for s in scenes)
+
+
+PAPER_APPROX_0 = (20, 8.25366874534071)   # generate("paper", 0) before the rename: circles, sum of radii
+
+
+def test_paper_approx_keeps_its_scenes():
+    """The earlier approximation (the shipped meta-policies' training data) draws what it drew when it
+    was called ``paper``: the same circles as recorded then."""
+    s = generate("paper-approx", 0)
+    assert len(s.obstacles) == PAPER_APPROX_0[0] and s.obstacles[:, 2].sum() == pytest.approx(PAPER_APPROX_0[1], abs=1e-12)

@@ -607,3 +607,15 @@ def test_a_batch_bar_counts_episodes_with_its_total_from_the_start(capsys):
     totals = {m.group(1) for r in renders for m in [re.search(r"\| *\d+/(\d+) ", r)] if m}
     assert renders and totals == {"2"}, renders
     assert "2/2" in renders[-1] and "timeout: 2" in renders[-1]
+
+
+def test_a_squeezed_start_starts_small_and_never_enters_the_sensed_map():
+    """paper-e1 scenes where the ring does not fit at rest: it starts at the scene's start_scale
+    (the log's first scale), and no step of any of them enters the sensed map."""
+    scenes = [s for s in family_scenes("train", 8, ["paper-e1"], start=5000) if s.start_scale < 1.0][:3]
+    assert scenes
+    cfg = NavigatorConfig(t_max=120)
+    for scene, ep in zip(scenes, navigate(scenes, cfg)):
+        assert ep["log"]["scale"][0] == pytest.approx(scene.start_scale, abs=0.02)
+        assert ep["sensed_penetrations"] == 0 and ep["termination"] != "collision"
+        check_navigator_episode(ep, scene, cfg)

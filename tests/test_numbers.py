@@ -74,3 +74,27 @@ def test_the_command_reads_given_results_and_exits_1_on_a_number_outside(tmp_pat
     path.write_text(json.dumps(reg))
     assert cn.main(["--registry", str(path), "--list"]) == 2
     assert "format" in capsys.readouterr().err
+
+
+def test_rebaseline_rewrites_each_entry_and_its_doc_and_refuses_an_ambiguous_text(tmp_path):
+    doc = tmp_path / "doc.md"
+    doc.write_text("| A | 1.00 [0.89, 1.00] |\n| B | 1.00 [0.89, 1.00] |\nrate C 0.50 [0.33, 0.67]; again 0.50 [0.33, 0.67].\n")
+    e = lambda i, text, v, iv, m: {"id": i, "doc": "doc.md", "text": text, "suite": "s", "method": m, "split": "all",
+                                   "perturbation": None, "metric": "success_rate", "value": v, "interval": iv,
+                                   "digits": 2}
+    reg = {"format": cn.FORMAT, "suites": {"s": {"command": "grlsnam eval --suite s", "quick": True}},
+           "numbers": [e("a", "1.00 [0.89, 1.00]", 1.0, [0.89, 1.0], "grlsnam"),
+                       e("b", "1.00 [0.89, 1.00]", 1.0, [0.89, 1.0], "cbf"),
+                       e("c", "0.50 [0.33, 0.67]", 0.5, [0.33, 0.67], "dwa")]}
+    recs = (_records(15, 30, [0.9] * 30) + _records(3, 30, [0.9] * 30, method="cbf")
+            + _records(30, 30, [0.9] * 30, method="dwa"))
+    problems = cn.rebaseline(reg, reg["numbers"], {"s": recs}, root=tmp_path)
+    a, b, c = reg["numbers"]
+    # a and b share a text printed once each: given in registry order (a's new text is c's old one,
+    # and it is not edited again)
+    assert a["value"] == 0.5 and b["value"] == 0.1
+    lines = doc.read_text().splitlines()
+    assert lines[0] == f"| A | {a['text']} |" and lines[1] == f"| B | {b['text']} |"
+    # c's text is printed twice for one entry (prose quoting it): not placed, left as it was
+    assert c["value"] == 0.5 and len(problems) == 1 and "'0.50 [0.33, 0.67]' is printed 2 times" in problems[0]
+    assert lines[2] == "rate C 0.50 [0.33, 0.67]; again 0.50 [0.33, 0.67]."

@@ -262,3 +262,18 @@ def test_scene_geometry_limits_are_edges_not_gaps():
               occupancy=Occupancy(grid, MIN_RESOLUTION / 2, np.array([3.0, 1.5])))
     with pytest.raises(GrlsnamInputError, match="obstacles\\[0\\]"):
         Scene("far", [0, 0, 4, 2], [0.5, 1.0], [3.5, 1.0], [[2 * MAX_COORD, 0.0, 1.0]])
+
+
+def test_start_scale_round_trips_and_is_checked(tmp_path):
+    """A squeezed start: the ring at s = start_scale must clear the start, 1 is the default (not
+    written), and a scale outside [s_min, 1] is refused naming the field."""
+    circles = np.array([[1.0, 1.0 + 0.35 + 0.25, 0.35]])   # 0.25 m from the start: the ring at rest overlaps
+    with pytest.raises(GrlsnamInputError, match="start"):
+        Scene("s", [0, 0, 4, 3], [1.0, 1.0], [3.5, 1.0], circles).check_start()
+    s = Scene("s", [0, 0, 4, 3], [1.0, 1.0], [3.5, 1.0], circles, start_scale=0.5)
+    s.check_start()   # a 0.175 m ring fits
+    path = s.save(tmp_path / "s.json")
+    assert load_scene(path).start_scale == 0.5
+    assert "start_scale" not in Scene("t", [0, 0, 4, 3], [1.0, 1.0], [3.5, 1.0]).to_dict()
+    with pytest.raises(GrlsnamInputError, match="start_scale"):
+        Scene("s", [0, 0, 4, 3], [1.0, 1.0], [3.5, 1.0], circles, start_scale=0.3)

@@ -1,7 +1,7 @@
 """Rerun the quick documented numbers and report any that falls outside its documented 95 % interval.
 
     python -m eval.studies.check_numbers [--registry docs/numbers.json] [--suite NAME ...] [--out results/check]
-                                 [--results NAME=DIR ...] [--resume] [--list]
+                                 [--results NAME=DIR ...] [--resume] [--list] [--rebaseline]
     python -m eval.studies.check_numbers --add ID --doc FILE --suite NAME --results NAME=DIR
                                  --method M [--split all] [--perturbation P] --metric COLUMN [--digits 2]
 
@@ -16,6 +16,9 @@ inside its interval, or outside. A run on another machine (other rounding, so ot
 should land inside; the exit code is 1 if any entry does not. ``tests/test_numbers.py`` checks that
 each entry's text is in its doc, so the docs and this registry cannot drift apart. ``--add``
 registers a new number from a run: it prints the text to put in the doc and appends the entry.
+``--rebaseline`` (after a change of behaviour, accepted as one) gives every entry of the chosen
+suites its rerun value and interval and rewrites its text in its doc (entries sharing a text are
+matched to its occurrences in registry order; what cannot be placed is listed, exit 1).
 """
 
 from __future__ import annotations
@@ -152,6 +155,56 @@ def _add(reg: dict, args) -> int:
     return 0
 
 
+def rebaseline(reg: dict, entries: list[dict], records_by_suite: dict, root: Path = ROOT) -> list[str]:
+    """``--rebaseline``: every entry of the rerun suites takes its new value, interval and text, and
+    its doc's old text is replaced by the new one. Where several entries print the same old text,
+    the doc's occurrences are given to them in registry order (entries are registered in the order
+    their tables print them); that needs the doc to print the text exactly once per entry. Otherwise
+    (prose quoting a table's number, or an entry of a suite not rerun sharing the text) the entries
+    keep their old values, and the lines returned name them, to edit by hand."""
+    new = {}
+    for e in entries:
+        recs = records_by_suite.get(e["suite"])
+        if recs is None:
+            continue
+        value, interval = measure(recs, e["split"], e["method"], e["perturbation"], e["metric"])
+        r = lambda v: round(v, e["digits"])
+        new[e["id"]] = None if value is None else (r(value), [r(interval[0]), r(interval[1])])
+    problems = []
+    docs = dict.fromkeys(e["doc"] for e in entries if e["id"] in new)
+    for doc in docs:
+        path = root / doc
+        text = path.read_text()
+        groups = {}
+        for e in reg["numbers"]:
+            if e["doc"] == doc:
+                groups.setdefault(e["text"], []).append(e)
+        spans = []
+        for old, group in groups.items():
+            if not any(e["id"] in new for e in group):
+                continue
+            at = [i for i in range(len(text)) if text.startswith(old, i)]
+            missing = [e["id"] for e in group if e["id"] not in new or new[e["id"]] is None]
+            if missing or len(at) != len(group):
+                why = (f"not rerun or no value: {', '.join(missing)}" if missing else
+                       f"'{old}' is printed {len(at)} times in {doc} for {len(group)} entries")
+                problems.append(f"{', '.join(e['id'] for e in group)}: {why}; edit it by hand")
+                continue
+            for pos, e in zip(at, group):
+                e["value"], e["interval"] = new[e["id"]]
+                e["text"] = entry_text(e["value"], e["interval"], e["digits"])
+                spans.append((pos, pos + len(old), e["text"]))
+        spans.sort()
+        if any(a[1] > b[0] for a, b in zip(spans, spans[1:])):
+            raise GrlsnamInputError("--rebaseline", doc, "two registered texts overlap in the doc")
+        for start, end, t in reversed(spans):
+            text = text[:start] + t + text[end:]
+        if spans:
+            jsonio.write_text(path, text)
+    load_registry_entries(reg)
+    return problems
+
+
 def _read_records(folder: Path) -> list[dict]:
     path = folder / "episodes.jsonl"
     if not path.is_file():
@@ -174,6 +227,9 @@ def main(argv=None) -> int:
     ap.add_argument("--resume", action="store_true", help="continue reruns an earlier check left unfinished")
     ap.add_argument("--list", action="store_true", help="list the entries and their suites, run nothing")
     ap.add_argument("--json", default=None, help="also write the rows to this JSON file")
+    ap.add_argument("--rebaseline", action="store_true",
+                    help="after a change of behaviour: every entry of these suites takes its rerun value, and its "
+                    "doc's text is rewritten (a re-baseline; read the docs' prose afterwards)")
     ap.add_argument("--add", default=None, metavar="ID", help="register a number from --results under this id")
     ap.add_argument("--doc", default=None, help="with --add: the doc that prints it (relative to the project root)")
     ap.add_argument("--method", default=None, help="with --add: the method's name in the suite")
@@ -219,6 +275,18 @@ def main(argv=None) -> int:
         print(f"python -m eval.studies.check_numbers: {e}", file=sys.stderr)
         return 2
     rows = check(entries, records)
+    if args.rebaseline:
+        try:
+            problems = rebaseline(reg, entries, records)
+        except GrlsnamInputError as e:
+            print(f"python -m eval.studies.check_numbers: {e}", file=sys.stderr)
+            return 2
+        write_registry(args.registry, reg)
+        left = {i.strip() for p in problems for i in p.split(":")[0].split(",")}
+        moved = sum(not r["inside"] for r in rows)
+        print(f"re-baselined {len(rows) - len(left)} of {len(rows)} entries ({moved} had moved outside their "
+              "intervals)" + "".join(f"\n  not placed: {p}" for p in problems))
+        return 1 if problems else 0
     w = max([len(r["id"]) for r in rows] + [2])
     for r in rows:
         print(f"{r['id']:<{w}}  documented {r['documented']:<24} rerun {r['rerun']:<24} "

@@ -32,7 +32,7 @@ def evaluate(policy, scenes, shortest) -> dict:
 def run(config_path, every: int, out: Path, progress: bool = True) -> dict:
     from grlsnam import jsonio
     from grlsnam.world.families import family_scenes
-    from grlsnam.world.grid_path import reference_length
+    from grlsnam.world.any_angle import reference_length
     from grlsnam.navigation.meta_policy import ConstantMetaPolicy
     from grlsnam.learning.meta_policy_net import LearnedMetaPolicy, load_checkpoint
     from grlsnam.navigation.metrics import normalised_auc, steps_to_threshold

@@ -32,11 +32,10 @@ PHYSICS_DTYPE = np.float32   # the navigator's RingModel scalar type (a test hol
 def nudged(scene, dtype=PHYSICS_DTYPE):
     """The scene with its start moved by one ulp of ``dtype`` in x and y: the start as the physics
     stores it, and the next value up (everything else the same objects)."""
-    from grlsnam.world.scene import Scene
+    import dataclasses
 
     start = scene.start.astype(dtype)
-    return Scene(scene.name, scene.bounds, np.nextafter(start, dtype(np.inf)).astype(np.float64), scene.goal,
-                 scene.obstacles, scene.occupancy, scene.robot, meta=dict(scene.meta))
+    return dataclasses.replace(scene, start=np.nextafter(start, dtype(np.inf)).astype(np.float64), meta=dict(scene.meta))
 
 
 def groups(jobs: list[dict]) -> dict:

@@ -11,8 +11,9 @@ ring's scale s(x) = clip((c(x) - m)/r_rest, s_min, 1) from the exact clearance c
 position, so it never collides: its clearance is m where s > s_min and c(x) - r_min >= plan_margin
 minus the chord sag between cell centres (< 3 mm for circles of radius >= 0.2 m) where s = s_min.
 No path ends the episode with termination ``no-path``. They read the whole true map: mapping
-ratio 1. The SPL reference is :func:`grlsnam.world.grid_path.reference_length` (the grid clearance map
-at r_min; importable from here too).
+ratio 1. The SPL reference is :func:`grlsnam.world.any_angle.reference_length` (the any-angle
+shortest path at r_min, on circle worlds never longer than these grid plans' paths but for its
+polygon's 0.12 %).
 """
 
 from __future__ import annotations

@@ -18,6 +18,12 @@ import numpy as np
 from .. import jsonio
 from ..errors import GrlsnamInputError
 from ..navigation.local_loop import LocalConfig
+from ..navigation.stages import StageConfig
+
+# the stage planner the shipped agents were trained and are evaluated with (its passage margin of
+# 5 cm, the default until the paper-protocol work): a policy meets the environment it learned in,
+# and `grlsnam train-rl` reproduces the shipped agents' records
+RL_STAGE = StageConfig(margin=0.05)
 
 ALGOS = ("ppo", "trpo", "sac")
 CONTROLS = ("kin", "dyn", "coeff")
@@ -167,7 +173,7 @@ def run_rl(name: str, scene, seed: int = 0, local_config: LocalConfig = LocalCon
     from ..envs.core import EnvConfig
 
     model, settings, training = load_policy(name, checkpoint)
-    cfg = EnvConfig(local=replace(local_config, robot="disc"), **settings)
+    cfg = EnvConfig(local=replace(local_config, robot="disc", stage=RL_STAGE), **settings)
     rec = rollout_policy(model, [scene], cfg, [seed], name)[0]
     rec["training"] = training
     return rec

@@ -77,11 +77,12 @@ def add_device(p):
                    help="Warp device for the physics: cpu (default), cuda or cuda:N (grlsnam.device)")
 
 
-def warn_no_feasible_path(scene, resolution: float):
+def warn_no_feasible_path(scene, resolution: float | None = None):
     """One warning line on stderr: no path from start to goal for the ring at its minimum scale."""
     import sys
 
     r = scene.robot
     print(f"grlsnam: warning: scene {scene.name!r} has no feasible path for the ring at its minimum scale "
-          f"(radius r_min = {r.r_min:.3f} m, diameter {2 * r.r_min:.3f} m, on a {resolution} m grid): some gap on "
+          f"(radius r_min = {r.r_min:.3f} m, diameter {2 * r.r_min:.3f} m"
+          f"{'' if resolution is None else f', on a {resolution} m grid'}): some gap on "
           "every route is narrower; an episode there cannot succeed", file=sys.stderr)

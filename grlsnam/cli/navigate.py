@@ -36,7 +36,7 @@ def cmd_navigate(args) -> int:
     from ..navigation.sensing import SensingNoise
     from ..viz.episode_view import Timeline
     from ..viz.render_nav import rollout_figure, rollout_gif, trace_figure
-    from ..world.grid_path import reference_length
+    from ..world.any_angle import reference_length
 
     check_number("--episode-seed", args.seed, 0, 2**31 - 1, integer=True)
     check_number("--t-max", args.t_max, 1, 10**6, integer=True)
@@ -63,7 +63,7 @@ def cmd_navigate(args) -> int:
         meta_policy=meta_policy_from_arg(args.meta_policy) if method.takes_meta_policy else None)
     shortest = reference_length(scene)   # None: no route is wide enough for the ring at its minimum scale
     if shortest is None:
-        warn_no_feasible_path(scene, 0.05)
+        warn_no_feasible_path(scene)
     ep = method.run_one(scene, args.seed, settings)
     # the metrics an evaluation adds to each record (eval.runner._finish): SPL against the
     # shortest feasible path, detour, OMPL smoothness, the authors' definitions

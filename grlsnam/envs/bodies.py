@@ -179,7 +179,7 @@ class RingBody:
         st = self.sim.state.numpy()
         for name in st:
             st[name][b] = 0.0
-        st["center"][b], st["scale"][b] = scene.start, 1.0
+        st["center"][b], st["scale"][b] = scene.start, scene.start_scale
         self.sim.state.assign(**st)
         count = self.world.obs_count.numpy()
         count[b] = 0

@@ -1,8 +1,11 @@
 """Evaluation metrics, one documented definition each (docs/metrics.md). Same code for every method.
 
 * success: the episode ended with termination ``success``.
-* SPL (Anderson et al. 2018, as habitat-lab): S * l / max(l, p), l = shortest *feasible* path
-  length for the ring on the true map (deformable A* without penalty), p = executed length.
+* SPL (Anderson et al. 2018, as habitat-lab): S * l / max(l, p), l = length of the shortest
+  *feasible* path of the ring at its minimum scale on the true map, any-angle
+  (:func:`grlsnam.world.any_angle.reference_length`), p = executed length. ``spl_bound`` = straight
+  line / l: the straight-line SPL of the shortest path a ring at s >= s_min fits through (the
+  authors' SPL, whose path stops 0.30 m short of the goal, can exceed it by at most l / (l - 0.30)).
   ``spl_straight`` uses the straight start-goal line for l instead (as the authors' code does).
 * detour: p / l, successful runs only.
 * min / mean clearance: ring boundary to the true obstacles and walls along the run; collisions and
@@ -112,8 +115,9 @@ def ompl_smoothness(points) -> float:
 
 OMPL_SPACING = 0.1   # m: the arc-length spacing the reported OMPL smoothness resamples a path at
 # the version of the metrics a record carries: part of each job's digest, so that --resume never
-# mixes records measured by two definitions (2: OMPL smoothness on the resampled path)
-METRICS_VERSION = 2
+# mixes records measured by two definitions (2: OMPL smoothness on the resampled path; 3: the SPL
+# reference is the any-angle shortest path, grlsnam.world.any_angle, and spl_bound is recorded)
+METRICS_VERSION = 3
 
 
 def resample_by_arc_length(points, spacing: float) -> np.ndarray:
@@ -155,13 +159,17 @@ def steps_to_threshold(steps, values, threshold: float):
     return None
 
 
-def episode_metrics(ep: dict, shortest: float | None) -> dict:
-    """SPL, detour and OMPL smoothness of one episode record, given the reference length."""
+def episode_metrics(ep: dict, shortest: float | None, straight: float | None = None) -> dict:
+    """SPL, detour and OMPL smoothness of one episode record, given the reference length; with the
+    straight start-goal distance also ``spl_bound``, straight / shortest: the straight-line SPL of
+    the shortest path the ring fits through (a ring that keeps clear scores at most that, or
+    l / (l - 0.30) times it by the authors' SPL, whose path stops 0.30 m short of the goal)."""
     return {
         "spl": spl(ep["success"], shortest, ep["path_length"]),
         "detour": detour(ep["success"], shortest, ep["path_length"]),
         "ompl_smoothness": path_ompl_smoothness(ep["trajectory"]),
         "reference_length": shortest,
+        "spl_bound": None if (straight is None or not shortest) else float(min(1.0, straight / shortest)),
     }
 
 
@@ -209,8 +217,8 @@ def paper_mapping_ratio(scene, trajectory) -> float:
 def add_record_metrics(ep: dict, scene, shortest: float | None) -> dict:
     """``ep`` with the metrics every evaluated record carries (``eval.runner`` and ``grlsnam
     navigate`` alike): :func:`episode_metrics` against the shortest feasible path ``shortest``
-    (``grlsnam.world.grid_path.reference_length``) and the authors' :func:`paper_metrics`."""
-    ep.update(episode_metrics(ep, shortest))
+    (``grlsnam.world.any_angle.reference_length``) and the authors' :func:`paper_metrics`."""
+    ep.update(episode_metrics(ep, shortest, float(np.linalg.norm(scene.goal - scene.start))))
     ep.update(paper_metrics(ep, scene))
     return ep
 
@@ -304,6 +312,9 @@ SUMMARY_METRICS = (
     Metric("steps", "steps", "success"),
     Metric("wall_s", "wall_s", "every"),
     # the authors' definitions beside ours (docs/metrics.md, "Both sets of definitions")
+    Metric("spl_bound", "spl_bound", "all",
+           doc="straight line / shortest feasible path: the straight-line SPL of the shortest path the ring fits through",
+           label="SPL bound", paper_table1=5),
     Metric("paper_success_rate", "paper_success", "paper_all", doc="centre within 0.30 m",
            label="success (0.30 m)", paper_table1=40),
     Metric("paper_spl", "paper_spl", "paper_success", doc="SPL against the straight line up to 0.30 m",

@@ -176,7 +176,9 @@ class Navigator:
         self.controls = ph.RingControls.constant(model, B, N, goal=self._scene_goals)
         self.controls.alpha_raster.assign(np.full(B, cfg.alpha_raster))
         self.sim = ph.RingSimulator(model, self.world, self.controls)
-        self.sim.state.assign(center=np.array([s.start for s in scenes]))
+        # a scene may start the ring squeezed (Scene.start_scale; a rigid ring's scale stays 1)
+        self.sim.state.assign(center=np.array([s.start for s in scenes]),
+                              scale=np.clip([s.start_scale for s in scenes], robot.s_min, robot.s_max))
         self.sensor = SensorPolicy(B, cfg.sensor, adapt=cfg.sensor_adapt, dhat=self.dhat)
         self.frame = frame_policy(model, self.world, cfg.T_f) if cfg.frame_rollout else None
         self.shape = shape_policy(model, self.world, cfg.T_o)

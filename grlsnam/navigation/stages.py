@@ -1,8 +1,9 @@
 """Online stage manager: stage frames chained toward the goal, exits chosen from the *sensed* map.
 
 At a stage start the manager plans a shortest path on the known map (known circles, known raster
-cells, world bounds as walls; unknown space counts as free) over cells with clearance >= r_min,
-with a cost that prefers roomy passages (1 + w (r_rest/c - 1)_+^2). The stage frame is a
+cells, world bounds as walls; unknown space counts as free) over cells with clearance >= r_min
+(+ ``margin`` first, when one is set), with a cost that prefers roomy passages
+(1 + w (r_rest/c - 1)_+^2). The stage frame is a
 L x W rectangle (default 2.6 x 2.0 m) from the stage start along the path's heading; the exit is
 the path point at arc length L - overlap/2 (so it lies in the overlap with the next frame),
 and the frame is oriented from the stage start towards it. The stage advances when the robot is within ``advance`` of the
@@ -32,7 +33,11 @@ class StageConfig:
     lookahead: float = 0.6
     resolution: float = 0.05
     roominess_weight: float = 2.0
-    margin: float = 0.05      # first try passages with clearance >= r_min + margin
+    # > 0: first try passages with clearance >= r_min + margin, the narrower ones only if none is
+    # left. 0 (the default since the paper-protocol work): one plan over every passage the ring
+    # fits at its minimum scale, the roominess cost alone preferring the wider ones (a hard margin
+    # sent the ring round whole clusters to avoid a gap a few cm narrower than r_min + margin)
+    margin: float = 0.0
     back_margin: float = 0.2
 
 
@@ -117,7 +122,7 @@ class StageManager:
         ix, iy = np.clip(np.floor((position - occ.origin) / occ.resolution).astype(int), 0, [w - 1, h - 1])
         cost = 1.0 + self.cfg.roominess_weight * np.maximum(0.0, self.rest_radius / np.maximum(clear, 1e-3) - 1.0) ** 2
         path = None
-        for need in (self.r_min + self.cfg.margin, self.r_min):  # prefer passages with a margin
+        for need in dict.fromkeys((self.r_min + self.cfg.margin, self.r_min)):  # with a margin first, if any
             free = clear >= need
             free[max(0, iy - 1):iy + 2, max(0, ix - 1):ix + 2] |= ~occ.grid[max(0, iy - 1):iy + 2, max(0, ix - 1):ix + 2]
             path = shortest_path(occ, position, self.goal, free=free, cost=np.minimum(cost, 50.0))

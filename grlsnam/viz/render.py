@@ -31,7 +31,7 @@ def draw_scene(ax, scene: Scene, obstacle_color="0.35", path=None, ring_start=Tr
         p = np.asarray(path)
         ax.plot(p[:, 0], p[:, 1], "-", color="tab:blue", lw=1.2, label="path")
     if ring_start:
-        ax.add_patch(Circle(scene.start, scene.robot.rest_radius, fill=False, ec="tab:green", lw=1.2, ls="--"))
+        ax.add_patch(Circle(scene.start, scene.start_radius, fill=False, ec="tab:green", lw=1.2, ls="--"))
     ax.plot(*scene.start, "o", color="tab:green", ms=6, label="start")
     ax.plot(*scene.goal, "*", color="tab:red", ms=12, label="goal")
     ax.set_xlim(x0 - 0.1, x1 + 0.1)

@@ -102,12 +102,18 @@ def trace_figure(episode: dict, out, dt: float = 0.03) -> Path:
     log = episode["log"]
     t = np.asarray(log["t"]) * dt
     fig, axes = plt.subplots(4, 1, figsize=(11, 9), sharex=True)
-    axes[0].plot(t, log["clearance_true"], label="clearance (true map)")
-    axes[0].plot(t, log["clearance_sensed"], lw=0.8, alpha=0.7, label="clearance (sensed map)")
+    true_c = np.asarray(log["clearance_true"], dtype=float)
+    sensed_c = np.asarray(log["clearance_sensed"], dtype=float)   # inf while nothing is sensed
+    both = np.concatenate([true_c, sensed_c])
+    top = min(2.0, max(0.5, float(np.nanmax(np.clip(np.where(np.isfinite(both), both, np.nan), None, 2.0))) + 0.1))
+    axes[0].plot(t, true_c, label="clearance (true map)")
+    clipped = bool(np.any(~np.isfinite(sensed_c) | (sensed_c > top)))
+    axes[0].plot(t, np.clip(np.where(np.isfinite(sensed_c), sensed_c, top), None, top), lw=0.8, alpha=0.7,
+                 label="clearance (sensed map)" + (f", drawn at {top:.2f} m above it" if clipped else ""))
     axes[0].axhline(0.15, color="0.5", ls=":", lw=1, label="m_safe")
     axes[0].axhline(0, color="k", lw=0.8)
     axes[0].set_ylabel("clearance [m]")
-    axes[0].set_ylim(-0.05, min(2.0, max(0.5, np.nanmax(np.clip(log["clearance_true"], None, 2.0)) + 0.1)))
+    axes[0].set_ylim(-0.05, top * 1.04)
 
     def values(key):  # None (not logged) -> NaN
         return np.array([np.nan if v is None else v for v in log[key]], dtype=float)

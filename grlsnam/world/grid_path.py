@@ -1,6 +1,7 @@
 """Shortest paths on occupancy grids (8-connected, no corner cutting), via SciPy's Dijkstra.
 
-Shared by the scene generators (solvability checks) and the A* baselines / SPL references.
+Shared by the scene generators (solvability checks), the A* baselines and the any-angle SPL
+reference (:mod:`grlsnam.world.any_angle`, which pulls a raster world's grid path taut).
 A diagonal move is allowed only when both orthogonally adjacent cells are free, so a path
 never squeezes between two blocked cells that touch at a corner. "No path" is a ``None``
 result, never a fake one-point path.
@@ -169,9 +170,10 @@ def feasible_path(scene: Scene, radius: float, resolution: float = 0.05) -> Grid
     return shortest_path(occ, scene.start, scene.goal, free=free)
 
 
-def reference_length(scene: Scene, resolution: float = 0.05) -> float | None:
-    """l of SPL: the shortest feasible path length of the ring at its minimum scale on the true map
-    (the deformable A* reference without its clearance penalty); None when there is none."""
+def grid_reference_length(scene: Scene, resolution: float = 0.05) -> float | None:
+    """The SPL reference before the any-angle one (:func:`grlsnam.world.any_angle.reference_length`):
+    the 8-connected grid path of the ring at its minimum scale; None when there is none. Only the
+    deep-RL training curves still use it, so that the shipped agents' records reproduce."""
     path = feasible_path(scene, scene.robot.r_min, resolution)
     return None if path is None else path.length
 

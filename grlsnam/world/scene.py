@@ -110,6 +110,7 @@ class Scene:
     occupancy: Occupancy | None = None
     robot: RingParams = field(default_factory=RingParams)
     meta: dict = field(default_factory=dict)
+    start_scale: float = 1.0   # the ring's scale s at the start, in [s_min, 1] (< 1 where it starts squeezed)
 
     def __post_init__(self):
         self.bounds = np.asarray(self.bounds, dtype=np.float64)
@@ -160,14 +161,19 @@ class Scene:
         wall = np.minimum((pts - self.bounds[:2]).min(axis=1), (self.bounds[2:] - pts).min(axis=1))
         return np.minimum(d, wall)
 
+    @property
+    def start_radius(self) -> float:
+        """The ring's radius at the start: ``start_scale`` times the rest radius."""
+        return self.start_scale * self.robot.rest_radius
+
     def check_start(self) -> None:
-        """Refuse a start whose ring (a disc of the rest radius) overlaps an obstacle or the bounds:
+        """Refuse a start whose ring (a disc of its start radius) overlaps an obstacle or the bounds:
         such an episode would be a collision at its first step, not a navigation task."""
-        c = float(self.clearance(self.start)[0]) - self.robot.rest_radius
+        c = float(self.clearance(self.start)[0]) - self.start_radius
         if c <= 0.0:
             raise GrlsnamInputError("start", [float(v) for v in self.start],
-                                    f"the ring (rest radius {self.robot.rest_radius} m) overlaps an obstacle or "
-                                    f"the bounds by {-c:.3f} m: move the start")
+                                    f"the ring (start radius {self.start_radius:.3f} m) overlaps an obstacle or "
+                                    f"the bounds by {-c:.3f} m: move the start or give a smaller start_scale")
 
     def grid_shape(self, resolution: float = 0.05) -> tuple[int, int]:
         """(width, height) in cells of the world raster at ``resolution``; refuses (before any
@@ -208,6 +214,8 @@ class Scene:
             "obstacles": [{"center": [float(x), float(y)], "radius": float(r)} for x, y, r in self.obstacles],
             "robot": {"rest_radius": float(self.robot.rest_radius)},
         }
+        if self.start_scale != 1.0:
+            d["start_scale"] = float(self.start_scale)
         if self.occupancy is not None:
             png = png_path or self.occupancy.png
             if png is None:
@@ -251,6 +259,9 @@ def validate_scene(scene: Scene) -> None:
                                     f"centre and radius must be within +-{MAX_COORD:.0e} m")
     if scene.occupancy is not None:
         _check_raster_geometry(scene.occupancy.resolution, scene.occupancy.origin)
+    s0, rob = scene.start_scale, scene.robot
+    if not (np.isfinite(s0) and rob.s_min <= s0 <= 1.0):
+        raise GrlsnamInputError("start_scale", float(s0), f"must be in [s_min, 1] = [{rob.s_min}, 1]")
     for name in ("start", "goal"):
         p = getattr(scene, name)
         if p.shape != (2,) or not np.all(np.isfinite(p)):
@@ -318,7 +329,7 @@ def save_occupancy_png(grid: np.ndarray, path) -> None:
 
 
 # ----------------------------------------------------------------------------- parse
-_TOP_FIELDS = {"format", "name", "bounds", "start", "goal", "obstacles", "occupancy", "robot"}
+_TOP_FIELDS = {"format", "name", "bounds", "start", "goal", "obstacles", "occupancy", "robot", "start_scale"}
 _ROBOT_FIELDS = {f.name for f in dataclasses.fields(RingParams)}
 
 
@@ -390,7 +401,9 @@ def scene_from_dict(data, base_dir: Path | None = None) -> Scene:
             if key not in _ROBOT_FIELDS:
                 raise GrlsnamInputError(f"robot.{key}", value, "unknown robot parameter")
         robot = RingParams(**rob)  # checks each value: type, integer, finite, its documented range
-    scene = Scene(data["name"], np.array(bounds), start, goal, np.array(circles).reshape(-1, 3), occupancy, robot)
+    start_scale = _number(data.get("start_scale", 1.0), "start_scale")
+    scene = Scene(data["name"], np.array(bounds), start, goal, np.array(circles).reshape(-1, 3), occupancy, robot,
+                  start_scale=start_scale)
     scene.check_start()
     return scene
 

@@ -29,13 +29,13 @@ from stable_baselines3.common.callbacks import BaseCallback
 from tqdm import tqdm
 
 from grlsnam import __version__, jsonio
-from grlsnam.baselines.deep_rl import ALGOS, ENV_FIELDS, algo_class, rollout_policy
+from grlsnam.baselines.deep_rl import ALGOS, ENV_FIELDS, RL_STAGE, algo_class, rollout_policy
 from grlsnam.navigation.local_loop import LocalConfig
 from grlsnam.envs import CONTROLS, EnvConfig, ScenePool
 from grlsnam.envs.vec_env import StageNavVecEnv
 from grlsnam.errors import GrlsnamInputError, check_output_folder, is_int, is_number
 from grlsnam.world.families import family_scenes
-from grlsnam.world.grid_path import reference_length
+from grlsnam.world.grid_path import grid_reference_length
 from grlsnam.navigation.metrics import normalised_auc, steps_to_threshold, success_summary
 
 from .. import TENSORBOARD_EXTRA
@@ -152,7 +152,7 @@ def env_config(control: str, cfg: dict, train: bool = True) -> EnvConfig:
     """The StageNav settings of a run; ``train=False``: the evaluation's own episode limit rule."""
     env = dict(cfg["env"])
     t_max = env.pop("t_max", None)
-    local = LocalConfig(t_max=t_max if train else None)
+    local = LocalConfig(t_max=t_max if train else None, stage=RL_STAGE)
     return EnvConfig(control=control, local=local, **env)
 
 
@@ -212,7 +212,8 @@ class RLRun:
         self.method = f"{algo}-{control}"
         self.state_path = out / "state.json"
         self.curve_path = out / "learning_curve.csv"
-        self.shortest = [reference_length(sc) for sc in self.eval_scenes]   # the SPL references, once
+        # the SPL references, once: the grid reference the shipped agents' curves were recorded with
+        self.shortest = [grid_reference_length(sc) for sc in self.eval_scenes]
         self.rows: list[dict] = []
         self.best: dict | None = None   # {"row", "file"}: the best evaluation and its saved policy
         self.files: dict = {}           # the checkpoint files the state names
