@@ -96,5 +96,6 @@ def test_rebaseline_rewrites_each_entry_and_its_doc_and_refuses_an_ambiguous_tex
     lines = doc.read_text().splitlines()
     assert lines[0] == f"| A | {a['text']} |" and lines[1] == f"| B | {b['text']} |"
     # c's text is printed twice for one entry (prose quoting it): not placed, left as it was
-    assert c["value"] == 0.5 and len(problems) == 1 and "'0.50 [0.33, 0.67]' is printed 2 times" in problems[0]
+    assert c["value"] == 0.5 and len(problems) == 1 and problems[0][0] == ["c"]
+    assert "'0.50 [0.33, 0.67]' is printed 2 times" in problems[0][1]
     assert lines[2] == "rate C 0.50 [0.33, 0.67]; again 0.50 [0.33, 0.67]."

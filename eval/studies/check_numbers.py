@@ -84,6 +84,11 @@ def entry_text(value, interval, digits: int) -> str:
     return fmt_interval(value, interval, digits)
 
 
+def rounded(value, interval, digits: int):
+    """An entry's value and interval at its printed digits (what the registry stores)."""
+    return round(value, digits), [round(interval[0], digits), round(interval[1], digits)]
+
+
 def check(entries: list[dict], records_by_suite: dict) -> list[dict]:
     """Each entry recomputed from its suite's new records: its new value, and whether that falls
     inside the documented interval."""
@@ -129,7 +134,6 @@ def _add(reg: dict, args) -> int:
     for method in methods:
         cells = []
         for metric, nd in zip(metrics, digits):
-            r = lambda v: round(v, nd)
             eid = args.add if single else f"{args.add}.{method}.{metric}"
             if eid in known:
                 raise GrlsnamInputError("--add", eid, "is registered already")
@@ -137,9 +141,9 @@ def _add(reg: dict, args) -> int:
             if value is None:
                 cells.append("—")
                 continue
+            v, iv = rounded(value, interval, nd)
             entry = {"id": eid, "doc": args.doc, "text": "", "suite": suite, "method": method, "split": args.split,
-                     "perturbation": args.perturbation, "metric": metric, "value": r(value),
-                     "interval": [r(interval[0]), r(interval[1])], "digits": nd}
+                     "perturbation": args.perturbation, "metric": metric, "value": v, "interval": iv, "digits": nd}
             entry["text"] = entry_text(entry["value"], entry["interval"], nd)
             reg["numbers"].append(entry)
             cells.append(entry["text"])
@@ -161,15 +165,14 @@ def rebaseline(reg: dict, entries: list[dict], records_by_suite: dict, root: Pat
     the doc's occurrences are given to them in registry order (entries are registered in the order
     their tables print them); that needs the doc to print the text exactly once per entry. Otherwise
     (prose quoting a table's number, or an entry of a suite not rerun sharing the text) the entries
-    keep their old values, and the lines returned name them, to edit by hand."""
+    keep their old values; the returned (entry ids, why) pairs name them, to edit by hand."""
     new = {}
     for e in entries:
         recs = records_by_suite.get(e["suite"])
         if recs is None:
             continue
         value, interval = measure(recs, e["split"], e["method"], e["perturbation"], e["metric"])
-        r = lambda v: round(v, e["digits"])
-        new[e["id"]] = None if value is None else (r(value), [r(interval[0]), r(interval[1])])
+        new[e["id"]] = None if value is None else rounded(value, interval, e["digits"])
     problems = []
     docs = dict.fromkeys(e["doc"] for e in entries if e["id"] in new)
     for doc in docs:
@@ -188,7 +191,7 @@ def rebaseline(reg: dict, entries: list[dict], records_by_suite: dict, root: Pat
             if missing or len(at) != len(group):
                 why = (f"not rerun or no value: {', '.join(missing)}" if missing else
                        f"'{old}' is printed {len(at)} times in {doc} for {len(group)} entries")
-                problems.append(f"{', '.join(e['id'] for e in group)}: {why}; edit it by hand")
+                problems.append(([e["id"] for e in group], f"{why}; edit it by hand"))
                 continue
             for pos, e in zip(at, group):
                 e["value"], e["interval"] = new[e["id"]]
@@ -282,10 +285,10 @@ def main(argv=None) -> int:
             print(f"python -m eval.studies.check_numbers: {e}", file=sys.stderr)
             return 2
         write_registry(args.registry, reg)
-        left = {i.strip() for p in problems for i in p.split(":")[0].split(",")}
+        left = sum(len(ids) for ids, _ in problems)
         moved = sum(not r["inside"] for r in rows)
-        print(f"re-baselined {len(rows) - len(left)} of {len(rows)} entries ({moved} had moved outside their "
-              "intervals)" + "".join(f"\n  not placed: {p}" for p in problems))
+        print(f"re-baselined {len(rows) - left} of {len(rows)} entries ({moved} had moved outside their "
+              "intervals)" + "".join(f"\n  not placed: {', '.join(ids)}: {why}" for ids, why in problems))
         return 1 if problems else 0
     w = max([len(r["id"]) for r in rows] + [2])
     for r in rows:

@@ -57,16 +57,15 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _polygon_vertices(circles: np.ndarray, radius: float, n: int):
-    """Vertices of each inflated circle's circumscribed n-gon, their circle and their two
-    neighbours on it; those inside another inflated circle are dropped later."""
+    """Vertices of each inflated circle's circumscribed n-gon and their two neighbours on it; those
+    inside another inflated circle are dropped later."""
     ang = 2.0 * np.pi * np.arange(n) / n
     ring = np.stack([np.cos(ang), np.sin(ang)], 1) / np.cos(np.pi / n)
     rad = circles[:, 2] + radius
     verts = circles[:, None, :2] + rad[:, None, None] * ring[None]          # (C, n, 2)
     prev = np.roll(verts, 1, axis=1)
     nxt = np.roll(verts, -1, axis=1)
-    owner = np.repeat(np.arange(len(circles)), n)
-    return verts.reshape(-1, 2), prev.reshape(-1, 2), nxt.reshape(-1, 2), owner
+    return verts.reshape(-1, 2), prev.reshape(-1, 2), nxt.reshape(-1, 2)
 
 
 def _tangent(a: np.ndarray, b: np.ndarray, prev: np.ndarray, nxt: np.ndarray) -> np.ndarray:
@@ -95,7 +94,7 @@ def circle_world_path(circles: np.ndarray, bounds: np.ndarray, start, goal, radi
         return None
     if len(circles) == 0 or np.all(_segment_clearance(a[None], b[None], centres) >= rad - TOUCH):
         return AnyAnglePath(float(np.linalg.norm(b - a)), np.stack([a, b]))
-    verts, prev, nxt, _owner = _polygon_vertices(circles, radius, n)
+    verts, prev, nxt = _polygon_vertices(circles, radius, n)
     keep = free_point(verts)
     verts, prev, nxt = verts[keep], prev[keep], nxt[keep]
     # nodes: 0 start, 1 goal, then the polygon vertices (an end point is its own "polygon")
