@@ -374,25 +374,31 @@ def test_incremental_known_occupancy_equals_a_fresh_rasterisation(noise):
 
 
 def test_clearance_stack_matches_each_stage_manager():
+    """The padded stack looks up what each manager's own map says, for scenes of different grid
+    sizes side by side (a dungeon map beside clutter), inside and outside each robot's bounds."""
     from grlsnam.navigation.stages import ClearanceStack
-    scenes = [generate("clutter", s) for s in (11, 12, 13)]
+    from pathlib import Path
+    from grlsnam.world.dungeon import load_dungeon
+    dungeon = Path(__file__).resolve().parents[1] / "grlsnam" / "data" / "dungeon" / "test" / "1.png"
+    scenes = [generate("clutter", s) for s in (11, 12)] + [load_dungeon(dungeon)]
     managers = []
     for sc in scenes:
         bm = BeliefMap(sc)
         bm.sense(sc.start + 0.5, 1.2)
         managers.append(StageManager(bm, sc.goal, 0.35, 0.175))
+    assert len({(m._known.h, m._known.w) for m in managers}) == 2, "the test needs two grid sizes"
     stack = ClearanceStack(managers)
     rng = np.random.default_rng(0)
     pos = np.column_stack([rng.uniform(-0.5, 10.0, 3), rng.uniform(-0.5, 4.0, 3)])  # some outside the bounds
     assert np.all(np.isinf(stack.lookup(pos)))  # nothing planned yet, as free_clearance says
     for b, (m, sc) in enumerate(zip(managers, scenes)):
         m.update(sc.start)
-        stack.refresh(b)
+        assert stack.refresh(b) and not stack.refresh(b)   # a new plan is copied once
     for _ in range(20):
-        pos = np.column_stack([rng.uniform(-0.5, 10.0, 3), rng.uniform(-0.5, 4.0, 3)])
+        pos = np.column_stack([rng.uniform(-0.5, 12.0, 3), rng.uniform(-0.5, 12.0, 3)])
         want = np.array([m.free_clearance(p) for m, p in zip(managers, pos)])
         assert np.array_equal(stack.lookup(pos), want)
-    assert stack.shared and np.any(np.isfinite(want))
+    assert np.any(np.isfinite(want))
 
 
 def test_dhat_has_one_source_the_robot():

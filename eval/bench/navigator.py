@@ -8,9 +8,13 @@ B episodes of ``test-id`` gates/clutter scenes advance in lockstep for ``steps``
 runs ``repeats`` times, the batch sizes taking turns (1, 16, 128, 1, 16, 128, ...), and the best
 run of each counts: this machine's speed drifts by up to 2x within minutes, and taking turns
 lets every batch size see the same conditions (as ``bench kernels`` does). A short warm-up run
-comes first so that loading modules is nobody's cost. The split is the navigator's own timing
-of sensing, stages, policies (frame + shape rollouts), physics and adaptation; ``plans_per_step``
-counts the stage managers' shortest-path plans (stage starts and re-plans) per env-step.
+comes first so that loading modules is nobody's cost. The split is the navigator's own timing:
+sensing and stages (the events, in Python), policies (the port input, the shape rollout's fresh
+start clearance after sensing, the frame rollout with ``--frame-rollout``), physics (the step
+with the shape policy's step on its contact pass, the clearances and the observables),
+adaptation and bookkeeping (termination, log, ring outlines); ``plans_per_step`` counts the
+stage managers' shortest-path plans (stage starts and re-plans) per env-step. The wall time is
+``Navigator.run`` whole: the episode records it builds at the end count too.
 """
 
 from __future__ import annotations

@@ -58,40 +58,17 @@ def default_t_max(straight: float, dt: float, v_min: float) -> int:
     return int(max(2000, np.ceil(3 * straight / (v_min * dt))))
 
 
-class SafetyCount:
-    """Per robot, what the conservative advancement of the physics step did and what it is there to
-    prevent (written into the episode record by :meth:`record`):
-
-    - ``sensed_penetrations``: steps that began outside the sensed world and ended inside it
-      (a sample's sensed clearance < 0). The guarded step makes this impossible: it must be 0.
-    - ``sensed_overlaps``: steps that began inside the sensed world, because a map update put an
-      estimate on the ring (new obstacles, or noisy estimates refined); not a step's doing.
-    - ``true_contacts_unsensed``: steps in contact with the *true* map while clear of the sensed
-      one: an obstacle not yet sensed, or sensed in the wrong place (the only way left to touch).
-    - ``guarded_steps``: steps cut to a fraction eta < 1; ``min_step_fraction`` the smallest eta.
-    """
-
-    def __init__(self, batch: int):
-        self.penetrations = np.zeros(batch, dtype=np.int64)
-        self.overlaps = np.zeros(batch, dtype=np.int64)
-        self.unsensed = np.zeros(batch, dtype=np.int64)
-        self.guarded = np.zeros(batch, dtype=np.int64)
-        self.min_eta = np.ones(batch)
-
-    def add(self, active, eta, start_gap, clear_sensed, contact):
-        """One step of the robots in ``active``: its fractions, the start's and the end's sensed
-        clearance, and whether it ended in a true-map contact."""
-        a = np.asarray(active, dtype=bool)
-        self.penetrations += a & (start_gap > 0) & (clear_sensed < 0)
-        self.overlaps += a & (start_gap <= 0)
-        self.unsensed += a & contact & (clear_sensed >= 0)
-        self.guarded += a & (eta < 1)
-        self.min_eta = np.where(a, np.minimum(self.min_eta, eta), self.min_eta)
-
-    def record(self, b: int) -> dict:
-        return {"sensed_penetrations": int(self.penetrations[b]), "sensed_overlaps": int(self.overlaps[b]),
-                "true_contacts_unsensed": int(self.unsensed[b]), "guarded_steps": int(self.guarded[b]),
-                "min_step_fraction": float(self.min_eta[b])}
+# what the conservative advancement of the physics step did and what it is there to prevent, per
+# episode (the navigator's prepared step counts them in its outcome kernel; the numpy statement of
+# the rule is tests/navigator_step_reference.py's SafetyCount):
+# - sensed_penetrations: steps that began outside the sensed world and ended inside it (a sample's
+#   sensed clearance < 0). The guarded step makes this impossible: it must be 0.
+# - sensed_overlaps: steps that began inside the sensed world, because a map update put an estimate
+#   on the ring (new obstacles, or noisy estimates refined); not a step's doing.
+# - true_contacts_unsensed: steps in contact with the *true* map while clear of the sensed one: an
+#   obstacle not yet sensed, or sensed in the wrong place (the only way left to touch).
+# - guarded_steps: steps cut to a fraction eta < 1; min_step_fraction the smallest eta.
+SAFETY_FIELDS = ("sensed_penetrations", "sensed_overlaps", "true_contacts_unsensed", "guarded_steps")
 
 
 LOG_INT_FIELDS = ("t", "stage", "n_known", "n_active")
@@ -99,8 +76,10 @@ LOG_OPTIONAL_FIELDS = ("alpha_mean", "hamiltonian", "frame_speed", "f_goal", "f_
 
 
 class StepLog:
-    """The per-step log of B episodes, kept as one (B, ...) row per field and step (the Python
-    loop runs over fields, not robots); :meth:`episode` cuts out one robot's log as plain lists."""
+    """The per-step log of B episodes, kept as blocks of (T, B, ...) rows per field (the Python
+    loop runs over fields, not robots): :meth:`append` adds one step, :meth:`append_block` T steps
+    at once (the navigator's log chunk, read back from its kernels); :meth:`episode` cuts out one
+    robot's log as plain lists."""
 
     FIELDS = ("t", "center", "theta", "scale", "stage", "window", "beta", "lam", "mu", "port", "alpha_mean", "y",
               "residual", "clearance_sensed", "clearance_true", "speed", "f_goal", "f_barrier", "hamiltonian",
@@ -111,24 +90,34 @@ class StepLog:
         self.masks = []
         self.rows = {k: [] for k in self.FIELDS}
         self._stacked = None
+        self._steps = 0
 
     def append(self, mask, **values):
         """One step's values ((B, ...) arrays, a scalar for all, or None) for the robots in ``mask``."""
-        self.masks.append(np.array(mask, dtype=bool))
+        block = {}
         for k in self.FIELDS:
             v = values[k]
             if v is None:
                 v = np.full(self.batch, np.nan)
             elif np.isscalar(v):
                 v = np.full(self.batch, v)
-            self.rows[k].append(np.array(v, dtype=np.float64))
+            block[k] = np.array(v, dtype=np.float64)[None]
+        self.append_block(np.array(mask, dtype=bool)[None], block)
+
+    def append_block(self, masks, values: dict):
+        """T steps at once: ``masks`` (T, B) and every field as a (T, B, ...) float64 array (copied)."""
+        self.masks.append(np.array(masks, dtype=bool))
+        for k in self.FIELDS:
+            self.rows[k].append(np.array(values[k], dtype=np.float64))
+        self._steps += len(masks)
 
     def episode(self, b: int) -> dict:
         if not self.masks:
             return {k: [] for k in self.FIELDS}
-        if self._stacked is None or len(self._stacked["_mask"]) != len(self.masks):
-            self._stacked = {k: np.stack(v) for k, v in self.rows.items()}
-            self._stacked["_mask"] = np.stack(self.masks)
+        if self._stacked is None or self._stacked["_steps"] != self._steps:
+            self._stacked = {k: np.concatenate(v) for k, v in self.rows.items()}
+            self._stacked["_mask"] = np.concatenate(self.masks)
+            self._stacked["_steps"] = self._steps
         keep = self._stacked["_mask"][:, b]
         out = {}
         for k in self.FIELDS:
@@ -136,7 +125,9 @@ class StepLog:
             if k in LOG_INT_FIELDS:
                 out[k] = col.astype(np.int64).tolist()
             elif k in LOG_OPTIONAL_FIELDS:
-                out[k] = [float(x) if np.isfinite(x) else None for x in col]
+                obj = col.astype(object)
+                obj[~np.isfinite(col)] = None
+                out[k] = obj.tolist()
             else:
                 out[k] = col.tolist()
         return out

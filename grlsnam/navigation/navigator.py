@@ -18,18 +18,16 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-import warp as wp
 from tqdm import tqdm
 
 from .. import physics as ph
-from .adaptation import AdaptationConfig, SecantAdapter
-from ..coefficients import port_direction
-from .episode import (GOAL_TOLERANCE, STUCK_DISTANCE, STUCK_PATH, STUCK_WINDOW, T_F, T_Y, SafetyCount, StepLog,
-                      default_t_max, is_stuck, summarize, termination_reason)
+from .adaptation import AdaptationConfig
+from .episode import GOAL_TOLERANCE, STUCK_DISTANCE, STUCK_PATH, STUCK_WINDOW, T_F, T_Y, StepLog, default_t_max, summarize
 from ..errors import GrlsnamInputError, require_ints, require_numbers
 from .meta_policy import ConstantMetaPolicy, MetaPolicy, state_tokens
 from .obstacle_slots import ObstacleSlots
-from .policies import PolicyQuery, SensorConfig, SensorPolicy, frame_policy, shape_policy
+from .policies import PolicyQuery, SensorConfig, SensorPolicy, frame_policy
+from .prepared_step import LOG_CHUNK, PreparedStep
 from ..world.scene import Scene, grid_sdf
 from .sensing import BeliefMap, MapUncertainty, SensingNoise
 from .stages import ClearanceStack, StageConfig, StageManager
@@ -117,7 +115,8 @@ def world_raster(scene: Scene, true_map: bool):
 
 @dataclass
 class _Loop:
-    """What one run carries from step to step (the rest lives on the navigator)."""
+    """What one run carries from step to step in Python (the rest lives on the navigator and in
+    its prepared step's arrays)."""
 
     t: int
     done: np.ndarray
@@ -125,18 +124,13 @@ class _Loop:
     end_step: np.ndarray
     log: StepLog
     rings: list
-    history: np.ndarray          # the last stuck_window + 1 centres, newest first
     heading: np.ndarray          # the sensor's heading, set every T_y
     frame_v: np.ndarray          # pi_f's velocities (frame_rollout only)
-    clear_sensed: np.ndarray | None = None   # the last step's sensed clearance (the shape policy reuses it)
-    shape_clear: np.ndarray | None = None
-    safety: SafetyCount | None = None        # what the conservative advancement did and what it prevented
 
     @classmethod
-    def start(cls, batch: int, stuck_window: int) -> "_Loop":
+    def start(cls, batch: int) -> "_Loop":
         return cls(0, np.zeros(batch, dtype=bool), [None] * batch, np.zeros(batch, dtype=int), StepLog(batch),
-                   [[] for _ in range(batch)], np.zeros((stuck_window + 1, batch, 2)), np.zeros((batch, 2)),
-                   np.zeros((batch, 2)), safety=SafetyCount(batch))
+                   [[] for _ in range(batch)], np.zeros((batch, 2)), np.zeros((batch, 2)))
 
 
 class Navigator:
@@ -181,39 +175,30 @@ class Navigator:
                               scale=np.clip([s.start_scale for s in scenes], robot.s_min, robot.s_max))
         self.sensor = SensorPolicy(B, cfg.sensor, adapt=cfg.sensor_adapt, dhat=self.dhat)
         self.frame = frame_policy(model, self.world, cfg.T_f) if cfg.frame_rollout else None
-        self.shape = shape_policy(model, self.world, cfg.T_o)
         self.beliefs = [BeliefMap(s, cfg.noise, np.random.default_rng([seed, 7]), cfg.mapping)
                         for s, seed in zip(scenes, self.seeds)]
         self._vel_rng = [np.random.default_rng([seed, 11]) for seed in self.seeds]
         self.stages = [StageManager(bm, s.goal, robot.rest_radius, robot.r_min, cfg.stage)
                        for bm, s in zip(self.beliefs, scenes)]
         self.free_clear = ClearanceStack(self.stages)
-        self.stage_exit = np.full((B, 2), np.inf)       # current stage exits (inf: no stage yet)
-        self.stage_is_last = np.zeros(B, dtype=bool)
-        self.adapter = SecantAdapter(B, cfg.adaptation)
-        # the physics slots and the alpha table (obstacle_slots); the active set I_t (ids, -1 padded)
-        self.slots = ObstacleSlots(B, N)
-        self.active_ids = np.full((B, cfg.adaptation.max_active), -1, dtype=np.int64)
-        self.stage_index = np.zeros(B, dtype=np.int64)
-        self.n_known = np.zeros(B, dtype=np.int64)
-        # beta, lambda, mu, port: set from the meta-policy at every stage start (the first at t = 0)
-        self.beta, self.lam, self.mu, self.port = np.zeros(B), np.zeros(B), np.zeros(B), np.zeros(B)
-        self.window = np.zeros((B, 3))   # centre x, y and half-size
-        # the per-step queries, prepared once on each of the simulator's two states: the clearance
-        # to the sensed and the true world, and the log's goal force
-        clear_sensed, clear_true = wp.zeros(B, dtype=model.dtype), wp.zeros(B, dtype=model.dtype)
-        goal_buf = wp.zeros(B, dtype=model.vec)
-        self._queries = {id(s): (ph.PreparedQuery.min_clearance(model, self.world, s, out=clear_sensed),
-                                 ph.PreparedQuery.min_clearance(model, self.truth, s, out=clear_true),
-                                 ph.PreparedQuery.goal_force(model, s, self.controls, out=goal_buf))
-                         for s in self.sim.buffers}
+        self.slots = ObstacleSlots(B, N)   # the physics slots and the alpha table (obstacle_slots)
         self._energy_scratch = ph.StepScratch.zeros(model, B)   # physics.energies' buffers (the log's H)
-        self._truth_np = np.zeros((B, 1, 3)) - np.array([0.0, 0.0, 1.0])
-        self._truth_version = -1
         straight = np.array([np.linalg.norm(s.goal - s.start) for s in scenes])
         self.t_max = cfg.t_max or default_t_max(straight.max(), robot.dt, cfg.adaptation.v_min)
         self.timing = {"sensing": 0.0, "stages": 0.0, "policies": 0.0, "physics": 0.0, "adaptation": 0.0,
                        "bookkeeping": 0.0}
+        # the step between events as prepared launches (prepared_step); what Python reads and writes
+        # at events are the host copies of its arrays (on the CPU the arrays' own memory)
+        self.step = PreparedStep(self)
+        self._ran = False
+        st = self.step
+        self.beta, self.lam, self.mu, self.port = (st.coef[k].host for k in ("beta", "lam", "mu", "port"))
+        self.stage_exit = st.stage_exit.host         # current stage exits (inf: no stage yet)
+        self.stage_is_last = st.stage_is_last.host
+        self.stage_index = st.stage_index.host
+        self.n_known = st.n_known.host
+        self.window = st.window.host                 # centre x, y and half-size of the sensor window
+        self.active_ids = st.active_ids.host         # the active set I_t (ids, -1 padded)
 
     # ------------------------------------------------------------------ helpers
     def _ring_extent(self, scale):
@@ -292,47 +277,90 @@ class Navigator:
         idx = idx[d[idx] <= radius]
         return circ[idx]
 
-    def _centre_inside_true_obstacle(self, centers: np.ndarray) -> np.ndarray:
-        """A ring whose centre is inside a true obstacle has wrapped around it: a collision even if
-        every boundary sample is outside. Vectorised over the robots' nearby true circles."""
-        tc = self._truth_np
-        d = np.linalg.norm(tc[:, :, :2] - centers[:, None, :], axis=2) - tc[:, :, 2]
-        inside = np.any(d < 0, axis=1)
-        for b, s in enumerate(self.scenes):
-            if s.occupancy is not None:
-                inside[b] |= bool(s.occupancy.occupied_at(centers[b])[0])
-        return inside
-
     # ------------------------------------------------------------------ one episode batch
     def run(self, progress: bool = False, on_step=None, desc: str = "navigate") -> list[dict]:
         """Run to termination: Algorithm 3's phases per step, sense -> stages -> policies ->
-        integrate -> adapt -> terminate (each a method below, timed in ``self.timing``).
+        integrate -> adapt -> terminate (timed in ``self.timing``). Sensing and the stage manager
+        are events in Python; the rest is the prepared step's launches (prepared_step).
         ``on_step(t, navigator, active)``, if given, is called after every step's integration and
         adaptation (the training dataset records states and weights there). The progress bar
         (``desc``) counts one episode's steps, or a batch's ended episodes (its total known from the
         start: a step limit that the batch ends before would make it jump)."""
-        loop = _Loop.start(self.B, self.cfg.stuck_window)
+        if self._ran:
+            raise RuntimeError("Navigator.run: a navigator runs its batch once (its state, counters and log "
+                               "continue from the end); make a new Navigator")
+        self._ran = True
+        loop = _Loop.start(self.B)
         batch = self.B > 1
         bar = tqdm(total=self.B if batch else self.t_max, desc=desc, unit="episode" if batch else "step",
                    disable=not progress)
+        step, cfg = self.step, self.cfg
+        near_exit = np.zeros(self.B, dtype=bool)
+        clock = time.perf_counter
+        timing = self.timing
         while loop.t < self.t_max and not loop.done.all():
+            t = loop.t
             active = ~loop.done
-            st = self.sim.state
-            center = st.center.numpy().astype(np.float64)
-            extent = self._ring_extent(st.scale.numpy().astype(np.float64))
-            self._timed("sensing", self._sense, loop, active, center, extent)
-            goals, port_vec = self._timed("stages", self._plan_stages, loop.t, active, center)
-            shape_clear = self._timed("policies", self._run_policies, loop, st, goals, port_vec, active)
-            step = self._timed("physics", self._integrate, active)
-            step.update(self._timed("adaptation", self._adapt, active, step, shape_clear))
-            self._timed("bookkeeping", self._terminate_and_log, loop, active, center, goals, step)
+            t0 = clock()
+            sensing = t % cfg.T_y == 0
+            visit = np.nonzero(active)[0] if t % cfg.T_f == 0 else np.nonzero(active & near_exit)[0]
+            if sensing or len(visit) or self.slots.pending:
+                step.pull()
+                st = self.sim.state
+                center = st.center.numpy().astype(np.float64)
+                if sensing:
+                    self._sense(loop, active, center, self._ring_extent(st.scale.numpy().astype(np.float64)))
+                t1 = clock()
+                timing["sensing"] += t1 - t0
+                self._plan_stages(t, visit, center, sensing)
+                step.push()
+                step.refresh_if_grown()
+                t0 = clock()
+                timing["stages"] += t0 - t1
+            p = step.policies(t)
+            if self.frame is not None and t % cfg.T_f == 0:
+                loop.frame_v = self._frame_velocities(active)
+            t1 = clock()
+            timing["policies"] += t1 - t0
+            step.physics(p, t)
+            if (t % cfg.energy_log_every) == 0:   # H of the state the step reached, under the weights it ran with
+                step.host_hamiltonian[step.rows % LOG_CHUNK] = ph.energies(
+                    self.model, self.world, self.sim.state, self.controls, self._energy_scratch)["hamiltonian"]
+            t0 = clock()
+            timing["physics"] += t0 - t1
+            step.adapt(p)
+            t1 = clock()
+            timing["adaptation"] += t1 - t0
+            if self.frame is not None:
+                step.host_frame_speed[step.rows % LOG_CHUNK] = np.linalg.norm(loop.frame_v, axis=1)
+            flags = step.outcome(p)
+            loop.t += 1
+            ended = np.nonzero(flags & 1)[0]
+            near_exit = (flags & 2) != 0
+            if len(ended):
+                for b, (reason, end) in zip(ended, step.endings(ended)):
+                    loop.termination[b], loop.end_step[b] = reason, end
+                loop.done[ended] = True
+                step.active.host[ended] = 0
+                step.active.push()
+            if (loop.t - 1) % cfg.ring_log_every == 0 or len(ended):
+                outline = ph.batch_ring_samples(self.model, self.sim.state)
+                ring_now = (loop.t - 1) % cfg.ring_log_every == 0
+                for b in (np.nonzero(active)[0] if ring_now else ended):
+                    loop.rings[b].append({"t": loop.t, "points": outline[b].tolist()})
+            if step.chunk_full:
+                step.flush(loop.log)
+            timing["bookkeeping"] += clock() - t1
             if on_step is not None:
+                step.pull()
                 on_step(loop.t, self, active)
             if batch:
                 bar.update(int(loop.done.sum()) - bar.n)
                 bar.set_postfix_str(f"step {loop.t}", refresh=False)
             else:
                 bar.update(1)
+        step.flush(loop.log)
+        step.pull_safety()
         for b in range(self.B):
             if loop.termination[b] is None:
                 loop.termination[b], loop.end_step[b] = "timeout", loop.t
@@ -344,21 +372,13 @@ class Navigator:
         bar.set_postfix_str(", ".join(f"{k}: {v}" if self.B > 1 else k for k, v in counts.items()), refresh=True)
         bar.close()
         return [self._episode(b, loop.termination[b], int(loop.end_step[b]), loop.log.episode(b), loop.rings[b],
-                              loop.safety.record(b))
+                              step.safety(b))
                 for b in range(self.B)]
-
-    def _timed(self, phase: str, fn, *args):
-        t0 = time.perf_counter()
-        out = fn(*args)
-        self.timing[phase] += time.perf_counter() - t0
-        return out
 
     def _sense(self, loop, active, center, extent):
         """1. Every T_y: the sensor policy pi_y picks each robot's window, the belief map adds what
         it sees, and the physics and truth worlds are rewritten (Algorithm 3 lines 5-7)."""
         cfg, B = self.cfg, self.B
-        if loop.t % cfg.T_y != 0:
-            return
         goal_now = self.controls.goal.numpy()
         for b in range(B):
             d = goal_now[b] - center[b]
@@ -389,20 +409,16 @@ class Navigator:
             phys.append(self._refresh_physics_obstacles(b, center[b], extent[b]))
             truth.append(self._truth_circles(b, center[b], extent[b] + 2.0))
         self._write_world(phys, self.world)
-        self._truth_np = self._write_world(truth, self.truth)
-        self.n_known = np.array([len(bm.known) for bm in self.beliefs], dtype=np.int64)
+        self.step.truth.host[...] = self._write_world(truth, self.truth)
+        self.n_known[:] = [len(bm.known) for bm in self.beliefs]
 
-    def _plan_stages(self, t, active, center):
-        """2. The stage manager's exit and waypoint on the sensed map, the meta-policy's proposal at
-        each stage start and for obstacles entering the physics (lines 13-15), and the controls the
-        physics reads. Returns (goals, port vectors) (B, 2) each."""
-        cfg, B = self.cfg, self.B
+    def _plan_stages(self, t, visit, center, sensed: bool):
+        """2. The stage manager's exit and waypoint on the sensed map for the robots in ``visit``
+        (every active robot at a re-plan check, else those at their stage exit), the meta-policy's
+        proposal at each stage start and for obstacles entering the physics (lines 13-15), and the
+        controls the physics reads."""
+        cfg = self.cfg
         goals = self.controls.goal.numpy().astype(np.float64)
-        if t % cfg.T_f == 0:
-            visit = np.nonzero(active)[0]
-        else:  # between re-plan checks only an arrival at the exit changes a stage (update decides)
-            near_exit = (np.linalg.norm(center - self.stage_exit, axis=1) < cfg.stage.advance + 1e-6) & ~self.stage_is_last
-            visit = np.nonzero(active & near_exit)[0]
         for b in visit:
             prev = self.stages[b].stage.index if self.stages[b].stage is not None else -1
             stage, changed = self.stages[b].update(center[b], allow_replan=(t % cfg.T_f == 0))
@@ -414,139 +430,21 @@ class Navigator:
             if stage.index != prev:
                 prop = self.meta.propose(self.tokens(b, center[b], self.slots.filled_circles(b))).clipped()
                 self.beta[b], self.lam[b], self.mu[b], self.port[b] = prop.beta, prop.lam, prop.mu, prop.port
-        if t % cfg.T_y == 0 or self.slots.pending:  # sensing rewrote the slots: alpha follows them
+        if sensed or self.slots.pending:  # sensing rewrote the slots: alpha follows them
             self._propose_alpha(center)
         ph.write(self.controls.goal, goals)
         ph.write(self.controls.beta, self.beta)
         ph.write(self.controls.lam, self.lam)
         ph.write(self.controls.mu, self.mu)
-        port_vec = (self.port[:, None] * port_direction(goals, center)) if cfg.port else np.zeros((B, 2))
-        ph.write(self.controls.port, port_vec)
-        ph.write(self.controls.active, active)
-        return goals, port_vec
 
-    def _run_policies(self, loop, st, goals, port_vec, active):
-        """3. The frame policy pi_f every T_f (its rollout only when logging asks for it) and the
-        shape policy pi_o every T_o (lines 9-12). Returns the shape policy's clearance (B,)."""
+    def _frame_velocities(self, active):
+        """pi_f's T_f-step rollout from the current state (``frame_rollout``: the log's
+        frame_speed only, it never changes an episode)."""
         cfg, B = self.cfg, self.B
-        terms = dict(goal=goals, beta=self.beta, lam=self.lam, alpha=self.controls.alpha.numpy(),
-                     alpha_raster=np.full(B, cfg.alpha_raster), mu=self.mu, port=port_vec,
-                     active=active.astype(np.int32))
-        t = loop.t
-        if self.frame is not None and t % cfg.T_f == 0:
-            fr = self.frame.query(PolicyQuery(terms, st, cfg.T_f), clearance=False)
-            loop.frame_v = fr.qoi["velocities"]
-        if t % cfg.T_o == 0:
-            # z_0 is the state the last step ended in: its sensed clearance is known unless
-            # sensing changed the world since
-            reuse = loop.clear_sensed if (t > 0 and t % cfg.T_y != 0) else None
-            sh = self.shape.query(PolicyQuery(terms, st, cfg.T_o), clearance=True, start_clearance=reuse)
-            loop.shape_clear = sh.qoi["clearance"].min(axis=0)
-        return loop.shape_clear
-
-    def _integrate(self, active) -> dict:
-        """4. One symplectic Euler step of the full ring state (lines 16-20), the velocity kick of
-        the robustness levels, and the clearances to the sensed and the true world."""
-        st = self.sim.step()
-        p_center = st.p_center.numpy().astype(np.float64)
-        if self.cfg.velocity_noise > 0:  # dynamics perturbation: a random velocity kick per robot and step
-            kick = np.stack([g.normal(0.0, self.cfg.velocity_noise, 2) for g in self._vel_rng])
-            p_center = p_center + self.robot.mass_center * kick * active[:, None]
-            ph.write(st.p_center, p_center)
-        sensed, true, _ = self._queries[id(st)]
-        scratch = self.sim.scratch   # the step's own: its safe fraction and its start's sensed clearance
-        return dict(st=st, center=st.center.numpy().astype(np.float64), p_center=p_center,
-                    clear_sensed=sensed().astype(np.float64), clear_true=true().astype(np.float64),
-                    numerical=self.sim.numerical.numpy().astype(bool), eta=scratch.eta.numpy().astype(np.float64),
-                    start_gap=scratch.start_gap.numpy().astype(np.float64))
-
-    def _adapt(self, active, step: dict, shape_clear) -> dict:
-        """5. The observables y_t and the secant Gauss-Newton update of zeta with the port
-        correction on the active set I_t (lines 21-32)."""
-        cfg, B = self.cfg, self.B
-        new_center = step["center"]
-        clr = np.minimum(step["clear_sensed"], shape_clear)
-        dist = np.linalg.norm(new_center - self._scene_goals, axis=1)
-        speed = np.linalg.norm(step["p_center"], axis=1) / self.robot.mass_center
-        new_scale = step["st"].scale.numpy().astype(np.float64)
-        residual = np.zeros((B, 3))
-        if cfg.adapt:
-            # active set I_t: slot obstacles within d_hat of the ring, nearest first
-            sc = self.slots.circles
-            gap = (np.linalg.norm(sc[:, :, :2] - new_center[:, None, :], axis=2) - sc[:, :, 2]
-                   - self._ring_extent(new_scale)[:, None])
-            gap = np.where((self.slots.ids >= 0) & (gap <= self.dhat), gap, np.inf)
-            order = np.argsort(gap, axis=1, kind="stable")[:, : cfg.adaptation.max_active]
-            near = np.isfinite(np.take_along_axis(gap, order, axis=1))
-            ids = np.where(near, np.take_along_axis(self.slots.ids, order, axis=1), -1)
-            if ids.shape[1] < cfg.adaptation.max_active:
-                ids = np.pad(ids, ((0, 0), (0, cfg.adaptation.max_active - ids.shape[1])), constant_values=-1)
-            self.active_ids = ids
-            vals = self.slots.alpha_at(ids, 0.0)
-            m_target = self.clearance_target(new_center)
-            beta, lam, mu, alpha_new, u, residual, _ = self.adapter.step(
-                active, clr, dist, speed, self.beta, self.lam, self.mu, ids, vals, m_target,
-                port=self.port if cfg.port else np.zeros(B))
-            self.beta, self.lam, self.mu = beta, lam, mu   # the adapter keeps an inactive robot's values
-            if cfg.port:
-                self.port = np.where(active, u, self.port)
-            bb, ss = np.nonzero((ids >= 0) & active[:, None])
-            self.slots.alpha[bb, ids[bb, ss]] = alpha_new[bb, ss]
-            self._write_alpha()
-        return dict(clr=clr, dist=dist, speed=speed, scale=new_scale, residual=residual)
-
-    def _terminate_and_log(self, loop, active, center, goals, step: dict):
-        """6. The termination rules (E.3) on the true world, the step log and the ring outlines."""
-        cfg, model = self.cfg, self.model
-        st, new_center, clear_true = step["st"], step["center"], step["clear_true"]
-        center_inside = self._centre_inside_true_obstacle(new_center)
-        loop.t += 1
-        t = loop.t
-        loop.history = np.roll(loop.history, 1, axis=0)
-        loop.history[0] = new_center
-        contact = (clear_true < 0) | center_inside
-        loop.safety.add(active, step["eta"], step["start_gap"], step["clear_sensed"], contact)
-        reasons = termination_reason(
-            step["numerical"], contact & (not cfg.through_contact), step["dist"] < cfg.goal_tolerance,
-            (t > cfg.stuck_window) & is_stuck(loop.history, cfg.stuck_distance, cfg.stuck_path),
-            np.full(self.B, t >= self.t_max))
-        ending = active & (reasons != "")
-        for b in np.nonzero(ending)[0]:
-            loop.termination[b] = str(reasons[b])
-            loop.end_step[b] = t
-        loop.done |= ending
-        log_now = (t - 1) % cfg.log_every == 0
-        energy = (ph.energies(model, self.world, st, self.controls, self._energy_scratch)["hamiltonian"]
-                  if (t - 1) % cfg.energy_log_every == 0 else None)
-        ring_now = (t - 1) % cfg.ring_log_every == 0
-        if ring_now or ending.any():
-            outline = ph.batch_ring_samples(model, st)
-            for b in np.nonzero(active & (ring_now | ending))[0]:
-                loop.rings[b].append({"t": t, "points": outline[b].tolist()})
-        record = active & (log_now | ending)
-        if record.any():
-            # the goal force the step applied (its start state, the controls it ran with), by the
-            # kernels' own Huber rule; the barrier's share is the rest of the centre force
-            f_goal = self._queries[id(self.sim.previous)][2]()
-            act = self.active_ids >= 0
-            n_act = act.sum(axis=1)
-            alpha_mean = np.where(n_act > 0, np.sum(self.slots.alpha_at(self.active_ids, 0.0), axis=1) / np.maximum(n_act, 1),
-                                  np.nan)
-            loop.log.append(record, t=t, center=new_center, theta=st.theta.numpy(), scale=step["scale"],
-                            stage=self.stage_index, window=self.window, beta=self.beta, lam=self.lam, mu=self.mu,
-                            port=self.port, alpha_mean=alpha_mean,
-                            y=np.column_stack([-step["clr"], step["dist"], -step["speed"]]),
-                            residual=step["residual"], clearance_sensed=step["clear_sensed"], clearance_true=clear_true,
-                            speed=step["speed"],
-                            # the centre form's goal force; with goal_per_sample the split is not logged
-                            f_goal=None if cfg.goal_per_sample else np.linalg.norm(f_goal, axis=1),
-                            f_barrier=None if cfg.goal_per_sample else
-                            np.linalg.norm(self.sim.scratch.f_center.numpy() - f_goal, axis=1),
-                            hamiltonian=energy, n_known=self.n_known, n_active=n_act,
-                            # QoI_f of the last frame query (None unless frame_rollout)
-                            frame_speed=np.linalg.norm(loop.frame_v, axis=1) if self.frame is not None else None,
-                            contact=contact)  # a sample in a true obstacle, or the centre (a wrapped ring)
-        loop.clear_sensed = step["clear_sensed"]
+        terms = dict(goal=self.controls.goal.numpy().astype(np.float64), beta=self.beta, lam=self.lam,
+                     alpha=self.controls.alpha.numpy(), alpha_raster=np.full(B, cfg.alpha_raster), mu=self.mu,
+                     port=self.controls.port.numpy().astype(np.float64), active=active.astype(np.int32))
+        return self.frame.query(PolicyQuery(terms, self.sim.state, cfg.T_f)).qoi["velocities"]
 
     def _episode(self, b, termination, steps, log, rings, safety) -> dict:
         scene = self.scenes[b]

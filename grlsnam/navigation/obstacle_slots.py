@@ -6,21 +6,54 @@ known circle, not per slot, so an obstacle keeps its adapted weight when it leav
 comes back: ``alpha`` (B, M) is indexed by the belief map's row (NaN until the meta-policy proposed
 it; the table grows with the map). Robots whose slots hold an obstacle without alpha are
 ``pending`` until the navigator asks the meta-policy.
+
+The three tables live in Warp arrays (the navigator's adaptation kernel reads the slots and
+updates alpha) with numpy mirrors (:class:`~grlsnam.physics.state.HostMirror`): ``ids``,
+``circles`` and ``alpha`` are the host copies; ``table_version`` counts reallocations of the
+alpha table (a launch prepared on the old array must be prepared again).
 """
 
 from __future__ import annotations
 
 import numpy as np
+import warp as wp
 
 from ..coefficients import E2_DEFAULTS
+from ..physics.state import HostMirror
 
 
 class ObstacleSlots:
     def __init__(self, batch: int, n_slots: int, n_alpha: int = 64):
-        self.alpha = np.full((batch, n_alpha), np.nan)
-        self.ids = np.full((batch, n_slots), -1, dtype=np.int64)
-        self.circles = np.zeros((batch, n_slots, 3))
+        self._alpha = HostMirror.of(np.full((batch, n_alpha), np.nan), wp.float64)
+        self._ids = HostMirror.of(np.full((batch, n_slots), -1, dtype=np.int64), wp.int64)
+        self._circles = HostMirror.of(np.zeros((batch, n_slots, 3)), wp.float64)
         self.pending: set[int] = set()
+        self.table_version = 0
+
+    @property
+    def alpha(self) -> np.ndarray:
+        return self._alpha.host
+
+    @property
+    def ids(self) -> np.ndarray:
+        return self._ids.host
+
+    @property
+    def circles(self) -> np.ndarray:
+        return self._circles.host
+
+    @property
+    def arrays(self) -> tuple:
+        """(ids, circles, alpha) as Warp arrays, for the kernels."""
+        return self._ids.dev, self._circles.dev, self._alpha.dev
+
+    def pull(self):
+        for m in (self._alpha, self._ids, self._circles):
+            m.pull()
+
+    def push(self):
+        for m in (self._alpha, self._ids, self._circles):
+            m.push()
 
     def fill(self, b: int, ids: np.ndarray, circles: np.ndarray, n_known: int):
         """Robot b's slots hold the known circles ``ids`` (``circles`` their rows of the map, which
@@ -31,7 +64,9 @@ class ObstacleSlots:
         self.circles[b, : len(ids)] = circles
         if n_known > self.alpha.shape[1]:
             grow = max(self.alpha.shape[1], n_known - self.alpha.shape[1])
-            self.alpha = np.concatenate([self.alpha, np.full((self.alpha.shape[0], grow), np.nan)], axis=1)
+            table = np.concatenate([self.alpha, np.full((self.alpha.shape[0], grow), np.nan)], axis=1)
+            self._alpha = HostMirror.of(table, wp.float64)
+            self.table_version += 1
         if np.isnan(self.alpha[b, ids]).any():
             self.pending.add(b)
 

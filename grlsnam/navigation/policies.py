@@ -6,6 +6,7 @@ s_{0:T} (the dynamics drift: generalized forces, or dE/dy for the sensor) and th
   sensor  pi_y (every T_y): Delta E, the newly detected obstacles             (QoI_y, eq. 47)
   frame   pi_f (every T_f): velocities v_l = M^-1 p_l of a rollout under R_f = beta E_goal + sum alpha b
   shape   pi_o (every T_o): clearances min_i d_i(q_l) of a rollout under R_o = lambda E_obj + sum alpha b
+          (the navigator's prepared step runs it: grlsnam.navigation.prepared_step)
 All energies and rollouts run in Warp, batched over the navigator's B robots.
 """
 
@@ -70,6 +71,24 @@ class SensorPolicy:
         self.obs_count = wp.zeros(batch, dtype=wp.int32)
         self.free = wp.zeros((batch, config.max_free), dtype=wp.vec2d)
         self.free_count = wp.zeros(batch, dtype=wp.int32)
+        self.centers = wp.zeros(batch, dtype=wp.vec2d)
+        self.headings = wp.zeros(batch, dtype=wp.vec2d)
+        self.extents = wp.zeros(batch, dtype=T)
+        self._prepared = {}   # steps -> (launch recorded once, trajectory, scores, energy)
+
+    def _launch(self, steps: int):
+        """The flow's launch for ``steps`` iterations, recorded once on arrays that stay bound."""
+        if steps not in self._prepared:
+            B = self.batch
+            traj = wp.zeros((B, steps + 1, 2), dtype=wp.float64)
+            scores = wp.zeros((B, steps + 1, 2), dtype=wp.float64)
+            energy = wp.zeros((B, steps + 1), dtype=wp.float64)
+            cmd = wp.launch(self.kernel, dim=B,
+                            inputs=[self.prm, self.centers, self.headings, self.extents, self.obs, self.obs_count,
+                                    self.free, self.free_count, steps],
+                            outputs=[self.y, traj, scores, energy], record_cmd=True)
+            self._prepared[steps] = (cmd, traj, scores, energy)
+        return self._prepared[steps]
 
     def query(self, centers, headings, extents, known_obstacles: list, free_points: list, n_iter: int) -> PolicyResponse:
         """``known_obstacles[b]`` (n, 3) near robot b; ``free_points[b]`` (m, 2) known-free points ahead."""
@@ -91,21 +110,19 @@ class SensorPolicy:
         ph.write(self.obs_count, cnt)
         ph.write(self.free, fr)
         ph.write(self.free_count, fcnt)
-        steps = n_iter if self.adapt else 0
-        traj = wp.zeros((B, steps + 1, 2), dtype=wp.float64)
-        scores = wp.zeros((B, steps + 1, 2), dtype=wp.float64)
-        energy = wp.zeros((B, steps + 1), dtype=wp.float64)
-        wp.launch(self.kernel, dim=B,
-                  inputs=[self.prm, wp.array(centers, dtype=wp.vec2d), wp.array(headings, dtype=wp.vec2d),
-                          wp.array(extents, dtype=wp.float64), self.obs, self.obs_count, self.free,
-                          self.free_count, steps],
-                  outputs=[self.y, traj, scores, energy])
-        return PolicyResponse(z=list(traj.numpy().transpose(1, 0, 2)), scores=list(scores.numpy().transpose(1, 0, 2)),
-                              qoi={"energy": energy.numpy(), "y": self.y.numpy().copy()})
+        ph.write(self.centers, centers)
+        ph.write(self.headings, headings)
+        ph.write(self.extents, extents)
+        cmd, traj, scores, energy = self._launch(n_iter if self.adapt else 0)
+        cmd.launch()
+        return PolicyResponse(z=list(traj.numpy().copy().transpose(1, 0, 2)),
+                              scores=list(scores.numpy().copy().transpose(1, 0, 2)),
+                              qoi={"energy": energy.numpy().copy(), "y": self.y.numpy().copy()})
 
 
 class RolloutPolicy:
-    """A batched short rollout of the ring under a local Hamiltonian (frame or shape policy)."""
+    """A batched short rollout of the ring under a local Hamiltonian (the frame policy's; the
+    navigator's shape policy runs as part of its prepared step)."""
 
     def __init__(self, model: ph.RingModel, world: ph.RingWorld, horizon: int, use_goal: bool, use_shape: bool,
                  use_port: bool):
@@ -113,14 +130,11 @@ class RolloutPolicy:
         self.use_goal, self.use_shape, self.use_port = use_goal, use_shape, use_port
         self.controls = ph.RingControls.constant(model, world.batch, world.n_max)
         self.rollout = ph.RingRollout(model, world, self.controls, horizon)
-        # the clearance of each rollout state, prepared once (the states never rebind their arrays)
-        self._clear = [ph.PreparedQuery.min_clearance(model, world, st) for st in self.rollout.states]
         self._zeros = np.zeros(world.batch)
         self._zeros2 = np.zeros((world.batch, 2))
 
-    def query(self, q: PolicyQuery, clearance: bool, start_clearance: np.ndarray | None = None) -> PolicyResponse:
-        """``start_clearance``: the clearance of z_0 on this world when the caller already has it
-        (the navigator's post-step clearance of the same state, while the map is unchanged)."""
+    def query(self, q: PolicyQuery) -> PolicyResponse:
+        """The rollout from ``q.state`` under ``q.terms``; QoI: the last state's velocities."""
         c, t = self.controls, q.terms
         ph.write(c.goal, t["goal"])
         ph.write(c.beta, t["beta"] if self.use_goal else self._zeros)
@@ -134,17 +148,9 @@ class RolloutPolicy:
         self.rollout.run()
         m_o = self.model.params.mass_center
         qoi = {"velocities": self.rollout.states[-1].p_center.numpy() / m_o}
-        if clearance:
-            qoi["clearance"] = np.stack([start_clearance if (i == 0 and start_clearance is not None) else clear()
-                                         for i, clear in enumerate(self._clear)])
         return PolicyResponse(z=self.rollout.states, scores=self.rollout.scratch, qoi=qoi)
 
 
 def frame_policy(model, world, horizon: int = 5) -> RolloutPolicy:
     """pi_f: R_f = beta E_goal + sum alpha b, with dissipation mu and the port (E.6)."""
     return RolloutPolicy(model, world, horizon, use_goal=True, use_shape=False, use_port=True)
-
-
-def shape_policy(model, world, horizon: int = 1) -> RolloutPolicy:
-    """pi_o: R_o = lambda E_obj + sum alpha b, no dissipation or port (E.7)."""
-    return RolloutPolicy(model, world, horizon, use_goal=False, use_shape=True, use_port=False)

@@ -18,7 +18,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import warp as wp
 
+from ..physics.state import HostMirror
 from ..world.grid_path import clearance_map, shortest_path
 from ..world.scene import Occupancy
 from .sensing import BeliefMap
@@ -237,32 +239,56 @@ class StageManager:
 
 
 class ClearanceStack:
-    """The last-plan clearance maps of B stage managers on one grid, looked up for all robots at
-    once (:meth:`StageManager.free_clearance` per robot, vectorised)."""
+    """The last-plan clearance maps of B stage managers, each in its robot's slice of one padded
+    (B, H, W) stack (H, W the largest grid), looked up for all robots at once
+    (:meth:`StageManager.free_clearance` per robot, vectorised). The stack and each robot's grid
+    (origin, cell size, width x height) are Warp arrays with numpy mirrors: the navigator's
+    adaptation kernel reads the same maps (``arrays``)."""
 
     def __init__(self, managers: list[StageManager]):
         self.managers = managers
-        grids = {(m._known.h, m._known.w, m.cfg.resolution, tuple(m.belief.scene.bounds[:2])) for m in managers}
-        self.shared = len(grids) == 1
-        h, w = (managers[0]._known.h, managers[0]._known.w) if self.shared else (1, 1)
-        self.stack = np.full((len(managers), h, w), np.inf)
-        self._source = [None] * len(managers)
-        if self.shared:
-            self.res = managers[0].cfg.resolution
-            self.origin = np.asarray(managers[0].belief.scene.bounds[:2], dtype=np.float64)
+        B = len(managers)
+        shapes = np.array([(m._known.w, m._known.h) for m in managers], dtype=np.int32)
+        w, h = shapes.max(axis=0)
+        self._stack = HostMirror.of(np.full((B, h, w), np.inf), wp.float64)
+        self._origin = HostMirror.of(np.array([m.belief.scene.bounds[:2] for m in managers], dtype=np.float64),
+                                     wp.vec2d)
+        self._res = HostMirror.of(np.array([m.cfg.resolution for m in managers], dtype=np.float64), wp.float64)
+        self._shape = HostMirror.of(shapes, wp.vec2i)
+        self._source = [None] * B
+        self._dirty = False
 
-    def refresh(self, b: int):
-        """Copy robot b's map if it planned since the last refresh."""
+    @property
+    def stack(self) -> np.ndarray:
+        return self._stack.host
+
+    @property
+    def arrays(self) -> tuple:
+        """(stack, origin, resolution, (w, h)) as Warp arrays, for the kernels."""
+        return self._stack.dev, self._origin.dev, self._res.dev, self._shape.dev
+
+    def refresh(self, b: int) -> bool:
+        """Copy robot b's map if it planned since the last refresh; returns whether it did
+        (the host copy changed: ``push`` sends it to the device)."""
         cm = self.managers[b].clearance_map
-        if self.shared and cm is not None and cm[1] is not self._source[b]:
-            self.stack[b] = cm[1]
+        if cm is not None and cm[1] is not self._source[b]:
+            h, w = cm[1].shape
+            self.stack[b, :h, :w] = cm[1]
             self._source[b] = cm[1]
+            self._dirty = True
+            return True
+        return False
+
+    def push(self):
+        """Send the maps refreshed since the last push (nothing to do on the CPU)."""
+        if self._dirty:
+            self._stack.push()
+            self._dirty = False
 
     def lookup(self, positions: np.ndarray) -> np.ndarray:
         """Clearance of each robot's known map at its position (B,), as ``free_clearance``."""
-        if not self.shared:
-            return np.array([m.free_clearance(p) for m, p in zip(self.managers, positions)])
-        _, h, w = self.stack.shape
-        ix = np.clip(np.floor((positions[:, 0] - self.origin[0]) / self.res).astype(np.int64), 0, w - 1)
-        iy = np.clip(np.floor((positions[:, 1] - self.origin[1]) / self.res).astype(np.int64), 0, h - 1)
+        w, h = self._shape.host[:, 0], self._shape.host[:, 1]
+        origin, res = self._origin.host, self._res.host
+        ix = np.clip(np.floor((positions[:, 0] - origin[:, 0]) / res).astype(np.int64), 0, w - 1)
+        iy = np.clip(np.floor((positions[:, 1] - origin[:, 1]) / res).astype(np.int64), 0, h - 1)
         return self.stack[np.arange(len(positions)), iy, ix]

@@ -24,8 +24,9 @@ from .queries import (PreparedQuery, batch_ring_samples, energies, goal_force, i
                       raster_sdf_at, ring_samples)
 from .recorded_tape import RecordedTape
 from .rollout import RingRollout, RingSimulator
-from .state import RingState, write
-from .step import StepScratch, launch_energy, launch_forces, launch_step, launch_sums, launch_tracking_loss
+from .state import HostMirror, RingState, write
+from .step import (StepScratch, launch_energy, launch_forces, launch_step, launch_sums, launch_tracking_loss,
+                   reusing_contact_launches)
 from .world import RingWorld
 
 __all__ = [

@@ -109,6 +109,10 @@ class PreparedQuery:
         self._out = launch["outputs"][0]
         self._convert = convert
 
+    def launch(self):
+        """Run the query into its output array, reading nothing back (e.g. inside a graph capture)."""
+        self._cmd.launch()
+
     def __call__(self) -> np.ndarray:
         self._cmd.launch()
         out = self._out.numpy()

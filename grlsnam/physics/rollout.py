@@ -34,15 +34,18 @@ class RingRollout:
     """
 
     def __init__(self, model: RingModel, world: RingWorld, controls: RingControls, horizon: int,
-                 requires_grad: bool = False, impulses=None):
+                 requires_grad: bool = False, impulses=None, initial: RingState | None = None):
         """``impulses``: optional (T, B, 2) momentum impulses on the centres, one per step (fixed
-        data, e.g. the teacher's draw of velocity kicks; not differentiated); none if None."""
+        data, e.g. the teacher's draw of velocity kicks; not differentiated); none if None.
+        ``initial``: a state to start from in place of the rollout's own (the rollout then reads
+        that state's arrays, e.g. a simulator's buffer, without copying it in)."""
         if horizon < 1:
             raise GrlsnamInputError("horizon", horizon, "must be >= 1")
         self.model, self.world, self.controls, self.horizon = model, world, controls, horizon
         self.requires_grad = requires_grad
         b = world.batch
-        self.states = [RingState.zeros(model, b, requires_grad) for _ in range(horizon + 1)]
+        self.states = [initial if initial is not None else RingState.zeros(model, b, requires_grad)] + [
+            RingState.zeros(model, b, requires_grad) for _ in range(horizon)]
         self.scratch = [StepScratch.zeros(model, b, requires_grad) for _ in range(horizon)]
         self.numerical = wp.zeros(b, dtype=wp.int32)
         per_step = [None] * horizon   # None: the model's shared zero impulse (_step_launches)
@@ -143,8 +146,22 @@ class RingSimulator:
 
     def step(self, n: int = 1) -> RingState:
         for _ in range(n):
-            self.scratch.zero()
-            for cmd in self._cmds[self._current]:
-                cmd.launch()
-            self._current = 1 - self._current
+            self.replay(self._current)
+            self.advance()
         return self.state
+
+    def replay(self, parity: int):
+        """The launches of one step from buffer ``parity`` into the other, without changing which
+        buffer is current (for a caller that captures them in a graph: ``advance`` after each replay)."""
+        self.scratch.zero()
+        for cmd in self._cmds[parity]:
+            cmd.launch()
+
+    @property
+    def parity(self) -> int:
+        """Which of the two buffers holds the current state (0 or 1)."""
+        return self._current
+
+    def advance(self):
+        """Make the other buffer current (what ``step`` does after its launches)."""
+        self._current = 1 - self._current

@@ -94,3 +94,27 @@ def write(arr: wp.array, values):
         view[...] = v.reshape(view.shape) if v.size == view.size else v   # else numpy broadcasts (a scalar)
     else:
         arr.assign(values)
+
+
+class HostMirror:
+    """A Warp array and the numpy copy Python reads and writes between launches. On the CPU the
+    copy is the array's own memory (``host`` is its numpy view: nothing is ever copied, and
+    :meth:`pull` / :meth:`push` do nothing); on a GPU ``pull`` fetches the array and ``push`` sends
+    the host copy back, so code that edits ``host`` at events runs unchanged on either device."""
+
+    def __init__(self, arr: wp.array):
+        self.dev = arr
+        self.on_cpu = arr.device.is_cpu
+        self.host = arr.numpy()   # on the CPU a view of the array; elsewhere a fresh host copy
+
+    def pull(self):
+        if not self.on_cpu:
+            self.host[...] = self.dev.numpy()
+
+    def push(self):
+        if not self.on_cpu:
+            self.dev.assign(self.host)
+
+    @classmethod
+    def of(cls, values, dtype) -> "HostMirror":
+        return cls(wp.array(np.ascontiguousarray(values), dtype=dtype))

@@ -43,6 +43,18 @@ class StepScratch:
                    wp.zeros((batch, k), dtype=wt.CONTACT_VEC[T]),
                    wp.ones(batch, dtype=T), wp.zeros(batch, dtype=T))
 
+    @classmethod
+    def sharing_contact(cls, other: "StepScratch", model: RingModel, batch: int) -> "StepScratch":
+        """A scratch that reads ``other``'s contact pass (its sums, per-sample forces and stored
+        contact sums) and keeps its own generalized forces, safe fraction and start gap: for a
+        second step from the same state under other weights of the goal, friction and port
+        (:func:`reusing_contact_launches`)."""
+        T, V, n = model.dtype, model.vec, model.params.n_ctrl
+        forces = types.SimpleNamespace(center=wp.zeros(batch, dtype=V), theta=wp.zeros(batch, dtype=T),
+                                       scale=wp.zeros(batch, dtype=T), psi=wp.zeros((batch, n), dtype=V))
+        return cls(other.sums, other.samples, wt.make_struct(wt.COORDS, forces, scalar=T), other.contact,
+                   wp.ones(batch, dtype=T), wp.zeros(batch, dtype=T))
+
     @property
     def kernel_args(self) -> dict:
         return {"sums": self.sums, "samples": self.samples, "f": self.f, "stored": self.contact, "eta": self.eta,
@@ -123,6 +135,21 @@ def _step_launches(model, world, state, controls, scratch, out, numerical, impul
         if impulse is None:
             impulse = model._zero_impulses[world.batch] = wp.zeros(world.batch, dtype=model.vec)
     return [_contact_args(model, world, state, controls, scratch), _forces_args(model, world, state, controls, scratch),
+            _fraction_args(model, world, state, controls, scratch, impulse),
+            _euler_args(model, world, state, controls, scratch, out, numerical, impulse)]
+
+
+def reusing_contact_launches(model, world, state, controls, scratch, out, numerical) -> list:
+    """The launches of a step that reuses the contact pass already in ``scratch`` (a
+    :meth:`StepScratch.sharing_contact` scratch, after the other step's launches): the contact
+    pass reads the state, the world and the barrier and shape weights (alpha, lambda) only, so a
+    step from the same state with those weights shared and another goal weight, friction or port
+    (the shape policy's, E.7) needs only the generalized forces, the safe fraction and Euler
+    (zero ``scratch.f.psi`` first: the forces add into it)."""
+    impulse = model._zero_impulses.get(world.batch)
+    if impulse is None:
+        impulse = model._zero_impulses[world.batch] = wp.zeros(world.batch, dtype=model.vec)
+    return [_forces_args(model, world, state, controls, scratch),
             _fraction_args(model, world, state, controls, scratch, impulse),
             _euler_args(model, world, state, controls, scratch, out, numerical, impulse)]
 
