@@ -77,9 +77,8 @@ LOG_OPTIONAL_FIELDS = ("alpha_mean", "hamiltonian", "frame_speed", "f_goal", "f_
 
 class StepLog:
     """The per-step log of B episodes, kept as blocks of (T, B, ...) rows per field (the Python
-    loop runs over fields, not robots): :meth:`append` adds one step, :meth:`append_block` T steps
-    at once (the navigator's log chunk, read back from its kernels); :meth:`episode` cuts out one
-    robot's log as plain lists."""
+    loop runs over fields, not robots): :meth:`append_block` adds T steps at once (the navigator's
+    log chunk, read back from its kernels); :meth:`episode` cuts out one robot's log as plain lists."""
 
     FIELDS = ("t", "center", "theta", "scale", "stage", "window", "beta", "lam", "mu", "port", "alpha_mean", "y",
               "residual", "clearance_sensed", "clearance_true", "speed", "f_goal", "f_barrier", "hamiltonian",
@@ -91,18 +90,6 @@ class StepLog:
         self.rows = {k: [] for k in self.FIELDS}
         self._stacked = None
         self._steps = 0
-
-    def append(self, mask, **values):
-        """One step's values ((B, ...) arrays, a scalar for all, or None) for the robots in ``mask``."""
-        block = {}
-        for k in self.FIELDS:
-            v = values[k]
-            if v is None:
-                v = np.full(self.batch, np.nan)
-            elif np.isscalar(v):
-                v = np.full(self.batch, v)
-            block[k] = np.array(v, dtype=np.float64)[None]
-        self.append_block(np.array(mask, dtype=bool)[None], block)
 
     def append_block(self, masks, values: dict):
         """T steps at once: ``masks`` (T, B) and every field as a (T, B, ...) float64 array (copied)."""

@@ -95,13 +95,13 @@ class PreparedSecantAdapter:
     def structs(self) -> tuple:
         """(SecantBoxes, SecantState) over the arrays bound now (made again after ``grow``)."""
         if self._structs is None:
-            boxes, st = ka.SecantBoxes(), ka.SecantState()
-            for name in ("kappa", "lo", "hi", "prior_base", "prior_alpha", "sign_base", "sign_alpha", "sign_port"):
-                setattr(boxes, name, getattr(self, name))
-            for name in ("j_base", "j_alpha", "p_port", "prev_y", "prev_valid", "prev_base", "prev_ids", "prev_vals",
-                         "prev_u", "prev2_u", "prev_dist", "work", "alpha_out", "residual", "u"):
-                setattr(st, name, getattr(self, name))
-            self._structs = (boxes, st)
+            structs = []
+            for struct in (ka.SecantBoxes, ka.SecantState):   # each field is this adapter's array of its name
+                value = struct()
+                for name in struct.vars:
+                    setattr(value, name, getattr(self, name))
+                structs.append(value)
+            self._structs = tuple(structs)
         return self._structs
 
     def step(self, active_mask, clr, dist, speed, beta, lam, mu, alpha_ids, alpha_vals, m_target=None, port=None):

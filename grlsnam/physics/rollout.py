@@ -135,11 +135,6 @@ class RingSimulator:
         return self._states[self._current]
 
     @property
-    def previous(self) -> RingState:
-        """The state the last step started from (its forces are in ``scratch``)."""
-        return self._states[1 - self._current]
-
-    @property
     def buffers(self) -> tuple:
         """The two states ``state`` and ``previous`` alternate between (for queries prepared on them)."""
         return tuple(self._states)
