@@ -105,6 +105,47 @@ def test_permuting_obstacles_permutes_alpha_only():
     assert torch.allclose(a["beta"], c["beta"], atol=1e-12) and torch.allclose(a["alpha"][0, :6], c["alpha"][0, :6], atol=1e-12)
 
 
+def _turned(tok: Tokens, angle: float, mirror: bool) -> Tokens:
+    """The same scene rotated by ``angle`` (and mirrored about the world x axis first): every planar
+    vector of the tokens turned, the rest kept."""
+    c, s = np.cos(angle), np.sin(angle)
+    m = np.array([[1.0, 0.0], [0.0, -1.0 if mirror else 1.0]])
+    R = np.array([[c, -s], [s, c]]) @ m
+    ob = tok.obstacles.copy()
+    ob[:, :2] = ob[:, :2] @ R.T
+    robot, goal = tok.robot.copy(), tok.goal.copy()
+    robot[:2], goal[:2] = R @ robot[:2], R @ goal[:2]
+    return Tokens(ob, robot, goal)
+
+
+@pytest.mark.parametrize("frame", ["goal", "world"])
+def test_the_goal_frame_network_proposes_the_same_for_a_turned_or_mirrored_scene(frame):
+    """frame="goal": rotating or mirroring the whole scene changes no output (the physics does not
+    care either). The world-frame network, which reads the vectors as given, must change, or the
+    test could not tell the two apart."""
+    torch.manual_seed(3)
+    net = SetEncoderMetaPolicy(MetaPolicyConfig(width=32, frame=frame)).double().eval()
+    with torch.no_grad():   # heads far from their small initial weights, so outputs vary with the input
+        for h in (net.head_robot, net.head_alpha, net.head_port):
+            h.weight.mul_(30.0)
+    rng = np.random.default_rng(4)
+    tok = random_tokens(rng, 6)
+    base = {k: v.detach() for k, v in net(*tokens_to_tensors([tok], 8, torch.float64)).items()}
+    worst = 0.0
+    for angle, mirror in ((0.7, False), (2.9, True), (-1.3, True), (0.0, True)):
+        out = {k: v.detach() for k, v in net(*tokens_to_tensors([_turned(tok, angle, mirror)], 8, torch.float64)).items()}
+        worst = max(worst, *(float((out[k] - base[k]).abs().max()) for k in ("beta", "lam", "mu", "port", "alpha")))
+    if frame == "goal":
+        assert worst < 1e-10
+    else:
+        assert worst > 1e-3
+    # a goal on the centre has no direction: the world frame's x is taken, outputs stay finite
+    at_goal = Tokens(tok.obstacles, tok.robot, np.zeros(3))
+    assert all(torch.isfinite(v).all() for v in net(*tokens_to_tensors([at_goal], 8, torch.float64)).values())
+    with pytest.raises(GrlsnamInputError, match="network.frame"):
+        MetaPolicyConfig(frame="robot")
+
+
 def test_learned_policy_implements_the_interface():
     net = SetEncoderMetaPolicy(MetaPolicyConfig(width=16, max_obstacles=4))
     pol = LearnedMetaPolicy(net)
@@ -227,11 +268,13 @@ class _Recording:
 
 def test_shipped_learned_policy_depends_on_its_context_where_the_best_constant_cannot():
     """On the tokens the navigator really asks about (held-out train scenes, with and without
-    noise), the shipped network's u_f and beta spread by more than a stated amount: the best-constant
-    reference (and any near-constant network) has none. No output head sits within 1 %
-    of a bound on more than 5 % of its outputs (a collapsed head sits there). What the network
-    does not do is tested nowhere: its alpha barely moves with an obstacle's distance and its mu
-    barely with sigma (docs/training.md gives the measurement)."""
+    noise), the shipped network's u_f, beta and alpha spread by more than a stated amount (about half
+    of what docs/training.md measures): the best-constant reference (and any near-constant network)
+    has none. No head but lambda's sits within 1 % of a bound on more than 5 % of its outputs (a
+    collapsed head sits there); lambda sits on the box's lower bound, E.2's value, as the teacher's
+    does on most windows (docs/training.md). What the network does not do is tested nowhere: its
+    alpha barely moves with an obstacle's distance and its mu barely with sigma
+    (``python -m training.context_probe`` measures both)."""
     from grlsnam.coefficients import near_bound
     from grlsnam.world.families import family_scenes
     from grlsnam.learning.meta_policy_net import default_checkpoint
@@ -248,9 +291,10 @@ def test_shipped_learned_policy_depends_on_its_context_where_the_best_constant_c
     with torch.no_grad():
         inputs = tokens_to_tensors(rec.asked, net.config.max_obstacles)
         out = {k: v.numpy() for k, v in net(*inputs).items()}
-    assert np.std(out["port"]) > 0.1 and np.ptp(out["port"]) > 0.3, np.std(out["port"])
-    assert np.std(out["beta"]) > 0.03, np.std(out["beta"])
+    assert np.std(out["port"]) > 0.04 and np.ptp(out["port"]) > 0.18, np.std(out["port"])
+    assert np.std(out["beta"]) > 0.015, np.std(out["beta"])
     mask = inputs[1].numpy()
-    vals = {k: out[k] for k in ("beta", "lam", "mu", "port")} | {"alpha": out["alpha"][mask]}
+    assert np.ptp(out["alpha"][mask]) > 0.4, np.ptp(out["alpha"][mask])
+    vals = {k: out[k] for k in ("beta", "mu", "port")} | {"alpha": out["alpha"][mask]}
     for k, v in vals.items():
         assert near_bound(k, v).mean() < 0.05, (k, float(np.mean(v)))

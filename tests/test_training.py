@@ -456,6 +456,40 @@ def test_experiment_configs_are_the_imitation_config_but_for_their_one_change():
         validate_config(dict(CONFIG, dataset=dict(CONFIG["dataset"], teacher={"kick_samples": -1})))
 
 
+def test_the_issue_27_experiment_configs_are_the_default_but_for_their_one_change():
+    """world-frame.json differs from the default config only in the network's frame; detour.json and
+    best-constant-detour.json from the default and the best-constant configs only in the teacher's
+    w_detour, set alike for the dataset and the validation set (one objective J)."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent / "training" / "configs"
+    default, best = load_config(root / "default.json"), load_config(root / "best_constant.json")
+    world = load_config(root / "experiments" / "world-frame.json")
+    assert world["network"].pop("frame") == "world" and world == default
+    for base, name in ((default, "detour.json"), (best, "best-constant-detour.json")):
+        cfg = load_config(root / "experiments" / name)
+        w = cfg["dataset"].pop("teacher")["w_detour"]
+        assert w > 0 and cfg["validation"].pop("teacher") == {"w_detour": w} and cfg == base
+
+
+def test_the_path_detour_is_zero_on_a_straight_run_and_the_length_spent_elsewhere():
+    """A straight run at the target costs nothing (a stop short of it too); a run out and back along
+    the way costs the extra length; a dog-leg costs its excess over the progress made; all over the
+    scale."""
+    from training.teacher import path_detour
+
+    t = torch.linspace(0, 1, 11, dtype=torch.float64)[:, None]
+    target = torch.tensor([[1.0, 0.0]], dtype=torch.float64)
+    straight = torch.cat([0.8 * t, 0 * t], -1)[:, None]                       # (T+1, 1, 2)
+    assert float(path_detour(straight, target, torch.ones(1, dtype=torch.float64))) < 1e-5
+    back = torch.cat([torch.cat([0.5 * t, 0.5 - 0.2 * t[1:]]), 0 * torch.cat([t, t[1:]])], -1)[:, None]
+    assert abs(float(path_detour(back, target, torch.ones(1, dtype=torch.float64))) - 0.4) < 1e-4
+    leg = torch.tensor([[0.0, 0.0], [0.0, 0.3], [0.4, 0.3]], dtype=torch.float64)[:, None]
+    progress = 1.0 - float(torch.linalg.vector_norm(torch.tensor([0.6, 0.3])))
+    want = (0.7 - progress) / 2.0
+    assert abs(float(path_detour(leg, target, 2.0 * torch.ones(1, dtype=torch.float64))) - want) < 1e-5
+
+
 def test_a_dataset_solved_under_kicks_changes_only_its_noisy_windows(small_dataset):
     """The whole kicked path (solve's per-window results with several rollouts a window, the
     nominal references, the manifest and the summary): a noise-free window's teacher coefficients

@@ -16,6 +16,8 @@ margin at the window's sensing-noise level sigma:
     + w_clear mean_t [min(m_pass, m_safe) + e - d_t]_+^2 / m_safe^2  (keep the margin the passage allows)
     + w_pen   mean_t [d_pen - d_t]_+^2 / d_pen^2                  (never penetrate)
     + w_smooth mean_t ||v_{t+1} - v_t||^2                         (move smoothly)
+    + w_detour [sum_t ||c_{t+1} - c_t|| - (||c_0 - x*|| - ||c_T - x*||)]_+ / ||c_0 - x*||
+                                                                  (path not spent on progress: SPL's loss)
     + w_prior  sum_k ((zeta_k - zeta_E2,k) / box width_k)^2       (unobserved directions stay at E.2)
 
 zeta lives in the adaptation's box (``grlsnam.coefficients.BOX``) through a sigmoid (alpha in log
@@ -50,7 +52,7 @@ DTYPE = torch.float64
 SCALAR_COEFFS = ("beta", "lam", "mu", "port")
 # the settings that define the objective J (the rest are the solver's): training's task term and
 # the held-out J must use one J, so the dataset's and the validation set's must agree on these
-OBJECTIVE_FIELDS = ("w_goal", "w_clear", "w_pen", "w_smooth", "w_prior", "m_safe", "d_pen", "noise_margin")
+OBJECTIVE_FIELDS = ("w_goal", "w_clear", "w_pen", "w_smooth", "w_prior", "w_detour", "m_safe", "d_pen", "noise_margin")
 
 
 @dataclass(frozen=True)
@@ -66,6 +68,7 @@ class TeacherConfig:
     w_pen: float = 20.0
     w_smooth: float = 0.05
     w_prior: float = 0.02
+    w_detour: float = 0.0          # the path length not spent on progress to x* (0: off, the shipped teacher)
     m_safe: float = 0.15
     d_pen: float = 0.02            # m: the penetration hinge starts this far outside the surface
     noise_margin: float = 0.0      # the clearance margin grows by this times the window's sensing-noise level sigma
@@ -177,8 +180,21 @@ def rollout_objective(model: ph.RingModel, batch: WindowBatch, zeta: dict, traj:
     prior = sum(((zeta[k] - E2_DEFAULTS[k]) / box_width(k)) ** 2 for k in SCALAR_COEFFS)
     da = ((zeta["alpha"] - E2_DEFAULTS["alpha"]) / box_width("alpha")) ** 2 * batch.alpha_mask
     prior = prior + da.sum(1) / batch.alpha_mask.sum(1).clamp_min(1)
+    detour = path_detour(c, target, d0.sqrt())
     J = cfg.w_goal * goal + cfg.w_clear * clear + cfg.w_pen * pen + cfg.w_smooth * smooth + cfg.w_prior * prior
-    return {"J": J, "goal": goal, "clear": clear, "pen": pen, "smooth": smooth, "prior": prior}
+    if cfg.w_detour:
+        J = J + cfg.w_detour * detour
+    return {"J": J, "goal": goal, "clear": clear, "pen": pen, "smooth": smooth, "prior": prior, "detour": detour}
+
+
+def path_detour(c: torch.Tensor, target: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
+    """[path length - progress to the target]_+ / scale per rollout, for centres ``c`` (T+1, B, 2):
+    0 on a straight run at the target, the length spent elsewhere otherwise (SPL's loss, per window)."""
+    def norm(x):
+        return torch.sqrt((x ** 2).sum(-1) + 1e-12)
+    length = norm(c[1:] - c[:-1]).sum(0)
+    progress = norm(c[0] - target) - norm(c[-1] - target)
+    return torch.relu(length - progress) / scale
 
 
 def constant_zeta(batch: WindowBatch) -> dict:

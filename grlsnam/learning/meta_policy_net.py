@@ -12,6 +12,13 @@ space), so no proposal is clipped by the adaptation and none can sit beyond a bo
 Permuting the obstacle tokens permutes the alpha_i and changes nothing else (no positions, and
 attention is permutation-equivariant). The authors used 2 layers, 4 heads, width 64.
 
+``frame="goal"`` (the default, issue 27) reads every planar vector of the tokens (obstacle offsets,
+velocity, goal offset) in the goal's frame, x along x_g - c_t, and averages the heads' unconstrained
+outputs over the token set and its mirror image about that axis (:func:`goal_frame`): the proposal
+is then the same for a scene and any rotation or reflection of it, as the physics is, so the
+network need not learn that from a few thousand windows. ``frame="world"`` is the earlier network,
+which reads the world-frame vectors as they are.
+
 With ``constant=True`` the same class is the *best-constant* reference (issue 27): five learned
 numbers (the heads' unconstrained outputs, one alpha for every obstacle) and no encoder, so its
 proposal ignores the tokens. Trained by the same optimiser on the same windows and objective as the
@@ -33,7 +40,8 @@ from ..errors import GrlsnamInputError, is_int, is_number
 from ..coefficients import E2_DEFAULTS, from_unconstrained, to_unconstrained
 from ..navigation.meta_policy import GOAL_FEATURES, OBSTACLE_FEATURES, ROBOT_FEATURES, MetaPolicy, Proposal, Tokens
 
-CHECKPOINT_FORMAT = "grlsnam-meta-policy/2"
+CHECKPOINT_FORMAT = "grlsnam-meta-policy/3"   # /3: the config's ``frame``
+FRAMES = ("goal", "world")
 INIT_MARGIN = 0.02      # initial outputs sit at least this fraction of the box inside a bound
 
 
@@ -45,6 +53,7 @@ class MetaPolicyConfig:
     max_obstacles: int = 16
     dropout: float = 0.0
     constant: bool = False   # the best-constant reference: outputs that ignore the tokens
+    frame: str = "goal"      # "goal": tokens read in the goal's frame, mirror-averaged; "world": as given
 
     def __post_init__(self):
         for name, top in (("width", 1024), ("layers", 16), ("heads", 64), ("max_obstacles", 256)):
@@ -57,9 +66,36 @@ class MetaPolicyConfig:
             raise GrlsnamInputError("network.dropout", self.dropout, "must be in [0, 1)")
         if not isinstance(self.constant, bool):
             raise GrlsnamInputError("network.constant", self.constant, "must be true or false")
+        if self.frame not in FRAMES:
+            raise GrlsnamInputError("network.frame", self.frame, f"must be one of {', '.join(FRAMES)}")
 
 
 CONSTANT_ORDER = ("beta", "lam", "mu", "alpha", "port")   # the constant reference's five numbers
+
+
+def _rotate(xy: torch.Tensor, cos: torch.Tensor, sin: torch.Tensor) -> torch.Tensor:
+    """(..., 2) vectors in the frame whose x axis is (cos, sin); cos, sin broadcast over the leading dims."""
+    x, y = xy[..., 0], xy[..., 1]
+    return torch.stack([cos * x + sin * y, cos * y - sin * x], dim=-1)
+
+
+def goal_frame(obstacles: torch.Tensor, robot: torch.Tensor, goal: torch.Tensor):
+    """The token tensors with their planar vectors (obstacle dx, dy; velocity; goal offset) in the
+    goal's frame, x along the goal offset (the world frame's x where the goal offset is 0), and the
+    same set mirrored about that axis: two (obstacles, robot, goal) triples."""
+    g = goal[:, :2]
+    norm = torch.linalg.vector_norm(g, dim=-1)
+    safe = torch.where(norm > 1e-12, norm, torch.ones_like(norm))
+    cos = torch.where(norm > 1e-12, g[:, 0] / safe, torch.ones_like(norm))
+    sin = torch.where(norm > 1e-12, g[:, 1] / safe, torch.zeros_like(norm))
+    ob = torch.cat([_rotate(obstacles[..., :2], cos[:, None], sin[:, None]), obstacles[..., 2:]], dim=-1)
+    rb = torch.cat([_rotate(robot[:, :2], cos, sin), robot[:, 2:]], dim=-1)
+    gl = torch.cat([_rotate(goal[:, :2], cos, sin), goal[:, 2:]], dim=-1)
+    flip = torch.tensor([1.0, -1.0], dtype=obstacles.dtype, device=obstacles.device)
+
+    def mirror(t):
+        return torch.cat([t[..., :2] * flip, t[..., 2:]], dim=-1)
+    return (ob, rb, gl), (mirror(ob), mirror(rb), mirror(gl))
 
 
 class SetEncoderMetaPolicy(nn.Module):
@@ -97,17 +133,24 @@ class SetEncoderMetaPolicy(nn.Module):
             out = {k: from_unconstrained(k, z[k]).expand(B) for k in ("beta", "lam", "mu", "port")}
             out["alpha"] = from_unconstrained("alpha", z["alpha"]) * mask.to(self.constant_logits.dtype)
             return out
+        if self.config.frame == "goal":
+            views = goal_frame(obstacles, robot, goal)
+            r, a, u = (sum(parts) / 2 for parts in zip(*(self._logits(*v, mask) for v in views)))
+        else:
+            r, a, u = self._logits(obstacles, robot, goal, mask)
+        return {"beta": from_unconstrained("beta", r[:, 0]), "lam": from_unconstrained("lam", r[:, 1]),
+                "mu": from_unconstrained("mu", r[:, 2]), "alpha": from_unconstrained("alpha", a) * mask,
+                "port": from_unconstrained("port", u)}
+
+    def _logits(self, obstacles, robot, goal, mask):
+        """The heads' unconstrained outputs: (B, 3) beta, lambda, mu; (B, N) alpha_i; (B,) u_f."""
         ob = self.embed_obstacle(obstacles) + self.type_embedding[0]
         rb = (self.embed_robot(robot) + self.type_embedding[1])[:, None]
         gl = (self.embed_goal(goal) + self.type_embedding[2])[:, None]
         x = torch.cat([rb, gl, ob], dim=1)
         pad = torch.cat([torch.zeros_like(mask[:, :2]), ~mask], dim=1)
         h = self.encoder(x, src_key_padding_mask=pad)
-        r = self.head_robot(h[:, 0])
-        alpha = from_unconstrained("alpha", self.head_alpha(h[:, 2:]).squeeze(-1)) * mask
-        port = from_unconstrained("port", self.head_port(h[:, 1]).squeeze(-1))
-        return {"beta": from_unconstrained("beta", r[:, 0]), "lam": from_unconstrained("lam", r[:, 1]),
-                "mu": from_unconstrained("mu", r[:, 2]), "alpha": alpha, "port": port}
+        return self.head_robot(h[:, 0]), self.head_alpha(h[:, 2:]).squeeze(-1), self.head_port(h[:, 1]).squeeze(-1)
 
 
 def tokens_to_tensors(tokens: list[Tokens], max_obstacles: int, dtype=torch.float32):
