@@ -180,11 +180,12 @@ def rollout_objective(model: ph.RingModel, batch: WindowBatch, zeta: dict, traj:
     prior = sum(((zeta[k] - E2_DEFAULTS[k]) / box_width(k)) ** 2 for k in SCALAR_COEFFS)
     da = ((zeta["alpha"] - E2_DEFAULTS["alpha"]) / box_width("alpha")) ** 2 * batch.alpha_mask
     prior = prior + da.sum(1) / batch.alpha_mask.sum(1).clamp_min(1)
-    detour = path_detour(c, target, d0.sqrt())
     J = cfg.w_goal * goal + cfg.w_clear * clear + cfg.w_pen * pen + cfg.w_smooth * smooth + cfg.w_prior * prior
-    if cfg.w_detour:
-        J = J + cfg.w_detour * detour
-    return {"J": J, "goal": goal, "clear": clear, "pen": pen, "smooth": smooth, "prior": prior, "detour": detour}
+    terms = {"goal": goal, "clear": clear, "pen": pen, "smooth": smooth, "prior": prior}
+    if cfg.w_detour:   # off in the shipped teacher: not computed on the training's hot path
+        terms["detour"] = path_detour(c, target, d0.sqrt())
+        J = J + cfg.w_detour * terms["detour"]
+    return {"J": J, **terms}
 
 
 def path_detour(c: torch.Tensor, target: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
