@@ -1,42 +1,15 @@
-"""95 % intervals for the report's rates and means: Wilson score intervals for a success rate
-(scipy's ``binomtest(...).proportion_ci(method="wilson")``) and percentile-bootstrap intervals for a
-mean (``scipy.stats.bootstrap``, 2000 resamples from a fixed seed, so a report is the same every
-time it is written from the same episodes). A documented number carries its interval so that a run
-on another machine (the ulp probe: rounding alone flips about 3 % of endings) can be judged
-against it instead of against its last digit."""
+"""95 % intervals for the report's rates and means, as cells and per summary column: Wilson score
+intervals for a success rate and percentile-bootstrap intervals for a mean (``grlsnam.intervals``,
+2000 resamples from a fixed seed, so a report is the same every time it is written from the same
+episodes). A documented number carries its interval so that a run
+on another machine (the ulp probe: rounding alone changes almost every episode, and it can flip an
+ending) can be judged against it instead of against its last digit."""
 
 from __future__ import annotations
 
 import numpy as np
 
-LEVEL = 0.95
-RESAMPLES = 2000
-
-
-def wilson(successes: int, n: int, level: float = LEVEL) -> tuple[float, float] | None:
-    """The Wilson score interval of a rate ``successes / n`` (None for n = 0)."""
-    if n <= 0:
-        return None
-    from scipy.stats import binomtest
-
-    ci = binomtest(int(successes), int(n)).proportion_ci(confidence_level=level, method="wilson")
-    return float(ci.low), float(ci.high)
-
-
-def bootstrap_mean(values, level: float = LEVEL, seed: int = 0) -> tuple[float, float] | None:
-    """A percentile-bootstrap interval of the mean of the finite ``values`` (None if there are none;
-    the single value twice if there is one; the value twice if they are all equal)."""
-    # sorted: the interval depends on the values, not on the order the episodes finished in
-    v = np.sort(np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=np.float64))
-    if len(v) == 0:
-        return None
-    if len(v) == 1 or np.all(v == v[0]):
-        return float(v[0]), float(v[0])
-    from scipy.stats import bootstrap
-
-    res = bootstrap((v,), np.mean, confidence_level=level, n_resamples=RESAMPLES, method="percentile",
-                    random_state=np.random.default_rng(seed))
-    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+from grlsnam.intervals import bootstrap_mean, wilson  # noqa: F401 (the reports and studies import them from here)
 
 
 def fmt_interval(value, interval, digits: int = 2) -> str:

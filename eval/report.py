@@ -237,9 +237,10 @@ def rl_lines(records: list[dict], methods: list, perturbation) -> list[str]:
     for m in rl:
         cs = [r["coefficients"] for r in records if r["method"] == m and r.get("coefficients")]
         if cs:
-            means.append(f"- `{m}`: " + ", ".join(f"{k} {np.mean([c[k] for c in cs]):.2f}" for k in cs[0]))
+            means.append(f"- `{m}`: " + ", ".join(f"{k} {mean_cell([c[k] for c in cs], 2)}" for k in cs[0]))
     if means:
-        L += ["", "Mean coefficients a `coeff` policy set (per episode, then over episodes; E.2: β 2, λ 1, α 1.5, "
+        L += ["", "Mean coefficients a `coeff` policy set (per episode, then over episodes, with the bootstrap interval over "
+              "episodes; E.2: β 2, λ 1, α 1.5, "
               "μ 0.1, u_f 0):", "", *means]
     L += ["", "Each rate with its 95 % Wilson interval, each mean with its bootstrap interval. Min clearance and "
           "mapping ratio over successful runs (— where none succeeded); collisions: the share of episodes that ended "

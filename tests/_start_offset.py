@@ -1,8 +1,8 @@
 """``pytest --start-offset DX,DY``: every episode the tests run starts (DX, DY) metres away from
 where its scene puts it (tests/conftest.py adds the option).
 
-An episode is chaotic: one ulp at the start flips a few per cent of endings, as another CPU, BLAS
-or Warp build does. Running the suite with ``--start-offset 1e-6,1e-6`` (and ``-1e-6,-1e-6``) is
+An episode is chaotic: one ulp at the start changes almost every trajectory and can flip an ending,
+as another CPU, BLAS or Warp build can. Running the suite with ``--start-offset 1e-6,1e-6`` (and ``-1e-6,-1e-6``) is
 a cheap stand-in for "another machine": a test that passes only for one trajectory fails.
 
 How it reaches every episode, without touching the library:

@@ -1,7 +1,8 @@
 """What holds for every episode, whatever its trajectory: the tests' checks of an episode record.
 
-An episode is chaotic (docs/evaluation.md, "How much one episode tells"): one ulp at the start flips a few per cent
-of endings, so another CPU, BLAS or Warp build ends some episodes differently. Tests therefore
+An episode is chaotic (docs/evaluation.md, "How much one episode tells"): one ulp at the start changes almost
+every episode's steps and clearance and can flip an ending, so another CPU, BLAS or Warp build may end some
+episodes differently. Tests therefore
 assert that a record is consistent with its own trajectory (this module), endings that the
 scenario itself forces, or statistics over several starts with a margin (:func:`jittered`).
 ``pytest --start-offset 1e-6,1e-6`` (tests/conftest.py) runs the suite from moved starts.

@@ -12,7 +12,7 @@ PACKAGES = ("warp_kernels", "grlsnam", "training", "eval")
 LAYERS = (
     ("warp_kernels",),
     ("grlsnam", "grlsnam.errors"),                    # the package itself holds only __version__
-    ("grlsnam.jsonio", "grlsnam.invocation", "grlsnam.distributed", "grlsnam.robot"),
+    ("grlsnam.jsonio", "grlsnam.invocation", "grlsnam.distributed", "grlsnam.robot", "grlsnam.intervals"),
     ("grlsnam.coefficients", "grlsnam.device"),
     ("grlsnam.physics",),
     ("grlsnam.world",),

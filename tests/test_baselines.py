@@ -32,7 +32,9 @@ def test_reference_length_is_shortest_feasible():
     # start and goal at centres of the 0.05 m cells (not on their edges): the answer holds for
     # any start within the cell, moved by --start-offset too
     scene = Scene("open", [0, 0, 6, 3], [0.525, 1.525], [5.525, 1.525], np.zeros((0, 3)))
-    assert reference_length(scene) == pytest.approx(5.0, abs=1e-12)   # any-angle: exactly the line
+    # any-angle: exactly the line (5 m, or the moved start's own line)
+    assert reference_length(scene) == pytest.approx(np.linalg.norm(scene.goal - scene.start), abs=1e-12)
+    assert reference_length(scene) == pytest.approx(5.0, abs=1e-5)
     wall = doorway_scene(gap=0.5)
     assert reference_length(wall) >= np.linalg.norm(wall.goal - wall.start) - 1e-9
 

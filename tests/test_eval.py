@@ -35,6 +35,15 @@ def test_builtin_suites_load_and_jobs_are_deterministic():
         assert len({j["key"] for j in js}) == len(js)
     rob = load_suite("robustness")
     assert len(rob.perturbations) == 3
+    # the experiment suites the docs cite load too (their trained checkpoints need not exist yet)
+    draws = load_suite(str(SUITE_DIR / "experiments" / "robustness-train-draws.json"))
+    by_policy = {}
+    for m in draws.methods:
+        by_policy.setdefault(m["name"].rsplit("-", 1)[0], set()).add(str(m.get("meta_policy")))
+    assert sorted(by_policy) == ["best-constant", "constant", "learned"]
+    assert all(len(v) == 1 for v in by_policy.values())          # three names, one policy each
+    first = [j for j in jobs(draws) if j["trial"] == 0 and j["scene_index"] == 0 and j["perturbation"] == draws.perturbations[0]]
+    assert len(first) == 9 and len({j["seed"] for j in first}) == 9       # each name draws its own noise
     assert len(jobs(load_suite("full"))) == 12 * 6 * 50
 
 
@@ -389,6 +398,14 @@ def test_path_efficiency_study_refuses_bad_input_and_compares_what_it_says(tmp_p
     v = pe.variants()
     assert v["stage margin 5 cm"].stage.margin == 0.05 and v["shipped"].stage.margin == 0.0
     assert v["whole map sensed"].sensor.h_min == pe.FULL_MAP and v["shipped"].sensor.h_max < pe.FULL_MAP
+    # the geometry bounds carry their intervals; a point fits wherever the ring does, so it scores at least as much
+    b = pe.bounds("paper-e1", 3)
+    for name in ("r_min", "authors_r_min", "point"):
+        for m in ("mean", "mean_with_reach"):
+            lo, hi = b[name][f"{m}_interval"]
+            assert lo <= b[name][m] <= hi, (name, m)
+    assert b["point"]["mean"] >= b["authors_r_min"]["mean"] >= b["r_min"]["mean"]
+    assert b["r_min"]["mean_with_reach"] >= b["r_min"]["mean"]
 
 
 def test_box_panel_draws_one_box_per_method_and_split(tmp_path, monkeypatch):
@@ -412,3 +429,24 @@ def test_box_panel_draws_one_box_per_method_and_split(tmp_path, monkeypatch):
     (id_data, id_pos), (ood_data, ood_pos) = drawn
     assert id_data == [[0.9] * 3, [0.9] * 3] and ood_data == [[0.5] * 3, [0.5] * 3]   # the failure is left out
     assert all(p < q for p, q in zip(id_pos, ood_pos))               # side by side, not pooled
+
+
+def test_table5_rows_carry_the_reports_intervals():
+    """Table 5's cells are the reports' cells: a 0/1 collisions column gets a Wilson interval (never a
+    zero-width one when nothing collides), min clearance is over the successful runs only, and the
+    success cell counts every episode of the variant."""
+    from eval.studies.tables import table5_table
+
+    def rec(name, ok, clearance, i):
+        return {"method": name, "split": "test-id", "perturbation": "nominal", "error": None, "success": ok,
+                "termination": "success" if ok else "collision", "collisions": 0 if ok else 1,
+                "min_clearance": clearance, "spl": 0.9 if ok else 0.0, "smoothness": 1.0 + 0.01 * i,
+                "barrier_violations": 0, "scene": f"s{i}"}
+
+    recs = [rec("a", True, 0.05, i) for i in range(10)] + [rec("b", i < 8, 0.05 if i < 8 else -0.01, i)
+                                                        for i in range(10)]
+    rows = {r.split(" | ")[0][2:]: r.split(" | ") for r in table5_table(recs, ["a", "b"]) if r.startswith("| a") or r.startswith("| b")}
+    assert rows["a"][1] == "1.00 [0.72, 1.00]" and rows["a"][2] == "0.000 [0.000, 0.278]"
+    assert rows["b"][1] == "0.80 [0.49, 0.94]" and rows["b"][2].startswith("0.200 [")
+    assert rows["b"][3] == "0.050 [0.050, 0.050]"        # the two failures' negative clearance left out
+    assert rows["a"][7] == "10 |" and rows["b"][7] == "10 |"

@@ -92,7 +92,7 @@ def test_paper_world_follows_the_authors_facts():
         assert min(counts) >= (12 if case == 1 else 16)
 
 
-def test_paper_e1_placement():
+def test_paper_e1_placement(exact_starts):
     """e1.py's draw: start in x [0, 8], y [-3, -2], goal in x [0, 8], y [2, 3] on case-2 worlds;
     the ring starts as large as fits (start_scale), clear of everything by START_MARGIN, and where
     it does not fit at rest it starts squeezed instead of the scene being refused."""

@@ -382,6 +382,13 @@ def test_stage_table_scores_teacher_constant_and_a_policy():
     assert rows["constant"]["state_error"] > 0 and rows["constant"]["windows"] == len(wins)
     # another proposal moves the rollout: the rows differ
     assert rows["eager"]["goal_distance"] != rows["constant"]["goal_distance"]
+    # each mean carries its bootstrap interval over the windows, and the count matches the rate
+    for r in rows.values():
+        lo, hi = r["goal_distance_interval"]
+        assert lo <= r["goal_distance"] <= hi
+        assert r["successes"] == pytest.approx(r["success_pct"] * r["windows"] / 100)
+    lo, hi = rows["constant"]["state_error_interval"]
+    assert 0 < lo <= rows["constant"]["state_error"] <= hi
 
 
 def test_grlsnam_learning_curve_from_snapshots(tmp_path, monkeypatch):
@@ -400,6 +407,19 @@ def test_grlsnam_learning_curve_from_snapshots(tmp_path, monkeypatch):
     assert res["data"]["windows"] > 0 and res["data"]["teacher_rollout_steps"] == \
         res["data"]["windows"] * FAST_TEACHER["iterations"] * FAST_TEACHER["horizon"]
     assert (tmp_path / "curve" / "curve.png").is_file() and (tmp_path / "curve" / "curve.csv").is_file()
+    for r in res["curve"] + [res["constant_policy"]]:   # each point carries its intervals
+        lo, hi = r["success_interval"]
+        assert lo <= r["success_rate"] <= hi and hi - lo > 0.2      # 2 episodes: a wide Wilson interval
+        lo, hi = r["mean_spl_interval"]
+        assert lo <= r["mean_spl"] <= hi
+    # --evaluate-only: the same snapshots evaluated again without training (its record's times kept),
+    # the same rows bit for bit (the navigator is deterministic); a folder without a run is refused
+    again = grlsnam_curve.run(cfg_path, 3, tmp_path / "curve", progress=False, evaluate_only=True)
+    assert again["curve"] == res["curve"] and again["train_wall_s"] == res["train_wall_s"]
+    assert again["command"].endswith("--evaluate-only") and again["trained_by"] == res["command"]
+    assert again["data"] == res["data"]        # the earlier run's config, whatever --every says now
+    with pytest.raises(GrlsnamInputError, match="--evaluate-only"):
+        grlsnam_curve.run(cfg_path, 2, tmp_path / "nothing", progress=False, evaluate_only=True)
 
 
 def test_the_teacher_under_kicks_rolls_each_noisy_window_out_several_times(small_dataset):
@@ -511,8 +531,24 @@ def test_a_dataset_solved_under_kicks_changes_only_its_noisy_windows(small_datas
     score = kicked["manifest"]["scores_on_windows"]
     assert score["teacher"]["objective_under_kicks"] <= score["constant"]["objective_under_kicks"]
     assert "objective_under_kicks" not in small_dataset["manifest"]["scores_on_windows"]["teacher"]
-    by_noise = ds.summary(kicked)["teacher_mean_by_noise"]
+    summ = ds.summary(kicked)
+    by_noise = summ["teacher_mean_by_noise"]
     assert set(by_noise) == {"0.0", "0.1"} and sum(v["windows"] for v in by_noise.values()) == len(plain)
+    # each mean carries its bootstrap interval over the windows, each share its Wilson interval
+    for cell in [summ["teacher_mean"][k] for k in ("beta", "lam", "mu", "port", "alpha")] + \
+            [v[k] for v in by_noise.values() for k in ("beta", "mu", "port")]:
+        lo, hi = cell["interval"]
+        assert lo <= cell["mean"] <= hi
+    mu_mean = np.mean([x["coeff_ref"]["mu"] for x in kicked["samples"]])
+    assert summ["teacher_mean"]["mu"]["mean"] == pytest.approx(mu_mean)
+    from grlsnam.coefficients import near_bound
+    from grlsnam.intervals import wilson
+
+    for k, cell in summ["teacher_within_1pct_of_a_bound"].items():
+        flags = near_bound(k, [x["coeff_ref"][k] for x in kicked["samples"]])
+        assert cell["share"] == pytest.approx(np.mean(flags))
+        lo, hi = cell["interval"]
+        assert lo <= cell["share"] <= hi and (lo, hi) == pytest.approx(wilson(int(np.sum(flags)), len(flags)))
 
 
 # ---------------------------------------------------------------- issue 32: progress, TensorBoard, format
@@ -645,6 +681,48 @@ def test_held_out_scores_reproduce_the_manifest_and_the_teacher_never_loses(smal
     assert rep["constant"]["vs_teacher"]["worse_windows"] > 0 and rep["constant"]["vs_teacher"]["better_windows"] == 0
     lo, hi = rep["constant"]["J_95ci"]
     assert lo <= rep["constant"]["J"] <= hi and lo < hi
+    # every other mean and rate carries its interval too
+    for name in ("constant", "teacher"):
+        row = rep[name]
+        for k in ("solved", "closest_distance", "min_clearance"):
+            lo, hi = row[f"{k}_95ci"]
+            assert lo <= row[k] <= hi, (name, k)
+        assert row["closest_distance"] == pytest.approx(res[name]["closest_distance"].mean(), abs=1e-4)
+    lo, hi = rep["constant"]["vs_teacher"]["better_share_95ci"]
+    assert lo == 0.0 < hi            # 0 better windows: the Wilson interval starts at 0, and is not empty
+    # against E.2, the teacher is the gap's far end, not a row of its own; a policy halfway between
+    # the two on every window closes half of it, on every resample (the paired bootstrap)
+    rep = report(res, "constant")
+    assert rep["teacher"].get("gap_closed_vs_constant") is None
+    res["half"] = {k: (None if v is None else (0.5 * (res["constant"][k] + res["teacher"][k]) if k == "J" else v))
+                   for k, v in res["teacher"].items()}
+    rep = report(res, "constant")
+    assert rep["half"]["gap_closed_vs_constant"] == pytest.approx(0.5, abs=1e-3)
+    lo, hi = rep["half"]["gap_closed_vs_constant_95ci"]
+    assert lo == pytest.approx(0.5, abs=1e-3) and hi == pytest.approx(0.5, abs=1e-3)
+
+
+def test_gradient_agreement_and_its_interval_are_the_statistic_of_the_resampled_windows():
+    """training.gradient_stats' agreement is 1 when every window's gradient points the same way and
+    0 when they cancel; its BCa interval holds the value computed on all windows, also where the
+    windows barely agree (there a percentile interval of this upward-biased ratio misses it)."""
+    from grlsnam.intervals import bootstrap_stat
+    from training.gradient_stats import _agreement
+
+    rng = np.random.default_rng(1)
+    same = np.tile([1.0, -2.0, 0.5, 0.0, 3.0], (40, 1)) * rng.uniform(0.5, 2.0, (40, 1))
+    assert _agreement(same) == pytest.approx(1.0)
+    lo, hi = bootstrap_stat(same, _agreement)
+    assert lo == pytest.approx(1.0) and hi == pytest.approx(1.0)
+    opposed = np.concatenate([same[:20], -same[:20]])
+    assert _agreement(opposed) == pytest.approx(0.0, abs=1e-12)
+    for shift in (1.0, 0.3):     # clear agreement, and little: the value stays inside its interval
+        mixed = rng.normal(size=(60, 25)) + np.r_[shift, np.zeros(24)]
+        lo, hi = bootstrap_stat(mixed, _agreement)
+        assert lo < _agreement(mixed) < hi and 0 < lo and hi < 1, shift
+    lo, hi = bootstrap_stat(mixed[:, 0], np.median)
+    assert lo <= np.median(mixed[:, 0]) <= hi
+    assert bootstrap_stat(mixed[:1], _agreement) is None        # one window: no interval
 
 
 def test_the_rollout_gradient_of_the_task_matches_finite_differences(small_dataset):

@@ -36,6 +36,7 @@ from grlsnam import __version__
 from grlsnam import physics as ph
 from grlsnam.physics.bridge import STATE_INPUTS
 from grlsnam.errors import GrlsnamInputError, require_ints
+from grlsnam.intervals import bootstrap_mean, bootstrap_stat, wilson
 from grlsnam.world.families import GENERATOR_ORDER, family_scenes
 from grlsnam.navigation.meta_policy import CIRCLE, Tokens, state_tokens
 from grlsnam.navigation.navigator import Navigator, NavigatorConfig, world_raster
@@ -336,17 +337,34 @@ def load(out_dir) -> dict:
     return {"manifest": manifest, "samples": samples, "rasters": rasters}
 
 
+def _with_interval(values) -> dict:
+    """The mean of ``values`` (one per window) and its 95 % percentile-bootstrap interval over them."""
+    return {"mean": float(np.mean(values)), "interval": bootstrap_mean(values)}
+
+
+def _pooled(per_window) -> dict:
+    """The mean over every value of every window (a window holds several: its circles, its tokens)
+    and its 95 % interval with the windows resampled, not the values: a window's values go together."""
+    rows = np.array([[np.sum(v), len(v)] for v in per_window], dtype=np.float64).reshape(-1, 2)
+    ratio = lambda r: r[:, 0].sum() / r[:, 1].sum()  # noqa: E731
+    return {"mean": float(ratio(rows)), "interval": bootstrap_stat(rows, ratio)}
+
+
 def summary(data: dict) -> dict:
-    """The teacher's scores and mean coefficients of a dataset (what docs/training.md quotes)."""
+    """The teacher's scores and mean coefficients of a dataset (what docs/training.md quotes), each
+    mean with its 95 % bootstrap interval over the windows and each share with its Wilson interval."""
     s = data["samples"]
-    alpha = np.concatenate([np.asarray(x["coeff_ref"]["alpha"], dtype=np.float64) for x in s]) if s else np.zeros(0)
-    coeff = {k: float(np.mean([x["coeff_ref"][k] for x in s])) for k in ("beta", "lam", "mu", "port")} if s else {}
+    per_window = [np.asarray(x["coeff_ref"]["alpha"], dtype=np.float64) for x in s]
+    alpha = np.concatenate(per_window) if s else np.zeros(0)
+    coeff = {k: _with_interval([x["coeff_ref"][k] for x in s]) for k in ("beta", "lam", "mu", "port")} if s else {}
     if len(alpha):
-        coeff |= {"alpha_mean": float(alpha.mean()), "alpha_median": float(np.median(alpha))}
+        coeff |= {"alpha": _pooled(per_window), "alpha_median": float(np.median(alpha))}
     from grlsnam.coefficients import near_bound
 
-    at_bound = {k: float(np.mean(near_bound(k, [x["coeff_ref"][k] for x in s]))) for k in ("beta", "lam", "mu", "port")} \
-        if s else {}
+    at_bound = {}
+    for k in ("beta", "lam", "mu", "port") if s else ():
+        flags = near_bound(k, [x["coeff_ref"][k] for x in s])
+        at_bound[k] = {"share": float(np.mean(flags)), "interval": wilson(int(np.sum(flags)), len(flags))}
     # the teacher's alpha of circle tokens by the token's surface distance (10th, 50th, 90th percentile)
     a_tok, dist = [], []
     for x in s:
@@ -368,18 +386,18 @@ def summary(data: dict) -> dict:
     for sigma in sorted({float(x["noise"]) for x in s}):
         at = [i for i, x in enumerate(s) if float(x["noise"]) == sigma]
         part = [s[i] for i in at]
-        a = np.concatenate([per_sample[i] for i in at])   # the finite token alphas, as above
-        by_noise[str(sigma)] = {"windows": len(part), **{k: float(np.mean([x["coeff_ref"][k] for x in part]))
+        a = [per_sample[i] for i in at]   # the finite token alphas, as above, window by window
+        by_noise[str(sigma)] = {"windows": len(part), **{k: _with_interval([x["coeff_ref"][k] for x in part])
                                                          for k in ("beta", "mu", "port")},
-                                "alpha_tokens_mean": float(a.mean()) if len(a) else None}
+                                "alpha_tokens": _pooled(a) if sum(map(len, a)) else None}
     return {"windows": len(s), "scores_on_windows": data["manifest"].get("scores_on_windows"), "teacher_mean": coeff,
             "teacher_within_1pct_of_a_bound": at_bound, "teacher_alpha_by_distance": bands,
             "teacher_mean_by_noise": by_noise}
 
 
 def policy_fit(data: dict, checkpoint) -> dict:
-    """How a trained network's proposals on a dataset's tokens relate to the teacher's: mean,
-    spread and correlation per coefficient (alpha in log space, circle tokens the teacher solved),
+    """How a trained network's proposals on a dataset's tokens relate to the teacher's: mean (with
+    its 95 % bootstrap interval over the windows), spread and correlation per coefficient (alpha in log space, circle tokens the teacher solved),
     and the fraction of outputs within 1 % of a bound of the box."""
     from grlsnam.coefficients import near_bound
     from grlsnam.learning.meta_policy_net import load_checkpoint, tokens_to_tensors
@@ -394,7 +412,8 @@ def policy_fit(data: dict, checkpoint) -> dict:
     res, near = {}, []
     for k in ("beta", "lam", "mu", "port"):
         ref = np.array([x["coeff_ref"][k] for x in s])
-        res[k] = {"mean": float(out[k].mean()), "std": float(out[k].std()), "teacher_mean": float(ref.mean()),
+        res[k] = {"mean": float(out[k].mean()), "interval": bootstrap_mean(out[k]), "std": float(out[k].std()),
+                  "teacher_mean": float(ref.mean()), "teacher_interval": bootstrap_mean(ref),
                   "teacher_std": float(ref.std()), "correlation": float(np.corrcoef(out[k], ref)[0, 1])}
         near.append(out[k])
     m = mask.numpy()
@@ -403,7 +422,9 @@ def policy_fit(data: dict, checkpoint) -> dict:
         a = np.asarray(x["coeff_ref"]["alpha_tokens"], dtype=np.float64)[:cap]
         ref[b, : len(a)] = a
     ok = m & np.isfinite(ref)
-    res["alpha"] = {"mean": float(out["alpha"][m].mean()), "std": float(out["alpha"][m].std()),
+    res["alpha"] = {"mean": float(out["alpha"][m].mean()),
+                    "interval": _pooled([a[k] for a, k in zip(out["alpha"], m)])["interval"],   # window by window
+                    "std": float(out["alpha"][m].std()),
                     "correlation_log": float(np.corrcoef(np.log(out["alpha"][ok]), np.log(ref[ok]))[0, 1])}
     flags = [near_bound(k, v) for k, v in zip(("beta", "lam", "mu", "port"), near)] + [near_bound("alpha", out["alpha"][m])]
     res["fraction_within_1pct_of_a_bound"] = float(np.mean(np.concatenate(flags)))

@@ -9,8 +9,9 @@ Printed per horizon: the norm of the mean gradient over the windows (the signal 
 mean per-window norm, their ratio (1: every window agrees; near 0: they cancel), the share of
 windows whose gradient is not finite, and, over ``draws`` seeded kick draws on the noisy windows,
 the median over windows of the draws' standard deviation relative to their mean norm (the
-variance the disturbance alone adds). The point z is the checkpoint's constant (E.2, placed as the
-network's initial outputs are, with ``--checkpoint constant``). As in training, z's alpha goes to the
+variance the disturbance alone adds); each with its 95 % interval over the windows (the BCa
+bootstrap, ``grlsnam.intervals.bootstrap_stat``; Wilson for the share). The point z is the
+checkpoint's constant (E.2, placed as the network's initial outputs are, with ``--checkpoint constant``). As in training, z's alpha goes to the
 true circles the window's tokens were sensed from and E.2's alpha to the others.
 """
 
@@ -27,11 +28,13 @@ import warp as wp
 from grlsnam import physics as ph
 from grlsnam.coefficients import E2_DEFAULTS, from_unconstrained, to_unconstrained
 from grlsnam.errors import GrlsnamInputError
+from grlsnam.intervals import bootstrap_stat, wilson
 from grlsnam.learning.choice import meta_policy_path
 from grlsnam.learning.meta_policy_net import CONSTANT_ORDER, INIT_MARGIN, load_checkpoint
 
 from . import dataset as ds
 from .teacher import TeacherConfig, WindowBatch, objective
+from .held_out import rounded
 from .train import DTYPE, circle_alpha
 
 
@@ -62,6 +65,11 @@ def window_gradients(model, samples, rasters, z: torch.Tensor, horizon: int, tcf
     return L.grad.numpy().copy()
 
 
+def _agreement(g: np.ndarray) -> float:
+    """||mean over windows|| / mean per-window norm of the rows of g."""
+    return float(np.linalg.norm(g.mean(axis=0)) / np.linalg.norm(g, axis=1).mean())
+
+
 def statistics(data: dict, z: torch.Tensor, horizons, draws: int, n_windows: int) -> dict:
     every = data["samples"]
     pick = np.unique(np.linspace(0, len(every) - 1, min(n_windows, len(every))).round().astype(int)) if every else []
@@ -79,8 +87,10 @@ def statistics(data: dict, z: torch.Tensor, horizons, draws: int, n_windows: int
         mean_norm = float(np.linalg.norm(g[ok].mean(axis=0))) if ok.any() else float("nan")
         per = float(np.linalg.norm(g[ok], axis=1).mean()) if ok.any() else float("nan")
         row = {"windows": len(samples), "non_finite_share": round(float(1 - ok.mean()), 4),
+               "non_finite_share_95ci": rounded(wilson(int((~ok).sum()), len(ok))),
                "mean_gradient_norm": round(mean_norm, 5), "per_window_norm": round(per, 5),
-               "agreement": round(mean_norm / per, 4) if per > 0 else None}
+               "agreement": round(mean_norm / per, 4) if per > 0 else None,
+               "agreement_95ci": rounded(bootstrap_stat(g[ok], _agreement))}
         if noisy and draws > 1:
             G = np.stack([window_gradients(model, noisy, rasters, z, T, tcfg, 1, seed=d) for d in range(draws)])
             fine = np.isfinite(G).all(axis=(0, 2))
@@ -88,6 +98,7 @@ def statistics(data: dict, z: torch.Tensor, horizons, draws: int, n_windows: int
                 np.linalg.norm(G[:, fine].mean(axis=0), axis=1), 1e-12)
             row |= {"noisy_windows": len(noisy), "kick_draws": draws,
                     "kick_relative_std_median": round(float(np.median(spread)), 3) if fine.any() else None,
+                    "kick_relative_std_median_95ci": rounded(bootstrap_stat(spread, np.median)),
                     "kick_non_finite_share": round(float(1 - fine.mean()), 4)}
         out[f"T={T}"] = row
     return out

@@ -30,6 +30,7 @@ from grlsnam import jsonio
 from grlsnam import physics as ph
 from grlsnam.coefficients import E2_DEFAULTS
 from grlsnam.errors import GrlsnamInputError
+from grlsnam.intervals import bootstrap_mean, bootstrap_stat, wilson
 from grlsnam.learning.choice import meta_policy_path
 from grlsnam.learning.meta_policy_net import load_checkpoint
 
@@ -38,7 +39,6 @@ from .teacher import SCALAR_COEFFS, TeacherConfig, WindowBatch, constant_zeta, e
 from .train import DTYPE, student_zeta
 
 BATCH = 64
-BOOTSTRAP = 2000
 
 
 def teacher_zeta(samples: list, batch: WindowBatch) -> dict:
@@ -75,7 +75,7 @@ def scores(data: dict, policies: list[str], kicks: int = 0, seed: int = 0) -> di
             continue
         path = meta_policy_path(p, "--policy")
         nets[p] = None if path is None else load_checkpoint(path)[0].to(DTYPE).eval()
-    out = {p: {"J": [], "success": [], "J_kicked": []} for p in policies}
+    out = {p: {"J": [], "success": [], "closest_distance": [], "min_clearance": [], "J_kicked": []} for p in policies}
     by_T = {}
     for i, s in enumerate(samples):   # one rollout horizon per batch
         by_T.setdefault(int(s["T"]), []).append(i)
@@ -88,28 +88,44 @@ def scores(data: dict, policies: list[str], kicks: int = 0, seed: int = 0) -> di
             zeta = policy_zeta(p, nets[p], part, batch)
             ev = evaluate(model, batch, zeta, tcfg)
             out[p]["J"].append(ev["J"])
-            out[p]["success"].append(ev["success"])
+            for k in ("success", "closest_distance", "min_clearance"):
+                out[p][k].append(ev[k])
             if kicked is not None:
                 with torch.no_grad():
                     out[p]["J_kicked"].append(objective(model, kicked, zeta, kicked.rollout(zeta), tcfg)["J"].numpy())
     return {p: {k: np.concatenate(v) if v else None for k, v in r.items()} for p, r in out.items()}
 
 
-def _interval(x: np.ndarray, rng: np.random.Generator) -> list[float]:
-    means = x[rng.integers(0, len(x), (BOOTSTRAP, len(x)))].mean(axis=1)
-    return [round(float(v), 4) for v in np.percentile(means, [2.5, 97.5])]
+def rounded(interval, digits: int = 4) -> list[float] | None:
+    """An interval as a rounded list for the JSON report (None stays None)."""
+    return None if interval is None else [round(float(v), digits) for v in interval]
+
+
+def gap_closed(ref, teacher, policy) -> float:
+    """The share of the gap between the reference's and the teacher's mean J that the policy's mean
+    J closes (nan where the teacher is not below the reference)."""
+    room = float(np.mean(ref) - np.mean(teacher))
+    return (float(np.mean(ref) - np.mean(policy)) / room) if room > 0 else float("nan")
 
 
 def report(res: dict, reference: str | None) -> dict:
-    """Means with intervals, success, and against ``reference`` (and the teacher, if scored) the gap closed."""
-    rng = np.random.default_rng(0)
+    """Means with their 95 % intervals (percentile bootstrap over windows; Wilson for the windows
+    solved and for the share of windows better than ``reference``), and against ``reference`` (and
+    the teacher, if scored) the share of the gap closed with its paired BCa bootstrap interval
+    (``grlsnam.intervals``; every interval from its own fixed seed, so adding one moves no other)."""
     rep = {}
     for p, r in res.items():
-        row = {"windows": int(len(r["J"])), "J": round(float(r["J"].mean()), 4), "J_95ci": _interval(r["J"], rng),
-               "solved": round(float(r["success"].mean()), 4)}
+        n = int(len(r["J"]))
+        row = {"windows": n, "J": round(float(r["J"].mean()), 4), "J_95ci": rounded(bootstrap_mean(r["J"])),
+               "solved": round(float(r["success"].mean()), 4),
+               "solved_95ci": rounded(wilson(int(r["success"].sum()), n))}
+        for k in ("closest_distance", "min_clearance"):
+            if r.get(k) is not None:
+                row[k] = round(float(r[k].mean()), 4)
+                row[f"{k}_95ci"] = rounded(bootstrap_mean(r[k]))
         if r["J_kicked"] is not None:
             row["J_under_kicks"] = round(float(r["J_kicked"].mean()), 4)
-            row["J_under_kicks_95ci"] = _interval(r["J_kicked"], rng)
+            row["J_under_kicks_95ci"] = rounded(bootstrap_mean(r["J_kicked"]))
         rep[p] = row
     if reference in res:
         ref = res[reference]["J"]
@@ -120,12 +136,18 @@ def report(res: dict, reference: str | None) -> dict:
             row = rep[p]
             row[f"vs_{reference}"] = {"mean_difference": round(float(d.mean()), 4),
                                       "median_difference": round(float(np.median(d)), 4),
-                                      "difference_95ci": _interval(d, rng),
+                                      "difference_95ci": rounded(bootstrap_mean(d)),
                                       "better_windows": int((d < 0).sum()), "worse_windows": int((d > 0).sum()),
+                                      "better_share": round(float((d < 0).mean()), 4),
+                                      "better_share_95ci": rounded(wilson(int((d < 0).sum()), len(d))),
                                       "wilcoxon_p": float(wilcoxon(d).pvalue) if np.any(d != 0) else 1.0}
             if "teacher" in res:
-                room = float(ref.mean() - res["teacher"]["J"].mean())
-                row[f"gap_closed_vs_{reference}"] = round(float(ref.mean() - r["J"].mean()) / room, 3) if room > 0 else None
+                # the same windows resampled for all three (paired rows: reference, teacher, policy)
+                rows = np.stack([ref, res["teacher"]["J"], r["J"]], axis=1)
+                value = gap_closed(*rows.T)
+                row[f"gap_closed_vs_{reference}"] = round(value, 3) if np.isfinite(value) else None
+                row[f"gap_closed_vs_{reference}_95ci"] = \
+                    rounded(bootstrap_stat(rows, lambda x: gap_closed(*x.T)), 3) if np.isfinite(value) else None
     return rep
 
 

@@ -22,14 +22,24 @@ EVAL_SCENES = {"family": "train", "start": 5000, "n": 12}   # the deep-RL runs' 
 
 
 def evaluate(policy, scenes, shortest) -> dict:
-    """The navigator with ``policy`` on ``scenes`` (SPL against ``shortest``, their feasible lengths)."""
-    from grlsnam.navigation.metrics import success_summary
+    """The navigator with ``policy`` on ``scenes`` (SPL against ``shortest``, their feasible lengths),
+    with the 95 % intervals of the success rate (Wilson) and of the mean SPL (percentile bootstrap)."""
+    from eval.intervals import bootstrap_mean, wilson
+    from grlsnam.navigation.metrics import spl, success_summary
     from grlsnam.navigation.navigator import NavigatorConfig, navigate
 
-    return success_summary(navigate(scenes, NavigatorConfig(), policy, seeds=list(range(len(scenes)))), shortest)
+    eps = navigate(scenes, NavigatorConfig(), policy, seeds=list(range(len(scenes))))
+    row = success_summary(eps, shortest)
+    row["success_interval"] = list(wilson(sum(bool(e["success"]) for e in eps), len(eps)))
+    row["collision_interval"] = list(wilson(sum(e["termination"] == "collision" for e in eps), len(eps)))
+    row["mean_spl_interval"] = list(bootstrap_mean([spl(e["success"], ref, e["path_length"])
+                                                    for e, ref in zip(eps, shortest)]))
+    return row
 
 
-def run(config_path, every: int, out: Path, progress: bool = True) -> dict:
+def run(config_path, every: int, out: Path, progress: bool = True, evaluate_only: bool = False) -> dict:
+    """Train with snapshots and evaluate each; with ``evaluate_only``, evaluate the snapshots an
+    earlier run left in ``out/train`` again (after a navigator change), keeping its training record."""
     from grlsnam import jsonio
     from grlsnam.world.families import family_scenes
     from grlsnam.world.any_angle import reference_length
@@ -38,10 +48,27 @@ def run(config_path, every: int, out: Path, progress: bool = True) -> dict:
     from grlsnam.navigation.metrics import normalised_auc, steps_to_threshold
     from training.train import load_config, train
 
-    cfg = load_config(config_path)
-    cfg["snapshot_every"] = every
-    out.mkdir(parents=True, exist_ok=True)
-    summary = train(cfg, out / "train", progress=progress)
+    if evaluate_only:   # the earlier run's own config and snapshot spacing, not the command line's
+        import torch
+        from grlsnam.errors import GrlsnamInputError
+
+        need = [out / "curve.json", out / "train" / "checkpoint.pt", out / "train" / "dataset" / "samples.pt"]
+        if not all(p.is_file() for p in need) or not list((out / "train" / "snapshots").glob("step-*.pt")):
+            raise GrlsnamInputError("--evaluate-only", str(out), "needs an earlier run's curve.json, train/checkpoint.pt, "
+                                    "train/dataset and train/snapshots")
+        earlier = jsonio.read(out / "curve.json", "--evaluate-only")
+        state = torch.load(out / "train" / "checkpoint.pt", weights_only=True)
+        if not isinstance(earlier, dict) or not isinstance(state, dict) or "train_config" not in state:
+            raise GrlsnamInputError("--evaluate-only", str(out), "curve.json or train/checkpoint.pt is not an earlier run's")
+        cfg = state["train_config"]
+        every = cfg.get("snapshot_every", every)
+        trained_by = earlier.get("trained_by", earlier.get("command"))
+        summary = {"wall_s": earlier.get("train_wall_s"), "dataset_wall_s": earlier.get("dataset_wall_s")}
+    else:
+        cfg = load_config(config_path)
+        cfg["snapshot_every"] = every
+        out.mkdir(parents=True, exist_ok=True)
+        summary = train(cfg, out / "train", progress=progress)
     scenes = family_scenes(EVAL_SCENES["family"], EVAL_SCENES["n"], start=EVAL_SCENES["start"])
     shortest = [reference_length(sc) for sc in scenes]
     rows = []
@@ -52,9 +79,12 @@ def run(config_path, every: int, out: Path, progress: bool = True) -> dict:
             print(f"  step {step}: success {rows[-1]['success_rate']:.2f}", flush=True)
     constant = evaluate(ConstantMetaPolicy(), scenes, shortest)
     with open(out / "curve.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        flat = [{k2: v2 for k, v in r.items()
+                 for k2, v2 in (((f"{k}_low", v[0]), (f"{k}_high", v[1])) if isinstance(v, list) else ((k, v),))}
+                for r in rows]   # an interval as two columns
+        w = csv.DictWriter(fh, fieldnames=list(flat[0]))
         w.writeheader()
-        w.writerows(rows)
+        w.writerows(flat)
     import torch
 
     samples = torch.load(out / "train" / "dataset" / "samples.pt", weights_only=True)["samples"]
@@ -64,7 +94,12 @@ def run(config_path, every: int, out: Path, progress: bool = True) -> dict:
     iters = teacher.get("iterations", TeacherConfig().iterations)
     steps = [r["gradient_step"] for r in rows]
     succ = [r["success_rate"] for r in rows]
-    result = {"command": f"python -m eval.studies.grlsnam_curve --config {config_path} --every {every} --out {out}",
+    command = f"python -m eval.studies.grlsnam_curve --config {config_path} --every {every} --out {out}"
+    if evaluate_only:
+        command = f"python -m eval.studies.grlsnam_curve --out {out} --evaluate-only"
+    else:
+        trained_by = command
+    result = {"command": command, "trained_by": trained_by,
               "eval_scenes": EVAL_SCENES, "curve": rows, "constant_policy": constant,
               "normalised_auc": normalised_auc(steps, succ), "gradient_steps_to_50pct": steps_to_threshold(steps, succ, 0.5),
               "data": {"windows": len(samples), "teacher_iterations_per_window": iters,
@@ -104,11 +139,15 @@ def main(argv=None) -> int:
     ap.add_argument("--every", type=int, default=100, help="gradient steps between snapshots, >= 1 (default: %(default)s)")
     ap.add_argument("--out", default="results/grlsnam_curve", help="output folder (default: %(default)s)")
     ap.add_argument("--quiet", action="store_true", help="no progress")
+    ap.add_argument("--evaluate-only", action="store_true",
+                    help="evaluate the snapshots of an earlier run in --out again, without training "
+                         "(its own config and snapshot spacing; --config and --every are not used)")
     a = ap.parse_args(argv)
     try:
         if not is_int(a.every) or a.every < 1:
             raise GrlsnamInputError("--every", a.every, "must be an integer >= 1")
-        res = run(a.config, a.every, check_output_folder("--out", a.out), progress=not a.quiet)
+        res = run(a.config, a.every, check_output_folder("--out", a.out), progress=not a.quiet,
+                  evaluate_only=a.evaluate_only)
     except GrlsnamInputError as exc:
         print(f"eval.studies.grlsnam_curve: error: {exc}", file=sys.stderr)
         return 2

@@ -31,7 +31,7 @@ import numpy as np
 from grlsnam import jsonio
 from grlsnam.errors import GrlsnamInputError, check_output_file
 
-from ..intervals import bootstrap_mean
+from ..intervals import bootstrap_mean, fmt_interval, rate_cell
 
 FULL_MAP = 8.0   # m: a sensing-window margin that covers every generated world from anywhere in it
 AUTHORS_R_MIN = 0.3 * 0.35   # m: their ring's minimum radius (s = 0.3 of r = 0.35)
@@ -53,8 +53,10 @@ def bounds(generator: str, n: int) -> dict:
             v.append(0.0 if p is None else straight / p.length)
             # the authors' SPL stops the path PAPER_REACH short of the goal: at most straight / (l - reach)
             w.append(0.0 if p is None else min(1.0, straight / max(p.length - PAPER_REACH, 1e-9)))
-        out[name] = {"radius": radius, "mean": float(np.mean(v)), "at_least_0.95": int(np.sum(np.array(v) >= 0.95)),
-                     "mean_with_reach": float(np.mean(w)), "at_least_0.95_with_reach": int(np.sum(np.array(w) >= 0.95))}
+        out[name] = {"radius": radius, "mean": float(np.mean(v)), "mean_interval": bootstrap_mean(v),
+                     "at_least_0.95": int(np.sum(np.array(v) >= 0.95)),
+                     "mean_with_reach": float(np.mean(w)), "mean_with_reach_interval": bootstrap_mean(w),
+                     "at_least_0.95_with_reach": int(np.sum(np.array(w) >= 0.95))}
     return out
 
 
@@ -82,12 +84,13 @@ def measure(generator: str, n: int, first: int, config) -> dict:
     ok = [e for e in eps if e["success"]]
     detour = np.array([e["detour"] for e in ok])
     lo, hi = bootstrap_mean(detour) if len(detour) > 1 else (np.nan, np.nan)
+    authors = [e["paper_spl"] for e in eps if e["paper_success"]]
     return {"generator": generator, "episodes": n, "successes": len(ok),
             "collisions": int(sum(e["termination"] == "collision" for e in eps)),
             "detour": float(detour.mean()) if len(detour) else None, "detour_interval": [float(lo), float(hi)],
             "detour_max": float(detour.max()) if len(detour) else None,
-            "spl_straight_authors": (float(np.mean([e["paper_spl"] for e in eps if e["paper_success"]]))
-                                     if any(e["paper_success"] for e in eps) else None)}
+            "spl_straight_authors": float(np.mean(authors)) if authors else None,
+            "spl_straight_authors_interval": bootstrap_mean(authors) if authors else None}
 
 
 def main(argv=None) -> int:
@@ -123,7 +126,8 @@ def main(argv=None) -> int:
     for b in geometry:
         for label, m, k in (("straight / l", "mean", "at_least_0.95"),
                             ("straight / (l - 0.30), the authors' stop", "mean_with_reach", "at_least_0.95_with_reach")):
-            cell = lambda r: f"{b[r][m]:.3f} ({b[r][k]}/{b['scenes']} >= 0.95)"
+            cell = lambda r: (f"{fmt_interval(b[r][m], b[r][m + '_interval'], 3)} "
+                              f"({b[r][k]}/{b['scenes']} >= 0.95, {rate_cell(b[r][k], b['scenes'])})")
             print(f"| {b['generator']} ({b['scenes']}) | {label} | {cell('r_min')} | {cell('authors_r_min')} | {cell('point')} |")
     print()
     rows = []
@@ -135,8 +139,9 @@ def main(argv=None) -> int:
             rows.append(r)
             d = "—" if r["detour"] is None else f"{r['detour']:.3f} [{r['detour_interval'][0]:.3f}, {r['detour_interval'][1]:.3f}]"
             mx = "—" if r["detour_max"] is None else f"{r['detour_max']:.2f}"
-            sp = "—" if r["spl_straight_authors"] is None else f"{r['spl_straight_authors']:.3f}"
-            print(f"| {g} | {name} | {r['successes']}/{r['episodes']} | {r['collisions']} | {d} | {mx} | {sp} |", flush=True)
+            sp = fmt_interval(r["spl_straight_authors"], r["spl_straight_authors_interval"], 3)
+            print(f"| {g} | {name} | {r['successes']}/{r['episodes']}, {rate_cell(r['successes'], r['episodes'], 3)} | "
+                  f"{r['collisions']}, {rate_cell(r['collisions'], r['episodes'], 3)} | {d} | {mx} | {sp} |", flush=True)
             # written after every row: an interrupted study keeps what it measured
             jsonio.write(args.out, {"command": command, "bounds": geometry, "rows": rows})
     return 0

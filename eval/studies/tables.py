@@ -4,8 +4,8 @@
 
 * Table 5: the four (w_fric, w_multi) in {0, 0.1} x {0, 0.5} variants of the default config
   (w_fric is eq. 48's w_mu term), each trained by ``training.train`` and evaluated by the harness
-  on test-id + test-ood scenes: collisions, min clearance, barrier violations, SPL, smoothness
-  (mean +- std over episodes).
+  on test-id + test-ood scenes: success, collisions, min clearance, barrier violations, SPL, smoothness
+  (each with its 95 % interval: Wilson for the rate, percentile bootstrap for the means).
 * Table 2: stage-level tasks, one per stage entry on held-out ``train`` scenes and dungeon test
   maps: the coefficients a policy proposes at the entry, held for the whole window, drive the Warp
   rollout (true map) towards the stage exit; success %, mean state error against the teacher's
@@ -83,7 +83,9 @@ def stage_windows(progress: bool = False, n_scenes: int | None = None, dungeons=
 
 def stage_table(policies: dict, windows, rasters, model, progress: bool = False) -> dict:
     """Per policy (and the teacher): success (the exit reached within the tolerance with no
-    penetration), mean state error against the teacher's rollout, mean final distance to the exit."""
+    penetration), mean state error against the teacher's rollout, mean final distance to the exit, the
+    means with their percentile-bootstrap intervals over the windows."""
+    from eval.intervals import bootstrap_mean
     from training.teacher import TeacherConfig, WindowBatch, evaluate, solve_batch
 
     tcfg = TeacherConfig(**TABLE2_TEACHER)
@@ -100,13 +102,18 @@ def stage_table(policies: dict, windows, rasters, model, progress: bool = False)
             rows[name]["success"].append(ev["success"])
             rows[name]["state_error"].append(np.linalg.norm(c - c_ref, axis=2).mean(axis=0))
             rows[name]["goal_distance"].append(ev["final_distance"])
-    return {name: {"success_pct": 100 * float(np.mean(np.concatenate(r["success"]))),
-                   "state_error": float(np.mean(np.concatenate(r["state_error"]))),
-                   "goal_distance": float(np.mean(np.concatenate(r["goal_distance"]))), "windows": len(windows)}
-            for name, r in rows.items()}
+    out = {}
+    for name, r in rows.items():
+        succ, err, dist = (np.concatenate(r[k]) for k in ("success", "state_error", "goal_distance"))
+        out[name] = {"success_pct": 100 * float(np.mean(succ)), "successes": int(np.sum(succ)),
+                     "state_error": float(np.mean(err)), "state_error_interval": bootstrap_mean(err),
+                     "goal_distance": float(np.mean(dist)), "goal_distance_interval": bootstrap_mean(dist),
+                     "windows": len(windows)}
+    return out
 
 
 def table2_lines(policies: dict, progress: bool = False, n_scenes: int | None = None) -> list:
+    from eval.intervals import fmt_interval, rate_cell
     from grlsnam import physics as ph
 
     model = ph.RingModel(ph.RingParams(), wp.float64)
@@ -117,14 +124,16 @@ def table2_lines(policies: dict, progress: bool = False, n_scenes: int | None = 
              f"{t['horizon']} steps ({t['horizon'] * 0.03:.1f} s), the stage exit as goal, the true map in the physics. "
              f"Success: the centre comes within {t['reach_tolerance']} m of the exit, no penetration. State error: mean "
              f"||c_t - c_t(teacher)||.", "",
+             "95 % intervals: Wilson for the success rate, percentile bootstrap over the windows for the means.", "",
              "| windows | policy | success (%) | mean state error (m) | mean final distance to exit (m) | windows |",
              "|---|---|---|---|---|---|"]
     for group, wins, rasters in stage_windows(progress, n_scenes):
         if not wins:
             continue
         for name, r in stage_table(policies, wins, rasters, model, progress).items():
-            lines.append(f"| {group} | {name} | {r['success_pct']:.1f} | {r['state_error']:.3f} | "
-                         f"{r['goal_distance']:.3f} | {r['windows']} |")
+            lines.append(f"| {group} | {name} | {rate_cell(r['successes'], r['windows'], 1, percent=True)} | "
+                         f"{fmt_interval(r['state_error'], r['state_error_interval'], 3)} | "
+                         f"{fmt_interval(r['goal_distance'], r['goal_distance_interval'], 3)} | {r['windows']} |")
     return lines
 
 
@@ -162,19 +171,29 @@ def table5_lines(base: dict, out: Path, workers: int, n_scenes: int) -> list:
                              "methods": methods}, base=None)
     run_eval(suite, out / "table5_eval", workers=workers, progress=True, command="python -m eval.studies.tables")
     recs = [json.loads(l) for l in (out / "table5_eval" / "episodes.jsonl").read_text().splitlines() if l.strip()]
-    lines = ["# Table 5 — loss-term ablation (trained by training.train, evaluated by the harness)", "",
-             "| variant | success | collisions | min clearance (m) | barrier violations | SPL | smoothness (rad/m) |",
-             "|---|---|---|---|---|---|---|"]
-    def ms(vals):  # mean +- std of the finite values (strict JSON writes a non-finite one as null)
-        v = [x for x in vals if x is not None and np.isfinite(x)]
-        return f"{np.mean(v):.3f} ± {np.std(v):.3f}" if v else "—"
+    return table5_table(recs, [m["name"] for m in methods])
 
-    for m in methods:
-        rs = [r for r in recs if r["method"] == m["name"] and r.get("error") is None]
-        succ = [r for r in rs if r["success"]]
-        lines.append(f"| {m['name']} | {np.mean([r['success'] for r in rs]) if rs else float('nan'):.2f} | {ms([r['collisions'] for r in rs])} | "
-                     f"{ms([r['min_clearance'] for r in succ])} | {ms([r.get('barrier_violations', 0) for r in rs])} | "
-                     f"{ms([r['spl'] for r in rs])} | {ms([r['smoothness'] for r in succ])} |")
+
+def table5_table(recs: list[dict], names: list[str]) -> list:
+    """Table 5's rows from the harness's episode records: each cell with its 95 % interval as the
+    reports give it (``eval.intervals.measure``: Wilson for a rate or a 0/1 column, the percentile
+    bootstrap for a mean; min clearance and smoothness over the successful runs)."""
+    from eval.intervals import fmt_interval, mean_cell, measure
+
+    lines = ["# Table 5 — loss-term ablation (trained by training.train, evaluated by the harness)", "",
+             "95 % intervals: Wilson for the success and collision rates, percentile bootstrap for the means "
+             "(min clearance and smoothness over the successful runs).", "",
+             "| variant | success | collisions | min clearance (m) | barrier violations | SPL (all episodes) | smoothness (rad/m) | episodes |",
+             "|---|---|---|---|---|---|---|---|"]
+
+    def cell(name, column, digits):
+        return fmt_interval(*measure(recs, "all", name, None, column), digits)
+
+    for name in names:
+        rs = [r for r in recs if r["method"] == name and r.get("error") is None]
+        lines.append(f"| {name} | {cell(name, 'success_rate', 2)} | {cell(name, 'collisions', 3)} | "
+                     f"{cell(name, 'min_clearance', 3)} | {mean_cell([r.get('barrier_violations', 0) for r in rs], 3)} | "
+                     f"{cell(name, 'spl_all', 3)} | {cell(name, 'smoothness', 3)} | {len(rs)} |")
     return lines
 
 

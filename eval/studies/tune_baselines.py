@@ -50,7 +50,7 @@ def rank(rows: list[dict]) -> dict:
 
 def main(argv=None) -> int:
     from eval.evaluate import run_eval
-    from eval.report import _fmt
+    from eval.intervals import fmt_interval, measure
     from eval.suite import suite_from_dict
     from grlsnam import jsonio
     from grlsnam.errors import GrlsnamInputError, check_output_folder
@@ -77,12 +77,20 @@ def main(argv=None) -> int:
     lines = ["# Baseline parameter sweep (held-out `train` scenes, indices "
              f"{FIRST_SCENE}–{FIRST_SCENE + a.scenes - 1}, every generator)", "",
              "Command: `python -m eval.studies.tune_baselines`. Ranked by success rate, then SPL over all episodes.", ""]
+    lines += ["Each with its 95 % interval (Wilson for the success rate, percentile bootstrap for the means) "
+              f"over the {a.scenes} episodes of a combination.", ""]
+    records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines() if line.strip()]
+
+    def cell(name, column):
+        value, interval = measure(records, "train", name, None, column)
+        return fmt_interval(value, interval, 3)
+
     chosen = {}
     for method, ranked in best.items():
         lines += [f"## {method}", "", "| parameters | success | SPL (all episodes) | collisions / episode |", "|---|---|---|---|"]
         for r in ranked:
-            lines.append(f"| {r['method'][len(method):]} | {_fmt(r['success_rate'], 3)} | {_fmt(r['spl_all'], 3)} | "
-                         f"{_fmt(r['collisions'], 3)} |")
+            lines.append(f"| {r['method'][len(method):]} | {cell(r['method'], 'success_rate')} | "
+                         f"{cell(r['method'], 'spl_all')} | {cell(r['method'], 'collisions')} |")
         lines.append("")
         top = next(m for m in suite.methods if m["name"] == ranked[0]["method"])
         chosen[method] = {"params": top["params"], "success_rate": ranked[0]["success_rate"], "spl_all": ranked[0]["spl_all"]}
