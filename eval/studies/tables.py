@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import json
 import os
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -139,6 +138,7 @@ def table2_lines(policies: dict, progress: bool = False, n_scenes: int | None = 
 
 def table5_lines(base: dict, out: Path, workers: int, n_scenes: int) -> list:
     from eval.evaluate import run_eval
+    from eval.runner import read_done
     from eval.suite import suite_from_dict
     from training import dataset as ds
 
@@ -170,7 +170,7 @@ def table5_lines(base: dict, out: Path, workers: int, n_scenes: int) -> list:
                                         {"name": "test-ood", "family": "test-ood", "n": n_scenes}],
                              "methods": methods}, base=None)
     run_eval(suite, out / "table5_eval", workers=workers, progress=True, command="python -m eval.studies.tables")
-    recs = [json.loads(l) for l in (out / "table5_eval" / "episodes.jsonl").read_text().splitlines() if l.strip()]
+    recs = list(read_done(out / "table5_eval" / "episodes.jsonl").values())
     return table5_table(recs, [m["name"] for m in methods])
 
 

@@ -51,6 +51,7 @@ def rank(rows: list[dict]) -> dict:
 def main(argv=None) -> int:
     from eval.evaluate import run_eval
     from eval.intervals import fmt_interval, measure
+    from eval.runner import read_done
     from eval.suite import suite_from_dict
     from grlsnam import jsonio
     from grlsnam.errors import GrlsnamInputError, check_output_folder
@@ -79,7 +80,7 @@ def main(argv=None) -> int:
              "Command: `python -m eval.studies.tune_baselines`. Ranked by success rate, then SPL over all episodes.", ""]
     lines += ["Each with its 95 % interval (Wilson for the success rate, percentile bootstrap for the means) "
               f"over the {a.scenes} episodes of a combination.", ""]
-    records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines() if line.strip()]
+    records = list(read_done(out / "episodes.jsonl").values())
 
     def cell(name, column):
         value, interval = measure(records, "train", name, None, column)
