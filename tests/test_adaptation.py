@@ -106,3 +106,38 @@ def test_a_goal_next_to_an_obstacle_is_reached(gap, radius):
     for scene, ep in zip(scenes, eps):
         check_navigator_episode(ep, scene)
     assert sum(ep["success"] for ep in eps) >= 3, [ep["termination"] for ep in eps]
+
+
+def test_boxes_rise_with_the_sensing_noise():
+    """Under sensing noise the mu and alpha boxes move linearly from the noise-free box (sigma 0:
+    the config itself, so a noise-free run is untouched) to noise_*_box at noise_full and beyond;
+    the navigator runs with them (its record and its log's mu and alpha stay inside them) and
+    noise_boxes off keeps the noise-free box."""
+    from grlsnam.coefficients import BOX
+    from grlsnam.errors import GrlsnamInputError
+    from grlsnam.navigation.navigator import NavigatorConfig
+    from grlsnam.navigation.sensing import SensingNoise
+    from grlsnam.world.families import family_scenes
+
+    c = AdaptationConfig()
+    assert c.under_noise(0.0) is c and c.mu_box == BOX["mu"] and c.alpha_box == BOX["alpha"]
+    half = c.under_noise(c.noise_full / 2)
+    assert half.mu_box == pytest.approx((1.0, 2.0)) and half.alpha_box == pytest.approx((2.0, 20.0))
+    assert c.under_noise(3 * c.noise_full).mu_box == c.noise_mu_box == (2.0, 3.0)
+    assert c.under_noise(c.noise_full).alpha_box == c.noise_alpha_box == (3.5, 20.0)
+    off = AdaptationConfig(noise_boxes=False)
+    assert off.under_noise(0.1) is off
+    scene = family_scenes("train", 1, start=2000)
+    for sigma, adaptation, mu_box, alpha_lo in [(0.0, c, [0.0, 1.0], 0.5), (0.1, c, [2.0, 3.0], 3.5),
+                                                 (0.1, off, [0.0, 1.0], 0.5)]:
+        cfg = NavigatorConfig(noise=SensingNoise.from_level(sigma), adaptation=adaptation, t_max=60)
+        ep = navigate(scene, cfg, seeds=[0])[0]
+        assert ep["config"]["mu_box"] == mu_box and ep["config"]["alpha_box"][0] == alpha_lo
+        mu = np.array(ep["log"]["mu"])
+        assert mu.min() >= mu_box[0] - 1e-9 and mu.max() <= mu_box[1] + 1e-9
+        alpha = np.array(ep["log"]["alpha_mean"], dtype=float)
+        assert np.all(alpha[np.isfinite(alpha)] >= alpha_lo - 1e-9)
+    with pytest.raises(GrlsnamInputError, match="adaptation.noise_mu_box"):
+        AdaptationConfig(noise_mu_box=(3.0, 2.0))
+    with pytest.raises(GrlsnamInputError, match="adaptation.noise_full"):
+        AdaptationConfig(noise_full=0.0)

@@ -1,5 +1,5 @@
 """The deep-RL environment: Gymnasium/SB3 API, the navigator's sensing, stages and termination,
-the three controls' physics, the batched VecEnv."""
+the controls' physics (the disc, the point robot and the ring), the batched VecEnv."""
 
 from dataclasses import replace
 
@@ -22,7 +22,7 @@ from grlsnam.errors import GrlsnamInputError
 from grlsnam.world.families import family_scenes
 from grlsnam.world.scene import Scene
 
-from .episodes import check_ending
+from .episodes import check_ending, jittered
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +30,7 @@ def train_scenes():
     return family_scenes("train", 3)
 
 
-@pytest.mark.parametrize("control", ["kin", "dyn", "coeff"])
+@pytest.mark.parametrize("control", ["kin", "dyn", "coeff", "kin-point", "dyn-point"])
 def test_passes_gymnasium_and_sb3_checkers(control, train_scenes):
     check_env(StageNavEnv(train_scenes, control=control), skip_render_check=True)
     sb3_check_env(StageNavEnv(train_scenes, control=control), warn=False)
@@ -42,16 +42,19 @@ def test_registered_with_gymnasium(train_scenes):
     assert env.action_space.shape == (2,) and obs.shape == env.observation_space.shape
 
 
-def test_kin_env_is_the_local_baselines_loop(train_scenes):
-    """Driven with the potential field's commands one physics step per action, the kin env gives
-    the local loop's episode exactly: same sensing, stages, waypoints, saturation and termination."""
+@pytest.mark.parametrize("robot", ["disc", "point"])
+def test_kin_env_is_the_local_baselines_loop(robot, train_scenes):
+    """Driven with the potential field's commands one physics step per action, the kin env (the
+    kin-point env) gives the local loop's episode of the disc (of the authors' point robot)
+    exactly: same sensing, stages, waypoints, saturation, contacts and termination."""
     scene = train_scenes[0]
-    loc = LocalConfig(t_max=400)
+    loc = LocalConfig(t_max=400, robot=robot)
     ref = run_local(scene, PotentialField(), loc, seed=3)
-    core = StageNavCore(ScenePool([scene]), EnvConfig(control="kin", action_repeat=1, local=loc))
+    control = "kin" if robot == "disc" else "kin-point"
+    core = StageNavCore(ScenePool([scene]), EnvConfig(control=control, action_repeat=1, local=loc))
     core.reset_slot(0, scene, seed=3)
     pf = PotentialField()
-    pf.reset(scene, scene.robot.rest_radius)
+    pf.reset(scene, scene.robot.rest_radius if robot == "disc" else loc.point_margin)
     world = SensedWorld(core.beliefs[0])
     rec = None
     while rec is None:
@@ -121,6 +124,54 @@ def test_timeout_truncates_and_stuck_terminates():
             break
     assert term and info["termination"] == "stuck"   # it never moves
     check_ending(info["episode_record"], open_scene)
+
+
+def _follow_waypoint(core):
+    """A scripted policy: full command towards the stage waypoint."""
+    def act(_obs):
+        w = core.waypoint[0] - core.body.x[0]
+        return w / max(float(np.linalg.norm(w)), 1e-9)
+    return act
+
+
+@pytest.mark.parametrize("control", ["kin", "dyn"])
+def test_point_controls_pass_the_gap_the_disc_cannot(control):
+    """The paper's deep-RL robot: the same velocity (force) command on the point robot passes a
+    0.5 m doorway that the disc of r_rest cannot enter; its plans keep the 0.105 m margin and its
+    recorded clearance is the centre's, so a run through the gap's middle keeps about 0.25 m."""
+    scene = doorway_scene()
+    assert 0.5 < 2 * scene.robot.rest_radius
+    ends = {}
+    for c in (control, f"{control}-point"):
+        ends[c] = []
+        for s in jittered(scene, 3):
+            core = StageNavCore(ScenePool([s]), EnvConfig(control=c))
+            rec = _drive(core, _follow_waypoint(core), limit=600)
+            check_ending(rec, s)
+            ends[c].append(rec)
+    assert not any(r["success"] for r in ends[control]), [r["termination"] for r in ends[control]]
+    points = ends[f"{control}-point"]
+    assert sum(r["success"] for r in points) >= 2, [r["termination"] for r in points]
+    # the point's clearance is measured from its centre: through a 0.5 m gap it keeps far more
+    # than the margin, while the disc's boundary clearance at the wall is below it
+    assert min(r["min_clearance"] for r in points if r["success"]) > 0.15
+    assert max(r["min_clearance"] for r in ends[control]) < 0.105
+
+
+def test_point_body_contacts_are_the_point_itself():
+    from grlsnam.envs.bodies import DampedPoint, KinematicPoint
+
+    scene = Scene("one", [0, 0, 4, 2], [0.5, 1.0], [3.5, 1.0], np.array([[2.0, 1.0, 0.3]]))
+    for cls in (KinematicPoint, DampedPoint):
+        body = cls(scene.robot, 2, 0.8, 2.0, point_margin=0.105)
+        body.x[:] = [[2.0 - 0.35, 1.0], [2.0 - 0.25, 1.0]]   # 5 cm outside the circle, 5 cm inside
+        clear, contact = body.true_clearance([scene, scene], np.array([True, True]))
+        np.testing.assert_allclose(clear, [0.05, -0.05], atol=1e-12)
+        assert contact.tolist() == [False, True]
+        np.testing.assert_array_equal(body.clear_radius(), 0.105)
+        np.testing.assert_array_equal(body.extent(), scene.robot.rest_radius)   # the disc's sensing window
+        with pytest.raises(GrlsnamInputError, match="point_margin"):
+            cls(scene.robot, 1, 0.8, 2.0, point_margin=0.0)
 
 
 def test_dyn_terminal_speed_is_v_max():

@@ -290,6 +290,14 @@ def test_robustness_factors_split_a_level_into_its_parts():
     with pytest.raises(GrlsnamInputError, match="--level"):
         level_jobs(load_suite("robustness-train"), "nominal", "grlsnam")
     assert main(["--level", "extreme"]) == 2
+    from eval.studies.robustness_factors import navigator_overrides
+
+    d = navigator_overrides('{"T_y": 2, "stage": {"tentative_plans": false}, "adaptation": {"noise_boxes": false}}')
+    assert d["T_y"] == 2 and not d["stage"].tentative_plans and not d["adaptation"].noise_boxes
+    for bad, name in [('{"stage": {"tentativ": false}}', "--navigator.stage"),
+                      ('{"adaptation": {"mu_box": [3, 1]}}', "adaptation.mu_box"), ('{"noise": 1}', "--navigator.noise")]:
+        with pytest.raises(GrlsnamInputError, match=name):
+            navigator_overrides(bad)
 
 
 def test_ulp_sensitivity_nudges_the_start_by_one_ulp_and_refuses_bad_input(tmp_path, capsys, exact_starts):

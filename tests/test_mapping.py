@@ -189,3 +189,50 @@ def test_the_navigator_without_noise_is_the_same_with_or_without_the_rules():
     for x, y in zip(a, b):
         np.testing.assert_array_equal(x["trajectory"], y["trajectory"])
         assert x["log"]["alpha_mean"] == y["log"]["alpha_mean"]
+
+
+def test_a_gate_closed_by_a_phantom_gives_a_tentative_path_through_it():
+    """Under noise, a known map with no way through (a phantom seen once fills the only gate) is
+    planned again without the circles seen once: a tentative path through the gate, re-planned at
+    the next change of the map; once the phantom is retracted the plan is a plain one. A circle
+    seen twice is never dropped, and without noise the same map has no path (straight at the goal)."""
+    from grlsnam.demo import doorway_scene
+    from grlsnam.navigation.stages import StageConfig, StageManager
+
+    sc = doorway_scene(gap=0.5)
+    for noise, tentative in [(SensingNoise(position_sigma=0.02), True), (SensingNoise(), False)]:
+        bm = BeliefMap(sc, noise, np.random.default_rng(0))
+        for _ in range(3):   # the whole wall in view, every circle re-measured at each look
+            bm.sense(np.array([1.2, 1.2]), 1.6)
+        assert len(bm.known) == len(sc.obstacles)
+        if noise.active:
+            assert not bm.seen_once().any()
+        else:
+            assert bm.seen_once() is None
+        bm.known_ids += [-1]
+        bm._append(np.array([[2.2, 1.2, 0.3]]))   # a phantom filling the gate
+        bm.tree = cKDTree(bm.known[:, :2])
+        off = StageManager(bm, sc.goal, 0.35, 0.175, StageConfig(tentative_plans=False)).update(sc.start)[0]
+        assert not off.feasible and not off.tentative   # the switch: the rule off, no path
+        sm = StageManager(bm, sc.goal, 0.35, 0.175)
+        st, _ = sm.update(sc.start)
+        assert st.tentative is tentative and st.feasible is tentative
+        if not tentative:
+            assert len(st.path) == 2   # no path: straight at the goal
+            continue
+        through = st.path[np.argmin(np.abs(st.path[:, 0] - 2.2))]
+        assert abs(through[1] - 1.2) < 0.15, "the tentative path runs through the gate"
+        for _ in range(4):   # looks at the phantom without detecting it: retracted
+            bm.sense(np.array([1.6, 1.2]), 1.0)
+        assert bm.retracted[-1]
+        st, changed = sm.update(sc.start, allow_replan=True)
+        assert sm.replans == 1 and st.feasible and not st.tentative
+    bm = BeliefMap(sc, SensingNoise(position_sigma=0.02), np.random.default_rng(0))
+    for _ in range(3):
+        bm.sense(np.array([1.2, 1.2]), 1.6)
+    bm.known_ids += [-1]
+    bm._append(np.array([[2.2, 1.2, 0.3]]))
+    bm._obs_n[-1] = 2   # the same blocker seen twice: trusted, so no path at all
+    bm.tree = cKDTree(bm.known[:, :2])
+    st, _ = StageManager(bm, sc.goal, 0.35, 0.175).update(sc.start)
+    assert not st.feasible and not st.tentative

@@ -113,7 +113,7 @@ def test_a_bad_params_object_or_plugin_is_one_line_and_exit_2(tmp_path):
 def test_the_registry_lists_every_built_in_method_once_in_order():
     names = methods.names()
     assert names[:6] == ("grlsnam", "rigid-astar", "deform-astar", "potential-field", "cbf", "dwa")
-    assert names[6:9] == ("potential-field-point", "cbf-point", "dwa-point") and len(names) == 18
+    assert names[6:9] == ("potential-field-point", "cbf-point", "dwa-point") and len(names) == 24
     assert [m for m in names if "deep-rl" in methods.get(m).report_sections] == list(names[9:])
     assert [m for m in names if methods.get(m).batched] == ["grlsnam"]
     with pytest.raises(GrlsnamInputError, match="registered already"):

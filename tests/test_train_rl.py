@@ -31,7 +31,7 @@ def tiny(algo, total=256):
 
 def test_every_method_has_an_algorithm_and_control():
     assert set(deep_rl.CONTROLS) == set(CONTROLS)
-    assert len(RL_METHODS) == 9 and "ppo-coeff" in RL_METHODS and "trpo-kin" in RL_METHODS
+    assert len(RL_METHODS) == 15 and "sac-dyn-point" in RL_METHODS and "ppo-coeff" in RL_METHODS and "trpo-kin" in RL_METHODS
 
 
 @pytest.mark.parametrize("algo,control", [("ppo", "kin"), ("sac", "dyn"), ("trpo", "coeff")])

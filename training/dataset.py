@@ -38,6 +38,7 @@ from grlsnam.physics.bridge import STATE_INPUTS
 from grlsnam.errors import GrlsnamInputError, require_ints
 from grlsnam.intervals import bootstrap_mean, bootstrap_stat, wilson
 from grlsnam.world.families import GENERATOR_ORDER, family_scenes
+from grlsnam.navigation.adaptation import AdaptationConfig
 from grlsnam.navigation.meta_policy import CIRCLE, Tokens, state_tokens
 from grlsnam.navigation.navigator import Navigator, NavigatorConfig, world_raster
 from grlsnam.navigation.sensing import MapUncertainty, SensingNoise
@@ -47,7 +48,10 @@ from .teacher import TeacherConfig, solve
 
 FORMAT = "grlsnam-dataset/2"
 MATCH_RADIUS = 0.35     # m: a sensed circle is the true circle whose centre is this close
-COLLECTION_STAGE = StageConfig(margin=0.05)   # the stage planner of the windows' navigator runs
+# the stage planner of the windows' navigator runs (no tentative plans) and their adaptation (the
+# noise-free boxes at every noise level): the rules of the runs the shipped checkpoints' windows came from
+COLLECTION_STAGE = StageConfig(margin=0.05, tentative_plans=False)
+COLLECTION_ADAPTATION = AdaptationConfig(noise_boxes=False)
 
 
 @dataclass(frozen=True)
@@ -190,13 +194,15 @@ def collect_windows(config: DatasetConfig, progress: bool = False, scenes=None, 
         idx = [i for i in range(len(scenes)) if (i // n_gen) % len(levels) == li]
         if not idx:
             continue
-        # the map at face value (MapUncertainty.off()) and the stage planner's 5 cm passage margin,
-        # as when the shipped checkpoints' windows were collected: their records stay reproducible.
+        # the map at face value (MapUncertainty.off()), the stage planner's 5 cm passage margin
+        # without tentative plans and the noise-free adaptation boxes, as when the shipped
+        # checkpoints' windows were collected: their records stay reproducible.
         # (Windows with the suites' map rules gave a network that navigated worse on held-out train
         # scenes; docs/training.md, "Robustness".)
         nav = Navigator([scenes[i] for i in idx],
                         NavigatorConfig(noise=SensingNoise.from_level(sigma), velocity_noise=sigma, t_max=t_max,
-                                        mapping=MapUncertainty.off(), stage=COLLECTION_STAGE),
+                                        mapping=MapUncertainty.off(), stage=COLLECTION_STAGE,
+                                        adaptation=COLLECTION_ADAPTATION),
                         seeds=[config.seed * 1000 + i for i in idx])
         rec = _WindowRecorder(nav, config.stride, tcfg.lead, sigma, idx, stage=stage)
         nav.run(progress=progress, on_step=rec, desc="dataset: constant-policy runs")

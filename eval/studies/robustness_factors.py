@@ -65,11 +65,13 @@ def level_jobs(suite, level: str, method: str) -> tuple[list[dict], dict]:
 
 
 def navigator_overrides(text: str | None) -> dict:
-    """``--navigator`` JSON: NavigatorConfig fields, ``adaptation`` a dict of AdaptationConfig fields."""
+    """``--navigator`` JSON: NavigatorConfig fields, ``adaptation`` a dict of AdaptationConfig fields,
+    ``stage`` one of StageConfig fields."""
     from dataclasses import fields
 
     from grlsnam.navigation.adaptation import AdaptationConfig
     from grlsnam.navigation.navigator import NavigatorConfig
+    from grlsnam.navigation.stages import StageConfig
 
     if not text:
         return {}
@@ -89,6 +91,12 @@ def navigator_overrides(text: str | None) -> dict:
         if not isinstance(a, dict) or set(a) - ok:
             raise GrlsnamInputError("--navigator.adaptation", a, "must be an object of AdaptationConfig fields")
         d["adaptation"] = AdaptationConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in a.items()})
+    if "stage" in d:
+        a = d["stage"]
+        ok = {f.name for f in fields(StageConfig)}
+        if not isinstance(a, dict) or set(a) - ok:
+            raise GrlsnamInputError("--navigator.stage", a, "must be an object of StageConfig fields")
+        d["stage"] = StageConfig(**a)
     NavigatorConfig(**d)   # a bad value is bad input now, not an error in the first variant
     return d
 

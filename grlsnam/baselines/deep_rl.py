@@ -1,7 +1,9 @@
 """Deep-RL baselines (paper §4): PPO, SAC (Stable-Baselines3) and TRPO (sb3-contrib) policies on
-the StageNav environment, in the three control parameterisations ``kin``, ``dyn`` and ``coeff``.
+the StageNav environment, in the three control parameterisations ``kin``, ``dyn`` and ``coeff``, and
+``kin``/``dyn`` again on the authors' point robot (``kin-point``, ``dyn-point``: the paper's
+velocity- and force-controlled point mass, :mod:`grlsnam.envs.bodies`).
 
-A method is ``{algo}-{control}`` (``ppo-kin`` ... ``sac-coeff``); its policy is an SB3 zip with a
+A method is ``{algo}-{control}`` (``ppo-kin`` ... ``sac-coeff``, ``ppo-kin-point`` ...); its policy is an SB3 zip with a
 JSON record beside it (the environment settings it was trained with, its training run). The
 shipped ones are ``grlsnam/checkpoints/rl/{method}.zip``; ``grlsnam train-rl`` makes new ones.
 An episode runs the deterministic policy on one scene under the local baselines' LocalConfig
@@ -26,7 +28,7 @@ from ..navigation.stages import StageConfig
 RL_STAGE = StageConfig(margin=0.05)
 
 ALGOS = ("ppo", "trpo", "sac")
-CONTROLS = ("kin", "dyn", "coeff")
+CONTROLS = ("kin", "dyn", "coeff", "kin-point", "dyn-point")   # grlsnam.envs.bodies.BODIES' keys (a test checks)
 RL_METHODS = tuple(f"{a}-{c}" for a in ALGOS for c in CONTROLS)
 CHECKPOINT_DIR = Path(__file__).resolve().parent.parent / "checkpoints" / "rl"
 ENV_FIELDS = ("control", "action_repeat", "max_tokens", "token_radius", "max_obstacles", "physics_margin")
@@ -169,7 +171,7 @@ class RLCoeffMetaPolicy:
 
 def run_rl(name: str, scene, seed: int = 0, local_config: LocalConfig = LocalConfig(), checkpoint=None) -> dict:
     """One episode of deep-RL method ``name`` on ``scene`` (deterministic policy); the robot is the
-    ring's disc (``local_config.robot`` "point" does not apply)."""
+    control's body (``local_config.robot`` does not apply: ``-point`` controls are the point robot)."""
     from ..envs.core import EnvConfig
 
     model, settings, training = load_policy(name, checkpoint)

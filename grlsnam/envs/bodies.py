@@ -6,13 +6,19 @@ each a batch of B robots stepped in lockstep:
 * ``dyn``   :class:`PointMass` - the action is a force (gamma_o v_max a, |a| clipped to 1) on a
   damped point mass of the ring's centre mass M_o and damping gamma_o: p' = F - gamma_o p / M_o
   (the ring's centre equation without the energy terms), so the terminal speed is at most v_max.
+* ``kin-point`` :class:`KinematicPoint`, ``dyn-point`` :class:`DampedPoint` - the same two
+  controls on the paper's robot for its deep-RL rows, the authors' point robot of the classic
+  baselines' ``-point`` variants (:mod:`grlsnam.baselines.local`): a point that collides when it
+  touches an obstacle, whose plans and free-space rule keep ``point_margin`` (0.105 m) clear; the
+  sensing window is the disc's (identical sensing).
 * ``coeff`` :class:`RingBody` - the action is the Hamiltonian's coefficients (beta, lambda, alpha,
   mu, u_f) mapped into the adaptation's box, and the step is the Warp ring physics (eq. 45/46,
   deformation included) on the sensed map: the physics GRL-SNAM integrates, without its
   meta-policy and online adaptation.
 
 Every body reports its true clearance and contact the navigator's way: ring (or disc) boundary to
-the *true* map, and a centre inside a true obstacle is a contact.
+the *true* map, and a centre inside a true obstacle is a contact; a point's clearance is its
+centre's.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ import numpy as np
 from .. import physics as ph
 from ..navigation.local_loop import saturate
 from ..coefficients import E2_DEFAULTS, from_fraction, port_direction, to_fraction
+from ..errors import GrlsnamInputError
 from ..navigation.navigator import sensed_raster, world_raster
 from ..world.scene import Scene
 
@@ -52,6 +59,8 @@ class KinematicDisc:
         self.x = np.zeros((batch, 2))
         self.v = np.zeros((batch, 2))
         self.cmd = np.zeros((batch, 2))
+        self.hit_radius = robot.rest_radius     # what must not touch an obstacle
+        self.plan_radius = robot.rest_radius    # what the plans and the free-space rule keep clear
 
     def reset(self, b: int, scene: Scene):
         self.x[b], self.v[b], self.cmd[b] = scene.start, 0.0, 0.0
@@ -72,25 +81,31 @@ class KinematicDisc:
         self.x[live] = self.x[live] + v * dt
 
     def extent(self) -> np.ndarray:
+        """The radius (B,) the sensing window is measured from: r_rest (the disc's, for a point too)."""
         return np.full(self.B, self.robot.rest_radius)
+
+    def clear_radius(self) -> np.ndarray:
+        """The radius (B,) of the disc the belief map marks free around the robot."""
+        return np.full(self.B, self.plan_radius)
 
     def shape(self):
         """(scale, shape-offset RMS) per robot: a rigid disc is always (1, 0)."""
         return np.ones(self.B), np.zeros(self.B)
 
     def outline(self, b: int, n: int = 48) -> np.ndarray:
-        """The boundary (n, 2) of robot b's body: the disc of r_rest."""
+        """The boundary (n, 2) of robot b's body: the disc of r_rest (a point: its margin's circle)."""
         ang = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
-        return self.x[b] + self.robot.rest_radius * np.column_stack([np.cos(ang), np.sin(ang)])
+        return self.x[b] + self.plan_radius * np.column_stack([np.cos(ang), np.sin(ang)])
 
     def numerical(self) -> np.ndarray:
         return ~np.all(np.isfinite(self.x) & np.isfinite(self.v), axis=1)
 
     def true_clearance(self, scenes, live: np.ndarray):
-        """(clearance (B,), contact (B,)) of the disc to the true map (NaN for robots not live)."""
+        """(clearance (B,), contact (B,)) of the body to the true map (NaN for robots not live): the
+        disc's boundary, or the point itself."""
         c = np.full(self.B, np.nan)
         for b in np.nonzero(live)[0]:
-            c[b] = float(scenes[b].clearance(self.x[b])[0]) - self.robot.rest_radius
+            c[b] = float(scenes[b].clearance(self.x[b])[0]) - self.hit_radius
         return c, np.nan_to_num(c, nan=1.0) < 0
 
 
@@ -113,6 +128,29 @@ class PointMass(KinematicDisc):
         p = p + (self.cmd[live] - r.gamma_center * p / r.mass_center) * r.dt   # symplectic Euler: p first
         self.v[live] = p / r.mass_center
         self.x[live] = self.x[live] + self.v[live] * r.dt
+
+
+def _as_point(body, margin: float):
+    """Make a disc body the authors' point robot: contacts of the point itself, ``margin`` kept clear."""
+    if not margin > 0:
+        raise GrlsnamInputError("point_margin", margin, "must be > 0")
+    body.hit_radius, body.plan_radius = 0.0, float(margin)
+
+
+class KinematicPoint(KinematicDisc):
+    """``kin-point``: the ``kin`` velocity command on the authors' point robot (``point_margin`` clear)."""
+
+    def __init__(self, robot: ph.RingParams, batch: int, v_max: float, a_max: float, point_margin: float = 0.105):
+        super().__init__(robot, batch, v_max, a_max)
+        _as_point(self, point_margin)
+
+
+class DampedPoint(PointMass):
+    """``dyn-point``: the ``dyn`` force on the damped point mass, as the authors' point robot."""
+
+    def __init__(self, robot: ph.RingParams, batch: int, v_max: float, a_max: float, point_margin: float = 0.105):
+        super().__init__(robot, batch, v_max, a_max)
+        _as_point(self, point_margin)
 
 
 class RingBody:
@@ -239,6 +277,9 @@ class RingBody:
     def extent(self) -> np.ndarray:
         return self.sim.state.scale.numpy().astype(np.float64) * self.extent0
 
+    def clear_radius(self) -> np.ndarray:
+        return self.extent()
+
     def shape(self):
         st = self.sim.state
         psi = st.psi.numpy().astype(np.float64)
@@ -266,5 +307,7 @@ class RingBody:
         return c, contact
 
 
-BODIES = {"kin": KinematicDisc, "dyn": PointMass, "coeff": RingBody}
+BODIES = {"kin": KinematicDisc, "dyn": PointMass, "coeff": RingBody, "kin-point": KinematicPoint,
+          "dyn-point": DampedPoint}
+POINT_BODIES = (KinematicPoint, DampedPoint)
 CONTROLS = tuple(BODIES)

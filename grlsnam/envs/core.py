@@ -30,7 +30,8 @@ from ..errors import GrlsnamInputError, is_int, require_ints, require_numbers
 from ..world.scene import Scene
 from ..navigation.sensing import BeliefMap
 from ..navigation.stages import StageManager
-from .bodies import BODIES, COEFF_NAMES, CONTROLS, KinematicDisc, PointMass, RingBody
+from .bodies import BODIES, COEFF_NAMES, CONTROLS, POINT_BODIES, DampedPoint, KinematicDisc, KinematicPoint, PointMass, \
+    RingBody
 from .observation import obs_dim, observation
 
 
@@ -160,10 +161,13 @@ class StageNavCore:
         self.method = method or f"rl-{config.control}"
         self.robot = robot = pool.robot
         loc = config.local
-        if config.control == "coeff":
+        cls = BODIES[config.control]
+        if cls is RingBody:
             self.body = RingBody(robot, batch, config.max_obstacles, config.physics_margin)
+        elif issubclass(cls, POINT_BODIES):
+            self.body = cls(robot, batch, loc.v_max, loc.a_max, point_margin=loc.point_margin)
         else:
-            self.body = BODIES[config.control](robot, batch, loc.v_max, loc.a_max)
+            self.body = cls(robot, batch, loc.v_max, loc.a_max)
         self.action_dim = self.body.action_dim
         self.obs_dim = obs_dim(config.max_tokens)
         self.rng = np.random.default_rng([seed, 23])
@@ -199,8 +203,11 @@ class StageNavCore:
         self.scenes[b], self.seeds[b] = scene, seed
         self.beliefs[b] = BeliefMap(scene, loc.noise, np.random.default_rng([seed, 7]))
         r = self.robot
-        r_min = r.r_min if isinstance(self.body, RingBody) else r.rest_radius   # a rigid disc cannot shrink
-        self.stages[b] = StageManager(self.beliefs[b], scene.goal, r.rest_radius, r_min, loc.stage)
+        if isinstance(self.body, RingBody):
+            r_plan, r_min = r.rest_radius, r.r_min
+        else:   # a rigid disc (or a point with its margin) cannot shrink
+            r_plan = r_min = self.body.plan_radius
+        self.stages[b] = StageManager(self.beliefs[b], scene.goal, r_plan, r_min, loc.stage)
         straight = float(np.linalg.norm(scene.goal - scene.start))
         self.t_max[b] = loc.t_max or default_t_max(straight, r.dt, AdaptationConfig().v_min)
         self.t[b] = 0
@@ -220,7 +227,7 @@ class StageNavCore:
         belief = self.beliefs[b]
         if t % loc.T_y == 0:
             ext = float(self.body.extent()[b])
-            belief.sense(x, ext + self.robot.dhat, robot=(x, ext))
+            belief.sense(x, ext + self.robot.dhat, robot=(x, float(self.body.clear_radius()[b])))
             self.body.set_obstacles(b, belief)
         _, changed = self.stages[b].update(x, allow_replan=(t % loc.T_f == 0))
         if changed or t % loc.T_f == 0:
@@ -327,4 +334,5 @@ class StageNavCore:
                          control=self.cfg.control, decisions=int(self._decisions[b]), **extra)
 
 
-__all__ = ["EnvConfig", "RewardWeights", "ScenePool", "scene_list", "StageNavCore", "KinematicDisc", "PointMass", "RingBody"]
+__all__ = ["EnvConfig", "RewardWeights", "ScenePool", "scene_list", "StageNavCore", "KinematicDisc", "PointMass",
+           "KinematicPoint", "DampedPoint", "RingBody"]

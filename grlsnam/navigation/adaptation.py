@@ -26,11 +26,12 @@ the port applied in the steps that produced it.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..coefficients import BOX
+from ..errors import GrlsnamInputError
 
 # rows: -clr, dist, -speed ; columns: beta, lambda, alpha (each active), mu
 PRIOR_BASE = np.array([[0.05, -0.005, -0.01],
@@ -67,6 +68,35 @@ class AdaptationConfig:
     max_active: int = 8
     arrive_distance: float = 0.3     # ours: within this of the goal, the wanted speed and progress taper to 0
     sign_floor: float = 0.1          # ours: a secant entry keeps the prior's sign, at least this x its size
+    noise_boxes: bool = True         # ours: under sensing noise the mu and alpha boxes rise (:meth:`under_noise`)
+    noise_full: float = 0.10         # the sensing-noise sigma (m) from which noise_mu_box / noise_alpha_box hold
+    noise_mu_box: tuple = (2.0, 3.0)
+    noise_alpha_box: tuple = (3.5, 20.0)
+
+    def __post_init__(self):
+        if not self.noise_full > 0:
+            raise GrlsnamInputError("adaptation.noise_full", self.noise_full, "must be > 0")
+        for name in ("beta_box", "lambda_box", "alpha_box", "mu_box", "noise_mu_box", "noise_alpha_box"):
+            box = getattr(self, name)
+            if len(box) != 2 or not (np.isfinite(box).all() and box[0] <= box[1]):
+                raise GrlsnamInputError(f"adaptation.{name}", list(box), "must be [lo, hi] with lo <= hi, both finite")
+
+    def under_noise(self, sigma: float) -> "AdaptationConfig":
+        """The adaptation's boxes at sensing-noise level ``sigma`` (ours, tuned on the robustness-train
+        scenes): each bound of the mu and alpha boxes moves linearly from its noise-free value at
+        sigma = 0 to ``noise_mu_box`` / ``noise_alpha_box`` at sigma >= ``noise_full`` (mu in [2, 3]
+        and alpha >= 3.5 at 0.10, [1, 2] and >= 2 at 0.05): a more damped ring with a stiffer
+        barrier keeps off obstacles that are sensed a few centimetres from where they are. Without
+        noise (or with ``noise_boxes`` off) it is this config itself, so noise-free runs are unchanged."""
+        if not self.noise_boxes or not sigma > 0:
+            return self
+        f = min(1.0, float(sigma) / self.noise_full)
+
+        def lerp(box, full):
+            return tuple(float(a + f * (b - a)) for a, b in zip(box, full))
+
+        return replace(self, mu_box=lerp(self.mu_box, self.noise_mu_box),
+                       alpha_box=lerp(self.alpha_box, self.noise_alpha_box))
 
 
 def arrival_taper(dist, arrive_distance: float) -> np.ndarray:

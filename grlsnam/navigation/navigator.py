@@ -144,7 +144,8 @@ class Navigator:
         for s in scenes:
             if s.robot != robot:
                 raise GrlsnamInputError("robot", s.name, "all scenes of one batch must share robot parameters")
-        self.cfg = cfg = config
+        # the adaptation's boxes for the configured sensing noise (AdaptationConfig.under_noise)
+        self.cfg = cfg = replace(config, adaptation=config.adaptation.under_noise(config.noise.position_sigma))
         if not cfg.deform:  # rigid ring: scale pinned to 1, shape offsets frozen by a huge mass
             robot = replace(robot, s_min=1.0, s_max=1.0, mass_shape=1e9)
         self.scenes = scenes
@@ -464,10 +465,11 @@ class Navigator:
                     "sensor_adapt": self.cfg.sensor_adapt, "through_contact": self.cfg.through_contact,
                     "waypoints": self.cfg.waypoints, "goal_per_sample": self.cfg.goal_per_sample,
                     "goal_tolerance": self.cfg.goal_tolerance,
-                    "t_max": self.t_max},
+                    "t_max": self.t_max, "mu_box": list(self.cfg.adaptation.mu_box),
+                    "alpha_box": list(self.cfg.adaptation.alpha_box)},
             log=log, rings=rings,
             stage_frames=[{"index": s.index, "corners": s.corners.tolist(), "exit": s.exit.tolist(),
-                           "feasible": s.feasible} for s in self.stages[b].history],
+                           "feasible": s.feasible, "tentative": s.tentative} for s in self.stages[b].history],
         )
 
 

@@ -176,7 +176,7 @@ class BeliefMap:
         changed = False
         if len(self.true_circles):
             in_view = circle_overlaps_window(self.true_circles[:, :2], self.true_circles[:, 2], center, half)
-            if (self.noise.position_sigma > 0 or self.noise.radius_error > 0) and np.any(in_view & self._sensed_true):
+            if self.remeasures and np.any(in_view & self._sensed_true):
                 seen_rows = self._refine(np.nonzero(in_view & self._sensed_true)[0])
                 changed = len(seen_rows) > 0
             elif self.noise.active and self.mapping.retracts:   # which known circles this query sees
@@ -342,6 +342,17 @@ class BeliefMap:
         if self.raster is None:
             return None
         return Occupancy(self.raster.grid & self.known_cells, self.raster.resolution, self.raster.origin)
+
+    @property
+    def remeasures(self) -> bool:
+        """Whether every look re-measures the known circles in view (centre or radius noise)."""
+        return self.noise.position_sigma > 0 or self.noise.radius_error > 0
+
+    def seen_once(self) -> np.ndarray | None:
+        """Which known rows rest on one detection (a false positive is never detected again, a true
+        circle in view is re-measured at every look it is not missed); None when looks do not
+        re-measure, so that a count tells nothing."""
+        return self._obs_n < 2 if self.remeasures else None
 
     def map_circles(self) -> np.ndarray:
         """The known circles as the planners see them: a suppressed row has radius 0 (rows keep

@@ -10,6 +10,13 @@ and the frame is oriented from the stage start towards it. The stage advances wh
 exit; it re-plans when newly sensed obstacles lie near the planned path (within r_rest + margin
 plus a cell diagonal: only there can they block the path or change its cost; an addition farther
 away leaves the plan optimal), and whenever a circle left the map (under sensing noise only). The last stage's exit is the goal. It reads nothing but the :class:`~grlsnam.navigation.sensing.BeliefMap`.
+
+Under sensing noise (when every look re-measures the circles in view), a known map with no path is
+planned again without the circles seen only once (a false positive is never seen twice): a *tentative* path, which takes the robot to look at them
+again, so that a phantom blocking the way is retracted (``MapUncertainty.retract_after``) or a true
+circle confirmed; a tentative stage re-plans at every change of the map. (Before, the robot drove
+straight at the goal and could stall there for the rest of the episode behind phantoms it no
+longer saw.) Without noise every detection is a true circle, and nothing changes.
 """
 
 from __future__ import annotations
@@ -41,6 +48,7 @@ class StageConfig:
     # sent the ring round whole clusters to avoid a gap a few cm narrower than r_min + margin)
     margin: float = 0.0
     back_margin: float = 0.2
+    tentative_plans: bool = True   # under noise: a closed map is planned again without circles seen once
 
 
 @dataclass
@@ -54,6 +62,7 @@ class Stage:
     is_last: bool
     feasible: bool            # False when the known map had no path (then straight to the goal)
     exit_index: int = 0       # index of the exit on ``path``
+    tentative: bool = False   # the path ignores circles seen only once (noise only; see the module doc)
 
 
 class KnownOccupancy:
@@ -83,6 +92,26 @@ class KnownOccupancy:
                 dy2 = (self.ys[j0:j1] - cy) ** 2
                 grid[j0:j1, i0:i1] |= dy2[:, None] + dx2[None, :] <= r * r
 
+    def grid_without(self, drop: np.ndarray) -> Occupancy:
+        """The known occupancy without the circle rows in ``drop`` (rasterised afresh; the
+        incremental grid is left as it is)."""
+        keep = self.belief.map_circles()[~drop]
+        saved = self._circles
+        self._circles = np.zeros_like(saved)
+        try:
+            self._rasterise(keep)
+            return self._with_raster(self._circles)
+        finally:
+            self._circles = saved
+
+    def _with_raster(self, circles_grid: np.ndarray) -> Occupancy:
+        grid = circles_grid.copy()
+        kr = self.belief.known_raster
+        if kr is not None and kr.grid.any():
+            gx, gy = np.meshgrid(self.xs, self.ys)
+            grid |= kr.occupied_at(np.stack([gx.ravel(), gy.ravel()], 1)).reshape(self.h, self.w)
+        return Occupancy(grid, self.resolution, self.belief.scene.bounds[:2].copy())
+
     def grid(self) -> Occupancy:
         known = self.belief.map_circles()
         n = len(self._done)
@@ -92,12 +121,7 @@ class KnownOccupancy:
         if len(known) > n:
             self._rasterise(known[n:])
             self._done = known.copy()
-        grid = self._circles.copy()
-        kr = self.belief.known_raster
-        if kr is not None and kr.grid.any():
-            gx, gy = np.meshgrid(self.xs, self.ys)
-            grid |= kr.occupied_at(np.stack([gx.ravel(), gy.ravel()], 1)).reshape(self.h, self.w)
-        return Occupancy(grid, self.resolution, self.belief.scene.bounds[:2].copy())
+        return self._with_raster(self._circles)
 
 
 class StageManager:
@@ -116,30 +140,41 @@ class StageManager:
         self._known = KnownOccupancy(belief, config.resolution)
 
     # ------------------------------------------------------------------ planning
-    def _plan_path(self, position: np.ndarray):
-        occ = self._known.grid()
-        clear = clearance_map(occ)
-        self._occ, self._clear = occ, clear
+    def _search(self, occ: Occupancy, clear: np.ndarray, position: np.ndarray):
+        """The cheapest path on ``occ`` (its clearance map ``clear``), or None."""
         h, w = clear.shape
         ix, iy = np.clip(np.floor((position - occ.origin) / occ.resolution).astype(int), 0, [w - 1, h - 1])
         cost = 1.0 + self.cfg.roominess_weight * np.maximum(0.0, self.rest_radius / np.maximum(clear, 1e-3) - 1.0) ** 2
-        path = None
         for need in dict.fromkeys((self.r_min + self.cfg.margin, self.r_min)):  # with a margin first, if any
             free = clear >= need
             free[max(0, iy - 1):iy + 2, max(0, ix - 1):ix + 2] |= ~occ.grid[max(0, iy - 1):iy + 2, max(0, ix - 1):ix + 2]
             path = shortest_path(occ, position, self.goal, free=free, cost=np.minimum(cost, 50.0))
             if path is not None:
-                break
+                return path
+        return None
+
+    def _plan_path(self, position: np.ndarray):
+        """(path, feasible, tentative) on the known map (the module doc: the tentative plan)."""
+        occ = self._known.grid()
+        clear = clearance_map(occ)
+        self._occ, self._clear = occ, clear
+        path = self._search(occ, clear, position)
+        tentative = False
+        once = self.belief.seen_once() if path is None and self.cfg.tentative_plans else None
+        if once is not None and once.any():
+            trusted = self._known.grid_without(once)
+            path = self._search(trusted, clearance_map(trusted), position)
+            tentative = path is not None
         if path is None:
-            return np.vstack([position, self.goal]), False
+            return np.vstack([position, self.goal]), False, False
         pts = path.points.copy()
         pts[0] = position
         pts[-1] = self.goal
-        return pts, True
+        return pts, True, tentative
 
     def _make_stage(self, index: int, position: np.ndarray) -> Stage:
         cfg = self.cfg
-        path, feasible = self._plan_path(position)
+        path, feasible, tentative = self._plan_path(position)
         seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
         arc = np.concatenate([[0.0], np.cumsum(seg)])
         reach = cfg.length - cfg.overlap / 2
@@ -155,7 +190,7 @@ class StageManager:
         corners = np.array([o + normal * cfg.width / 2, o + axis * cfg.length + normal * cfg.width / 2,
                             o + axis * cfg.length - normal * cfg.width / 2, o - normal * cfg.width / 2])
         return Stage(index, position.copy(), exit_pt.copy(), axis, corners, path, bool(is_last), feasible,
-                     len(path) - 1 if is_last else k)
+                     len(path) - 1 if is_last else k, tentative)
 
     def waypoint(self, position, lookahead: float) -> np.ndarray:
         """The frame policy's waypoint: the point ``lookahead`` metres along the stage path beyond
@@ -190,7 +225,7 @@ class StageManager:
             self._planned_version = self.belief.version
             removed = self.belief.removals != self._seen_removals
             self._seen_removals = self.belief.removals
-            if not self._additions_touch_path(st) and not removed:
+            if not self._additions_touch_path(st) and not removed and not st.tentative:
                 return st, False
             new = self._make_stage(st.index, position)
             self.replans += 1
