@@ -116,6 +116,9 @@ def test_the_registry_lists_every_built_in_method_once_in_order():
     assert names[6:9] == ("potential-field-point", "cbf-point", "dwa-point") and len(names) == 24
     assert [m for m in names if "deep-rl" in methods.get(m).report_sections] == list(names[9:])
     assert [m for m in names if methods.get(m).batched] == ["grlsnam"]
+    # the viewers draw a method's robot: the point's margin for every -point variant, deep RL too
+    assert [m for m in names if getattr(methods.get(m), "robot", "disc") == "point"] == [
+        m for m in names if m.endswith("-point")] and "trpo-dyn-point" in names
     with pytest.raises(GrlsnamInputError, match="registered already"):
         methods.register(type(methods.get("cbf"))("cbf", object, "another cbf"))
     with pytest.raises(GrlsnamInputError, match=r"methods\[0\]\.method"):

@@ -27,7 +27,8 @@ def _register_builtin():
         register(LocalMethod(f"{name}-point", cls, f"{what}, the authors' point robot (0.105 m margin)", robot="point"))
     for algo in ALGOS:
         for control in CONTROLS:
-            register(DeepRLMethod(f"{algo}-{control}", f"deep RL: {algo.upper()} policy, {control} control, on StageNav"))
+            robot = ", the authors' point robot (0.105 m margin)" if control.endswith("-point") else ""
+            register(DeepRLMethod(f"{algo}-{control}", f"deep RL: {algo.upper()} policy, {control} control{robot}, on StageNav"))
 
 
 _register_builtin()

@@ -14,6 +14,8 @@ class DeepRLMethod(Method):
 
     def __init__(self, name: str, summary: str):
         self.name, self.summary = name, summary
+        # what the viewers draw: the point robot's margin for the -point controls, else the disc
+        self.robot = "point" if name.endswith("-point") else "disc"
 
     def check_params(self, params, where: str, base=None) -> dict:
         from ..baselines.deep_rl import load_policy
