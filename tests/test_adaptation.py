@@ -141,3 +141,7 @@ def test_boxes_rise_with_the_sensing_noise():
         AdaptationConfig(noise_mu_box=(3.0, 2.0))
     with pytest.raises(GrlsnamInputError, match="adaptation.noise_full"):
         AdaptationConfig(noise_full=0.0)
+    for bad, name in [({"mu_box": 1}, "adaptation.mu_box"), ({"noise_full": "a"}, "adaptation.noise_full"),
+                      ({"noise_boxes": "no"}, "adaptation.noise_boxes")]:
+        with pytest.raises(GrlsnamInputError, match=name):
+            AdaptationConfig(**bad)

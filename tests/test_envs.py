@@ -147,6 +147,8 @@ def test_point_controls_pass_the_gap_the_disc_cannot(control):
         for s in jittered(scene, 3):
             core = StageNavCore(ScenePool([s]), EnvConfig(control=c))
             rec = _drive(core, _follow_waypoint(core), limit=600)
+            keep = 0.105 if c.endswith("-point") else s.robot.rest_radius   # what its plans keep clear
+            assert core.stages[0].rest_radius == core.stages[0].r_min == keep
             check_ending(rec, s)
             ends[c].append(rec)
     assert not any(r["success"] for r in ends[control]), [r["termination"] for r in ends[control]]

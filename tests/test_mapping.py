@@ -222,11 +222,18 @@ def test_a_gate_closed_by_a_phantom_gives_a_tentative_path_through_it():
             continue
         through = st.path[np.argmin(np.abs(st.path[:, 0] - 2.2))]
         assert abs(through[1] - 1.2) < 0.15, "the tentative path runs through the gate"
+        # a change far from the path (circles 1.2 m off it re-measured), no removal: a plain stage
+        # would keep its plan, a tentative one re-plans
+        v0 = bm.version
+        bm.sense(np.array([2.2, 2.5]), 0.3)
+        assert bm.version > v0 and bm.removals == 0
+        st, _ = sm.update(sc.start, allow_replan=True)
+        assert sm.replans == 1 and st.tentative
         for _ in range(4):   # looks at the phantom without detecting it: retracted
             bm.sense(np.array([1.6, 1.2]), 1.0)
         assert bm.retracted[-1]
         st, changed = sm.update(sc.start, allow_replan=True)
-        assert sm.replans == 1 and st.feasible and not st.tentative
+        assert sm.replans == 2 and st.feasible and not st.tentative
     bm = BeliefMap(sc, SensingNoise(position_sigma=0.02), np.random.default_rng(0))
     for _ in range(3):
         bm.sense(np.array([1.2, 1.2]), 1.6)

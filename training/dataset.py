@@ -197,8 +197,8 @@ def collect_windows(config: DatasetConfig, progress: bool = False, scenes=None, 
         # the map at face value (MapUncertainty.off()), the stage planner's 5 cm passage margin
         # without tentative plans and the noise-free adaptation boxes, as when the shipped
         # checkpoints' windows were collected: their records stay reproducible.
-        # (Windows with the suites' map rules gave a network that navigated worse on held-out train
-        # scenes; docs/training.md, "Robustness".)
+        # (Whether windows with the suites' rules train a better network is not measured on today's
+        # code; docs/training.md, "Robustness".)
         nav = Navigator([scenes[i] for i in idx],
                         NavigatorConfig(noise=SensingNoise.from_level(sigma), velocity_noise=sigma, t_max=t_max,
                                         mapping=MapUncertainty.off(), stage=COLLECTION_STAGE,

@@ -31,7 +31,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..coefficients import BOX
-from ..errors import GrlsnamInputError
+from ..errors import GrlsnamInputError, is_number, require_numbers
 
 # rows: -clr, dist, -speed ; columns: beta, lambda, alpha (each active), mu
 PRIOR_BASE = np.array([[0.05, -0.005, -0.01],
@@ -74,12 +74,15 @@ class AdaptationConfig:
     noise_alpha_box: tuple = (3.5, 20.0)
 
     def __post_init__(self):
-        if not self.noise_full > 0:
-            raise GrlsnamInputError("adaptation.noise_full", self.noise_full, "must be > 0")
+        require_numbers(self, "adaptation", ("noise_full",), positive=True)
+        if not isinstance(self.noise_boxes, bool):
+            raise GrlsnamInputError("adaptation.noise_boxes", self.noise_boxes, "must be true or false")
         for name in ("beta_box", "lambda_box", "alpha_box", "mu_box", "noise_mu_box", "noise_alpha_box"):
             box = getattr(self, name)
-            if len(box) != 2 or not (np.isfinite(box).all() and box[0] <= box[1]):
-                raise GrlsnamInputError(f"adaptation.{name}", list(box), "must be [lo, hi] with lo <= hi, both finite")
+            ok = isinstance(box, (tuple, list)) and len(box) == 2 and all(is_number(v) for v in box)
+            if not (ok and box[0] <= box[1]):
+                raise GrlsnamInputError(f"adaptation.{name}", list(box) if isinstance(box, (tuple, list)) else box,
+                                        "must be [lo, hi], two finite numbers with lo <= hi")
 
     def under_noise(self, sigma: float) -> "AdaptationConfig":
         """The adaptation's boxes at sensing-noise level ``sigma`` (ours, tuned on the robustness-train

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from ..errors import GrlsnamInputError
 from ..physics.state import HostMirror
 from ..world.grid_path import clearance_map, shortest_path
 from ..world.scene import Occupancy
@@ -49,6 +50,10 @@ class StageConfig:
     margin: float = 0.0
     back_margin: float = 0.2
     tentative_plans: bool = True   # under noise: a closed map is planned again without circles seen once
+
+    def __post_init__(self):
+        if not isinstance(self.tentative_plans, bool):
+            raise GrlsnamInputError("stage.tentative_plans", self.tentative_plans, "must be true or false")
 
 
 @dataclass
