@@ -145,3 +145,20 @@ def test_boxes_rise_with_the_sensing_noise():
                       ({"noise_boxes": "no"}, "adaptation.noise_boxes")]:
         with pytest.raises(GrlsnamInputError, match=name):
             AdaptationConfig(**bad)
+
+
+def test_a_suite_entry_switches_the_noise_rules():
+    """``"navigator": {"noise_boxes": false, "tentative_plans": false}`` in a suite entry reaches the
+    navigator's adaptation and stage configs (the other settings kept), and a field given beside
+    the switches wins over a switch of the same name."""
+    from grlsnam.methods.navigator import GrlsnamMethod, navigator_config
+    from grlsnam.navigation.stages import StageConfig
+
+    assert {"noise_boxes", "tentative_plans"} <= GrlsnamMethod.switches
+    cfg = navigator_config({"noise_boxes": False, "tentative_plans": False, "adapt": False}, t_max=9,
+                           stage=StageConfig(margin=0.05))
+    assert not cfg.adaptation.noise_boxes and not cfg.stage.tentative_plans and not cfg.adapt
+    assert cfg.stage.margin == 0.05 and cfg.t_max == 9 and cfg.adaptation.mu_box == AdaptationConfig().mu_box
+    plain = navigator_config({})
+    assert plain.adaptation.noise_boxes and plain.stage.tentative_plans
+    assert navigator_config({"through_contact": False}, through_contact=True).through_contact

@@ -103,13 +103,14 @@ def navigator_overrides(text: str | None) -> dict:
 
 def run_variant(picked: list[dict], v: dict, overrides: dict | None = None) -> Counter:
     from eval.runner import _meta_policy, _prepare
-    from grlsnam.navigation.navigator import NavigatorConfig, navigate
+    from grlsnam.methods.navigator import navigator_config
+    from grlsnam.navigation.navigator import navigate
 
     scenes = []
     for j in picked:   # the job's jittered start, the variant's damping
         scenes.append(_prepare({**j, "perturbation": {"noise": 0.0, "dynamics": v["damping"]}})[0])
-    cfg = NavigatorConfig(noise=v["noise"], velocity_noise=v["kick"], mapping=v["mapping"],
-                          **{**picked[0]["method"]["navigator"], **(overrides or {})})
+    cfg = navigator_config(picked[0]["method"]["navigator"], noise=v["noise"], velocity_noise=v["kick"],
+                           mapping=v["mapping"], **(overrides or {}))
     eps = navigate(scenes, cfg, _meta_policy(picked[0]), seeds=[j["seed"] for j in picked])
     return Counter(e["termination"] for e in eps)
 

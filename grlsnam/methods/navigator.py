@@ -10,14 +10,38 @@ from .base import EpisodeSettings, Method
 class GrlsnamMethod(Method):
     name = "grlsnam"
     summary = "GRL-SNAM: the ring's surrogate Hamiltonian integrated by the navigator (Algorithm 3)"
-    # the ablations and variants a suite entry's "navigator" object may switch (NavigatorConfig's fields)
-    switches = frozenset({"adapt", "port", "deform", "sensor_adapt", "through_contact", "waypoints", "goal_per_sample"})
+    # the ablations and variants a suite entry's "navigator" object may switch: NavigatorConfig's
+    # fields, and the two noise rules of its adaptation and stage manager (NESTED_SWITCHES)
+    switches = frozenset({"adapt", "port", "deform", "sensor_adapt", "through_contact", "waypoints", "goal_per_sample",
+                          "noise_boxes", "tentative_plans"})
     takes_meta_policy = True
     batched = True
 
     def run(self, scenes, seeds, settings: EpisodeSettings) -> list[dict]:
-        from ..navigation.navigator import NavigatorConfig, navigate
+        from ..navigation.navigator import navigate
 
-        cfg = NavigatorConfig(t_max=settings.t_max, noise=settings.noise, velocity_noise=settings.velocity_noise,
-                              **settings.switches)
+        cfg = navigator_config(settings.switches, t_max=settings.t_max, noise=settings.noise,
+                               velocity_noise=settings.velocity_noise)
         return navigate(list(scenes), cfg, settings.meta_policy, seeds=list(seeds), progress=settings.progress)
+
+
+# switch -> (the NavigatorConfig field holding it, that config's class name)
+NESTED_SWITCHES = {"noise_boxes": ("adaptation", "AdaptationConfig"), "tentative_plans": ("stage", "StageConfig")}
+
+
+def navigator_config(switches: dict, **fields):
+    """The NavigatorConfig of a suite entry's switches (``noise_boxes`` and ``tentative_plans`` set
+    on the navigator's adaptation and stage configs) and the given fields, which win over a switch
+    of the same name; a nested config given in ``fields`` keeps its other settings."""
+    from dataclasses import replace
+
+    from ..navigation.adaptation import AdaptationConfig
+    from ..navigation.navigator import NavigatorConfig
+    from ..navigation.stages import StageConfig
+
+    classes = {"AdaptationConfig": AdaptationConfig, "StageConfig": StageConfig}
+    flat = {k: v for k, v in switches.items() if k not in NESTED_SWITCHES and k not in fields}
+    for k, (field, cls) in NESTED_SWITCHES.items():
+        if k in switches:
+            fields[field] = replace(fields.get(field) or classes[cls](), **{k: switches[k]})
+    return NavigatorConfig(**flat, **fields)
