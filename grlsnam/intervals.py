@@ -13,6 +13,11 @@ LEVEL = 0.95
 RESAMPLES = 2000
 
 
+def rounded(interval, digits: int = 4) -> list[float] | None:
+    """An interval as a rounded list for a JSON report (None stays None)."""
+    return None if interval is None else [round(float(v), digits) for v in interval]
+
+
 def wilson(successes: int, n: int, level: float = LEVEL) -> tuple[float, float] | None:
     """The Wilson score interval of a rate ``successes / n`` (None for n = 0)."""
     if n <= 0:

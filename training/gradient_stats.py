@@ -28,13 +28,12 @@ import warp as wp
 from grlsnam import physics as ph
 from grlsnam.coefficients import E2_DEFAULTS, from_unconstrained, to_unconstrained
 from grlsnam.errors import GrlsnamInputError
-from grlsnam.intervals import bootstrap_stat, wilson
+from grlsnam.intervals import bootstrap_stat, rounded, wilson
 from grlsnam.learning.choice import meta_policy_path
 from grlsnam.learning.meta_policy_net import CONSTANT_ORDER, INIT_MARGIN, load_checkpoint
 
 from . import dataset as ds
 from .teacher import TeacherConfig, WindowBatch, objective
-from .held_out import rounded
 from .train import DTYPE, circle_alpha
 
 

@@ -30,7 +30,7 @@ from grlsnam import jsonio
 from grlsnam import physics as ph
 from grlsnam.coefficients import E2_DEFAULTS
 from grlsnam.errors import GrlsnamInputError
-from grlsnam.intervals import bootstrap_mean, bootstrap_stat, wilson
+from grlsnam.intervals import bootstrap_mean, bootstrap_stat, rounded, wilson
 from grlsnam.learning.choice import meta_policy_path
 from grlsnam.learning.meta_policy_net import load_checkpoint
 
@@ -94,11 +94,6 @@ def scores(data: dict, policies: list[str], kicks: int = 0, seed: int = 0) -> di
                 with torch.no_grad():
                     out[p]["J_kicked"].append(objective(model, kicked, zeta, kicked.rollout(zeta), tcfg)["J"].numpy())
     return {p: {k: np.concatenate(v) if v else None for k, v in r.items()} for p, r in out.items()}
-
-
-def rounded(interval, digits: int = 4) -> list[float] | None:
-    """An interval as a rounded list for the JSON report (None stays None)."""
-    return None if interval is None else [round(float(v), digits) for v in interval]
 
 
 def gap_closed(ref, teacher, policy) -> float:

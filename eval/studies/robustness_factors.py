@@ -85,18 +85,12 @@ def navigator_overrides(text: str | None) -> dict:
     bad = sorted(set(d) - names)
     if bad:
         raise GrlsnamInputError(f"--navigator.{bad[0]}", d[bad[0]], "not a navigator setting the variants may change")
-    if "adaptation" in d:
-        a = d["adaptation"]
-        ok = {f.name for f in fields(AdaptationConfig)}
-        if not isinstance(a, dict) or set(a) - ok:
-            raise GrlsnamInputError("--navigator.adaptation", a, "must be an object of AdaptationConfig fields")
-        d["adaptation"] = AdaptationConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in a.items()})
-    if "stage" in d:
-        a = d["stage"]
-        ok = {f.name for f in fields(StageConfig)}
-        if not isinstance(a, dict) or set(a) - ok:
-            raise GrlsnamInputError("--navigator.stage", a, "must be an object of StageConfig fields")
-        d["stage"] = StageConfig(**a)
+    for key, cls in (("adaptation", AdaptationConfig), ("stage", StageConfig)):
+        if key in d:
+            a = d[key]
+            if not isinstance(a, dict) or set(a) - {f.name for f in fields(cls)}:
+                raise GrlsnamInputError(f"--navigator.{key}", a, f"must be an object of {cls.__name__} fields")
+            d[key] = cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in a.items()})
     NavigatorConfig(**d)   # a bad value is bad input now, not an error in the first variant
     return d
 

@@ -25,8 +25,8 @@ class GrlsnamMethod(Method):
         return navigate(list(scenes), cfg, settings.meta_policy, seeds=list(seeds), progress=settings.progress)
 
 
-# switch -> (the NavigatorConfig field holding it, that config's class name)
-NESTED_SWITCHES = {"noise_boxes": ("adaptation", "AdaptationConfig"), "tentative_plans": ("stage", "StageConfig")}
+# switch -> the NavigatorConfig field (a nested config) that holds it
+NESTED_SWITCHES = {"noise_boxes": "adaptation", "tentative_plans": "stage"}
 
 
 def navigator_config(switches: dict, **fields):
@@ -35,13 +35,10 @@ def navigator_config(switches: dict, **fields):
     of the same name; a nested config given in ``fields`` keeps its other settings."""
     from dataclasses import replace
 
-    from ..navigation.adaptation import AdaptationConfig
     from ..navigation.navigator import NavigatorConfig
-    from ..navigation.stages import StageConfig
 
-    classes = {"AdaptationConfig": AdaptationConfig, "StageConfig": StageConfig}
     flat = {k: v for k, v in switches.items() if k not in NESTED_SWITCHES and k not in fields}
-    for k, (field, cls) in NESTED_SWITCHES.items():
+    for k, field in NESTED_SWITCHES.items():
         if k in switches:
-            fields[field] = replace(fields.get(field) or classes[cls](), **{k: switches[k]})
+            fields[field] = replace(fields.get(field) or getattr(NavigatorConfig(), field), **{k: switches[k]})
     return NavigatorConfig(**flat, **fields)

@@ -87,8 +87,9 @@ class KnownOccupancy:
         self._circles = np.zeros((self.h, self.w), dtype=bool)
         self._done = np.zeros((0, 3))   # the circles rasterised so far
 
-    def _rasterise(self, circles: np.ndarray):
-        b, res, grid = self.belief.scene.bounds, self.resolution, self._circles
+    def _rasterise(self, circles: np.ndarray, grid: np.ndarray):
+        """Mark the cells of ``grid`` whose centres lie inside one of ``circles``."""
+        b, res = self.belief.scene.bounds, self.resolution
         for cx, cy, r in circles:
             i0, i1 = max(0, int((cx - r - b[0]) / res)), min(self.w, int((cx + r - b[0]) / res) + 2)
             j0, j1 = max(0, int((cy - r - b[1]) / res)), min(self.h, int((cy + r - b[1]) / res) + 2)
@@ -100,14 +101,9 @@ class KnownOccupancy:
     def grid_without(self, drop: np.ndarray) -> Occupancy:
         """The known occupancy without the circle rows in ``drop`` (rasterised afresh; the
         incremental grid is left as it is)."""
-        keep = self.belief.map_circles()[~drop]
-        saved = self._circles
-        self._circles = np.zeros_like(saved)
-        try:
-            self._rasterise(keep)
-            return self._with_raster(self._circles)
-        finally:
-            self._circles = saved
+        grid = np.zeros_like(self._circles)
+        self._rasterise(self.belief.map_circles()[~drop], grid)
+        return self._with_raster(grid)
 
     def _with_raster(self, circles_grid: np.ndarray) -> Occupancy:
         grid = circles_grid.copy()
@@ -124,7 +120,7 @@ class KnownOccupancy:
             self._circles[:] = False
             n = 0
         if len(known) > n:
-            self._rasterise(known[n:])
+            self._rasterise(known[n:], self._circles)
             self._done = known.copy()
         return self._with_raster(self._circles)
 
